@@ -1,0 +1,100 @@
+//! The variator controller of the paper's Fig. 7 (MODEL.md §6): clamp-force feedforward
+//! from the output-torque demand, a slip P-controller that acts by shifting, and the force
+//! interchanger that puts the shift force on one pulley or the other.
+
+/// Feedforward clamping force: the secondary force that would just carry the demanded belt
+/// torque at the plateau friction, `F = |T_out,d / rho| cos(beta) / (2 mu_max(r_G) R_sec)`,
+/// limited to `[F_min, F_max]`.
+#[inline]
+pub fn clamp_force_feedforward_n(
+    torque_out_demand_nm: f64,
+    planetary_ratio: f64,
+    cos_beta: f64,
+    mu_max: f64,
+    radius_sec_m: f64,
+    force_min_n: f64,
+    force_max_n: f64,
+) -> f64 {
+    let torque_sec_demand = torque_out_demand_nm / planetary_ratio;
+    (torque_sec_demand.abs() * cos_beta / (2.0 * mu_max * radius_sec_m)).clamp(force_min_n, force_max_n)
+}
+
+/// Sign of the slip to hold. A forward demand (`T_out,d > 0`) needs the secondary to drive
+/// the belt (`s < 0`); the paper's Fig. 7 takes the sign from the measured slip, which can
+/// never carry the slip through zero when the demand reverses, so the demand decides
+/// whenever there is one and the measured slip only at zero demand (forward at exactly zero).
+#[inline]
+pub fn slip_sign(torque_out_demand_nm: f64, slip_measured: f64) -> f64 {
+    if torque_out_demand_nm != 0.0 {
+        -torque_out_demand_nm.signum()
+    } else if slip_measured > 0.0 {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
+/// Slip P-controller: the shift thrust `dF = F_pri - kappa F_sec` it asks for. Since
+/// `ds/dr_G = r_w / r_G² > 0`, a positive error (slip below the signed target) calls for an
+/// upshift, i.e. positive `dF`.
+#[inline]
+pub fn shift_thrust_n(slip_target: f64, slip_measured: f64, gain_n: f64) -> f64 {
+    gain_n * (slip_target - slip_measured)
+}
+
+/// Force interchanger. The clamping requirement `F_clamp` is expressed as a secondary force
+/// (that is what Eq. 13 and the feedforward use); on the primary it corresponds to
+/// `kappa F_clamp`, the thrust that holds the ratio against it. The lower of the two pulleys
+/// (in those secondary-equivalent terms) gets exactly the clamping force, the other gets the
+/// equilibrium offset plus the shift thrust, so `F_pri - kappa F_sec = dF` always:
+/// upshift (`dF >= 0`): `F_sec = F_clamp`, `F_pri = kappa F_clamp + dF`;
+/// downshift (`dF < 0`): `F_pri = kappa F_clamp`, `F_sec = F_clamp - dF / kappa`.
+#[inline]
+pub fn interchange_forces_n(force_clamp_n: f64, kappa: f64, shift_thrust_n: f64) -> (f64, f64) {
+    if shift_thrust_n >= 0.0 {
+        (kappa * force_clamp_n + shift_thrust_n, force_clamp_n)
+    } else {
+        (kappa * force_clamp_n, force_clamp_n - shift_thrust_n / kappa)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn feedforward_carries_demand_at_mu_max() {
+        let cb = 11f64.to_radians().cos();
+        let (mu, r) = (0.095, 0.05);
+        let f = clamp_force_feedforward_n(400.0, 2.5, cb, mu, r, 2000.0, 45_000.0);
+        let t_sec = 2.0 * f * mu * r / cb;
+        assert!((t_sec - 160.0).abs() < 1e-9);
+        assert_eq!(clamp_force_feedforward_n(0.0, 2.5, cb, mu, r, 2000.0, 45_000.0), 2000.0);
+        assert_eq!(clamp_force_feedforward_n(-1e6, 2.5, cb, mu, r, 2000.0, 45_000.0), 45_000.0);
+    }
+
+    #[test]
+    fn slip_sign_follows_demand_then_measurement() {
+        assert_eq!(slip_sign(400.0, 0.02), -1.0);
+        assert_eq!(slip_sign(-400.0, -0.02), 1.0);
+        assert_eq!(slip_sign(0.0, 0.01), 1.0);
+        assert_eq!(slip_sign(0.0, -0.01), -1.0);
+        assert_eq!(slip_sign(0.0, 0.0), -1.0);
+    }
+
+    #[test]
+    fn interchanger_keeps_thrust_and_clamp() {
+        for &kappa in &[0.77, 1.0, 1.2] {
+            for &df in &[-3000.0, -1.0, 0.0, 2500.0] {
+                let fc = 10_000.0;
+                let (fp, fs) = interchange_forces_n(fc, kappa, df);
+                assert!((fp - kappa * fs - df).abs() < 1e-9);
+                assert!((fp / kappa).min(fs) >= fc - 1e-9);
+                assert!(((fp / kappa).min(fs) - fc).abs() < 1e-9);
+            }
+        }
+        // Forward launch with more |slip| than wanted (s = -4 % against -3.5 %): the error
+        // is positive, so upshift, which raises s towards -3.5 % since ds/dr_G > 0.
+        assert!(shift_thrust_n(-0.035, -0.04, 4e5) > 0.0);
+    }
+}

@@ -1,0 +1,109 @@
+//! The engine (MODEL.md §5): full-load and drag (motoring) curves, first-order torque
+//! response, and an independent PI speed controller with anti-windup.
+//!
+//! The engine is speed-controlled because at stall the transmission barely loads it: an
+//! open throttle would run it into the limiter.
+
+use crate::table::Table1;
+
+/// Engine torque limits and response.
+#[derive(Debug, Clone)]
+pub struct Engine {
+    pub inertia_kg_m2: f64,
+    /// Full-load torque over speed; the last point is the fuel cut.
+    pub full_load: Table1,
+    pub drag_torque_nm: f64,
+    pub drag_torque_per_rad_s: f64,
+    pub torque_time_constant_s: f64,
+}
+
+impl Engine {
+    /// Largest torque the engine makes at speed `w` (full load).
+    #[inline]
+    pub fn torque_max_nm(&self, omega_rad_s: f64) -> f64 {
+        self.full_load.eval(omega_rad_s)
+    }
+
+    /// Drag (motoring) torque at closed throttle: `-(c0 + c1 w)`.
+    #[inline]
+    pub fn torque_min_nm(&self, omega_rad_s: f64) -> f64 {
+        -(self.drag_torque_nm + self.drag_torque_per_rad_s * omega_rad_s.abs())
+    }
+
+    /// First-order torque response `dT/dt = (T_cmd - T) / tau`.
+    #[inline]
+    pub fn torque_rate_nm_s(&self, torque_nm: f64, torque_cmd_nm: f64) -> f64 {
+        (torque_cmd_nm - torque_nm) / self.torque_time_constant_s
+    }
+}
+
+/// PI speed controller with conditional-integration anti-windup.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpeedController {
+    pub kp_nm_s_per_rad: f64,
+    pub ki_nm_per_rad: f64,
+}
+
+/// Controller output: the limited torque command and the integrator's rate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpeedControlOutput {
+    pub torque_cmd_nm: f64,
+    pub integrator_rate_nm_s: f64,
+}
+
+impl SpeedController {
+    /// Torque command for a speed error, limited to `[t_min, t_max]`. The integrator stops
+    /// while the command saturates in the direction the error pushes (anti-windup) and
+    /// bleeds back when it lies outside the limits, so it cannot wind up.
+    #[inline]
+    pub fn control(&self, error_rad_s: f64, integrator_nm: f64, t_min_nm: f64, t_max_nm: f64) -> SpeedControlOutput {
+        let raw = self.kp_nm_s_per_rad * error_rad_s + integrator_nm;
+        let torque_cmd_nm = raw.clamp(t_min_nm, t_max_nm);
+        let saturated_up = raw > t_max_nm && error_rad_s > 0.0;
+        let saturated_down = raw < t_min_nm && error_rad_s < 0.0;
+        let integrator_rate_nm_s = if saturated_up || saturated_down {
+            0.0
+        } else {
+            self.ki_nm_per_rad * error_rad_s
+        };
+        SpeedControlOutput { torque_cmd_nm, integrator_rate_nm_s }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn engine() -> Engine {
+        Engine {
+            inertia_kg_m2: 0.2,
+            full_load: Table1::new(vec![83.8, 157.1], vec![140.0, 165.0]).unwrap(),
+            drag_torque_nm: 8.0,
+            drag_torque_per_rad_s: 0.015,
+            torque_time_constant_s: 0.05,
+        }
+    }
+
+    #[test]
+    fn limits() {
+        let e = engine();
+        assert_eq!(e.torque_min_nm(100.0), -(8.0 + 1.5));
+        assert_eq!(e.torque_max_nm(83.8), 140.0);
+        assert_eq!(e.torque_rate_nm_s(10.0, 20.0), 200.0);
+    }
+
+    #[test]
+    fn anti_windup_stops_integration_when_saturated() {
+        let c = SpeedController { kp_nm_s_per_rad: 2.0, ki_nm_per_rad: 4.0 };
+        let out = c.control(100.0, 0.0, -10.0, 150.0);
+        assert_eq!(out.torque_cmd_nm, 150.0);
+        assert_eq!(out.integrator_rate_nm_s, 0.0);
+        // Saturated high but error reversed: integrate (unwind).
+        let out = c.control(-1.0, 400.0, -10.0, 150.0);
+        assert_eq!(out.integrator_rate_nm_s, -4.0);
+        // In range: plain PI.
+        let out = c.control(5.0, 20.0, -10.0, 150.0);
+        assert_eq!(out.torque_cmd_nm, 30.0);
+        assert_eq!(out.integrator_rate_nm_s, 20.0);
+    }
+}

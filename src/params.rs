@@ -1,0 +1,242 @@
+//! The parameter set: MODEL.md's defaults in SI with units in the names, serde
+//! (de)serialisable, with partial overrides (every field defaults) and no unknown fields.
+//!
+//! A [`Parameters`] value may hold nonsense; [`crate::model::Model::new`] is the only way to
+//! turn it into something the simulator runs, and it validates every field on the way.
+
+use serde::{Deserialize, Serialize};
+
+use crate::variator::loss::{LossTableSpec, LossTruth};
+use crate::variator::traction::{TractionTableSpec, TractionTruth};
+
+pub const RPM: f64 = std::f64::consts::PI / 30.0;
+
+/// The full parameter set of one run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct Parameters {
+    pub transmission: TransmissionParams,
+    pub variator: VariatorParams,
+    pub engine: EngineParams,
+    pub vehicle: VehicleParams,
+    pub controller: ControllerParams,
+    pub sensor: SensorParams,
+    pub solver: SolverParams,
+}
+
+/// Fixed gearing of the Low mode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TransmissionParams {
+    /// `rho`, annulus radius / sun radius.
+    pub planetary_ratio: f64,
+    /// `r_F`, carrier speed / engine speed.
+    pub chain_ratio: f64,
+}
+
+impl Default for TransmissionParams {
+    fn default() -> Self {
+        Self { planetary_ratio: 2.5, chain_ratio: 0.4 }
+    }
+}
+
+/// The push-belt variator.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VariatorParams {
+    pub ratio_min: f64,
+    pub ratio_max: f64,
+    pub center_distance_m: f64,
+    pub belt_length_m: f64,
+    pub sheave_half_angle_rad: f64,
+    /// `mu_eff(r_G, |s|)`.
+    pub traction: TractionTableSpec,
+    /// `T_loss(r_G, F_sec)`.
+    pub torque_loss: LossTableSpec,
+    pub area_pri_m2: f64,
+    pub area_sec_m2: f64,
+    pub centrifugal_pri_n_s2: f64,
+    pub centrifugal_sec_n_s2: f64,
+    pub spring_pri_n: f64,
+    pub spring_sec_n: f64,
+    pub pressure_min_pa: f64,
+    pub pressure_max_pa: f64,
+    pub hydraulic_time_constant_s: f64,
+    /// `k_r` of the Ide-type shift model (1/(N rad)).
+    pub shift_gain_per_n_rad: f64,
+    /// `c` in `kappa(r_G) = 1 + c ln(r_G)`.
+    pub kappa_log_coefficient: f64,
+}
+
+impl Default for VariatorParams {
+    fn default() -> Self {
+        Self {
+            ratio_min: 0.40,
+            ratio_max: 2.30,
+            center_distance_m: 0.155,
+            belt_length_m: 0.661,
+            sheave_half_angle_rad: 11f64.to_radians(),
+            traction: TractionTruth::table(),
+            torque_loss: LossTruth::table(),
+            area_pri_m2: 0.0100,
+            area_sec_m2: 0.0100,
+            centrifugal_pri_n_s2: 0.0040,
+            centrifugal_sec_n_s2: 0.0040,
+            spring_pri_n: 0.0,
+            spring_sec_n: 800.0,
+            pressure_min_pa: 0.5e5,
+            pressure_max_pa: 50e5,
+            hydraulic_time_constant_s: 0.030,
+            shift_gain_per_n_rad: 1.5e-7,
+            kappa_log_coefficient: 0.25,
+        }
+    }
+}
+
+/// The engine and its speed controller.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EngineParams {
+    /// Engine, primary and chain side.
+    pub inertia_kg_m2: f64,
+    /// Full-load curve: speeds (increasing) and torques; held beyond the ends.
+    pub full_load_speed_rad_s: Vec<f64>,
+    pub full_load_torque_nm: Vec<f64>,
+    /// Drag (motoring) torque `-(c0 + c1 w)`.
+    pub drag_torque_nm: f64,
+    pub drag_torque_per_rad_s: f64,
+    pub torque_time_constant_s: f64,
+    pub idle_speed_rad_s: f64,
+    /// Largest speed setpoint accepted.
+    pub speed_max_rad_s: f64,
+    pub speed_kp_nm_s_per_rad: f64,
+    pub speed_ki_nm_per_rad: f64,
+}
+
+impl Default for EngineParams {
+    fn default() -> Self {
+        // 2.0 L gasoline engine; the 7000 rpm point is the fuel cut.
+        let rpm = [800.0, 1500.0, 2500.0, 4000.0, 5500.0, 6500.0, 7000.0];
+        Self {
+            inertia_kg_m2: 0.20,
+            full_load_speed_rad_s: rpm.iter().map(|n| n * RPM).collect(),
+            full_load_torque_nm: vec![140.0, 165.0, 180.0, 190.0, 175.0, 150.0, 0.0],
+            drag_torque_nm: 8.0,
+            drag_torque_per_rad_s: 0.015,
+            torque_time_constant_s: 0.050,
+            idle_speed_rad_s: 800.0 * RPM,
+            speed_max_rad_s: 6500.0 * RPM,
+            speed_kp_nm_s_per_rad: 2.0,
+            speed_ki_nm_per_rad: 4.0,
+        }
+    }
+}
+
+/// The vehicle, referred to the wheels.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VehicleParams {
+    pub mass_kg: f64,
+    pub wheel_radius_m: f64,
+    pub final_drive_ratio: f64,
+    pub rolling_resistance_coefficient: f64,
+    pub drag_area_m2: f64,
+    pub air_density_kg_m3: f64,
+    pub wheel_inertia_kg_m2: f64,
+    pub brake_torque_capacity_wheel_nm: f64,
+    /// Road grade angle, positive uphill.
+    pub grade_rad: f64,
+}
+
+impl Default for VehicleParams {
+    fn default() -> Self {
+        Self {
+            mass_kg: 1500.0,
+            wheel_radius_m: 0.30,
+            final_drive_ratio: 4.0,
+            rolling_resistance_coefficient: 0.012,
+            drag_area_m2: 0.70,
+            air_density_kg_m3: 1.2,
+            wheel_inertia_kg_m2: 2.0,
+            brake_torque_capacity_wheel_nm: 6000.0,
+            grade_rad: 0.0,
+        }
+    }
+}
+
+/// The variator controller of Fig. 7.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControllerParams {
+    /// Slip magnitude to hold unless a scenario sets another.
+    pub slip_setpoint: f64,
+    /// Slip P-gain (N per unit slip).
+    pub slip_gain_n: f64,
+    pub clamp_force_min_n: f64,
+    pub clamp_force_max_n: f64,
+}
+
+impl Default for ControllerParams {
+    fn default() -> Self {
+        Self { slip_setpoint: 0.035, slip_gain_n: 4.0e5, clamp_force_min_n: 2_000.0, clamp_force_max_n: 45_000.0 }
+    }
+}
+
+/// The slip measurement the controller sees: `s_meas = s + offset + noise`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SensorParams {
+    pub slip_offset: f64,
+    /// Standard deviation of the slip noise; 0 turns it off.
+    pub slip_noise_std: f64,
+    /// The noise is band-limited: independent normal values this far apart, linearly
+    /// interpolated in between (so the right-hand side stays continuous in time).
+    pub slip_noise_interval_s: f64,
+    pub seed: u64,
+}
+
+impl Default for SensorParams {
+    fn default() -> Self {
+        Self { slip_offset: 0.0, slip_noise_std: 0.0, slip_noise_interval_s: 0.005, seed: 1 }
+    }
+}
+
+/// Integration settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SolverParams {
+    pub rtol: f64,
+    pub atol: f64,
+}
+
+impl Default for SolverParams {
+    fn default() -> Self {
+        Self { rtol: 1e-6, atol: 1e-8 }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn partial_override_keeps_other_defaults() {
+        let p: Parameters = serde_json::from_str(r#"{"vehicle": {"mass_kg": 1200}}"#).unwrap();
+        assert_eq!(p.vehicle.mass_kg, 1200.0);
+        assert_eq!(p.vehicle.wheel_radius_m, 0.30);
+        assert_eq!(p.engine, EngineParams::default());
+    }
+
+    #[test]
+    fn unknown_fields_are_rejected() {
+        let e = serde_json::from_str::<Parameters>(r#"{"vehicle": {"mass": 1200}}"#).unwrap_err();
+        assert!(e.to_string().contains("unknown field `mass`"), "{e}");
+    }
+
+    #[test]
+    fn round_trips() {
+        let p = Parameters::default();
+        let back: Parameters = serde_json::from_str(&serde_json::to_string(&p).unwrap()).unwrap();
+        assert!(back == p, "parameters changed in a JSON round trip");
+    }
+}

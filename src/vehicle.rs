@@ -1,0 +1,105 @@
+//! Vehicle, road load and brake (MODEL.md §5), all referred to the output (annulus) shaft.
+
+/// The vehicle as the output shaft sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Vehicle {
+    pub mass_kg: f64,
+    pub wheel_radius_m: f64,
+    pub final_drive_ratio: f64,
+    pub rolling_resistance_coefficient: f64,
+    pub drag_area_m2: f64,
+    pub air_density_kg_m3: f64,
+    /// Wheel and driveline inertia at the wheels.
+    pub wheel_inertia_kg_m2: f64,
+    /// Brake torque capacity at the wheels with the brake fully applied.
+    pub brake_torque_capacity_wheel_nm: f64,
+    pub grade_rad: f64,
+}
+
+pub const GRAVITY_M_S2: f64 = 9.80665;
+
+impl Vehicle {
+    /// `J_v = (m r_wheel² + J_wheel) / i_d²`.
+    pub fn inertia_out_kg_m2(&self) -> f64 {
+        (self.mass_kg * self.wheel_radius_m.powi(2) + self.wheel_inertia_kg_m2) / self.final_drive_ratio.powi(2)
+    }
+
+    /// Vehicle speed from output speed.
+    #[inline]
+    pub fn speed_m_s(&self, omega_out_rad_s: f64) -> f64 {
+        omega_out_rad_s * self.wheel_radius_m / self.final_drive_ratio
+    }
+
+    #[inline]
+    fn force_to_output_nm(&self, force_n: f64) -> f64 {
+        force_n * self.wheel_radius_m / self.final_drive_ratio
+    }
+
+    /// Magnitude of the rolling resistance at the output shaft, `f_r m g cos(theta) r / i_d`.
+    #[inline]
+    pub fn torque_rolling_nm(&self) -> f64 {
+        self.force_to_output_nm(self.rolling_resistance_coefficient * self.mass_kg * GRAVITY_M_S2 * self.grade_rad.cos())
+    }
+
+    /// Grade torque at the output shaft (positive uphill: it opposes forward motion).
+    #[inline]
+    pub fn torque_grade_nm(&self) -> f64 {
+        self.force_to_output_nm(self.mass_kg * GRAVITY_M_S2 * self.grade_rad.sin())
+    }
+
+    /// Road load while moving: rolling resistance and drag oppose the motion, the grade
+    /// acts downhill. Only valid for `w_out != 0` (standstill is a stiction mode).
+    #[inline]
+    pub fn torque_road_moving_nm(&self, omega_out_rad_s: f64) -> f64 {
+        let v = self.speed_m_s(omega_out_rad_s);
+        let aero = self.force_to_output_nm(0.5 * self.air_density_kg_m3 * self.drag_area_m2 * v * v);
+        (self.torque_rolling_nm() + aero).copysign(omega_out_rad_s) + self.torque_grade_nm()
+    }
+
+    /// Brake capacity at the output shaft for a brake application in `[0, 1]`.
+    #[inline]
+    pub fn brake_capacity_out_nm(&self, brake: f64) -> f64 {
+        brake * self.brake_torque_capacity_wheel_nm / self.final_drive_ratio
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn car() -> Vehicle {
+        Vehicle {
+            mass_kg: 1500.0,
+            wheel_radius_m: 0.3,
+            final_drive_ratio: 4.0,
+            rolling_resistance_coefficient: 0.012,
+            drag_area_m2: 0.7,
+            air_density_kg_m3: 1.2,
+            wheel_inertia_kg_m2: 2.0,
+            brake_torque_capacity_wheel_nm: 6000.0,
+            grade_rad: 0.0,
+        }
+    }
+
+    #[test]
+    fn inertia_and_speed() {
+        let v = car();
+        assert!((v.inertia_out_kg_m2() - (1500.0 * 0.09 + 2.0) / 16.0).abs() < 1e-12);
+        assert!((v.speed_m_s(40.0) - 3.0).abs() < 1e-12);
+        assert_eq!(v.brake_capacity_out_nm(1.0), 1500.0);
+    }
+
+    #[test]
+    fn road_load_opposes_motion() {
+        let v = car();
+        let fwd = v.torque_road_moving_nm(100.0);
+        let rev = v.torque_road_moving_nm(-100.0);
+        assert!(fwd > 0.0 && (fwd + rev).abs() < 1e-12);
+        let vel = v.speed_m_s(100.0);
+        let expect = (0.012 * 1500.0 * GRAVITY_M_S2 + 0.5 * 1.2 * 0.7 * vel * vel) * 0.3 / 4.0;
+        assert!((fwd - expect).abs() < 1e-9);
+        let hill = Vehicle { grade_rad: 0.1, ..v };
+        assert!(hill.torque_grade_nm() > 0.0);
+        assert!((hill.torque_road_moving_nm(-1.0) - (hill.torque_grade_nm() - hill.torque_rolling_nm()) ).abs() < 1e-3);
+    }
+}
