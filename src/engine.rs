@@ -37,11 +37,13 @@ impl Engine {
     }
 }
 
-/// PI speed controller with conditional-integration anti-windup.
+/// PI speed controller with back-calculation (tracking) anti-windup.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpeedController {
     pub kp_nm_s_per_rad: f64,
     pub ki_nm_per_rad: f64,
+    /// Tracking time constant of the anti-windup.
+    pub tracking_time_constant_s: f64,
 }
 
 /// Controller output: the limited torque command and the integrator's rate.
@@ -52,20 +54,17 @@ pub struct SpeedControlOutput {
 }
 
 impl SpeedController {
-    /// Torque command for a speed error, limited to `[t_min, t_max]`. The integrator stops
-    /// while the command saturates in the direction the error pushes (anti-windup) and
-    /// bleeds back when it lies outside the limits, so it cannot wind up.
+    /// Torque command for a speed error, limited to `[t_min, t_max]`. While the command
+    /// saturates, the integrator is pulled back towards the limit at the rate
+    /// `(cmd - raw) / T_t` (Åström's back-calculation). Unlike conditional integration, whose
+    /// on/off switch makes the integrator slide along the saturation surface and forces an
+    /// adaptive integrator into microsteps, this keeps the right-hand side continuous.
     #[inline]
     pub fn control(&self, error_rad_s: f64, integrator_nm: f64, t_min_nm: f64, t_max_nm: f64) -> SpeedControlOutput {
         let raw = self.kp_nm_s_per_rad * error_rad_s + integrator_nm;
         let torque_cmd_nm = raw.clamp(t_min_nm, t_max_nm);
-        let saturated_up = raw > t_max_nm && error_rad_s > 0.0;
-        let saturated_down = raw < t_min_nm && error_rad_s < 0.0;
-        let integrator_rate_nm_s = if saturated_up || saturated_down {
-            0.0
-        } else {
-            self.ki_nm_per_rad * error_rad_s
-        };
+        let integrator_rate_nm_s =
+            self.ki_nm_per_rad * error_rad_s + (torque_cmd_nm - raw) / self.tracking_time_constant_s;
         SpeedControlOutput { torque_cmd_nm, integrator_rate_nm_s }
     }
 }
@@ -93,17 +92,19 @@ mod tests {
     }
 
     #[test]
-    fn anti_windup_stops_integration_when_saturated() {
-        let c = SpeedController { kp_nm_s_per_rad: 2.0, ki_nm_per_rad: 4.0 };
+    fn anti_windup_tracks_the_limit() {
+        let c = SpeedController { kp_nm_s_per_rad: 2.0, ki_nm_per_rad: 4.0, tracking_time_constant_s: 0.1 };
+        // Saturated high: the integrator is pulled back by the excess over the limit.
         let out = c.control(100.0, 0.0, -10.0, 150.0);
         assert_eq!(out.torque_cmd_nm, 150.0);
-        assert_eq!(out.integrator_rate_nm_s, 0.0);
-        // Saturated high but error reversed: integrate (unwind).
-        let out = c.control(-1.0, 400.0, -10.0, 150.0);
-        assert_eq!(out.integrator_rate_nm_s, -4.0);
+        assert!((out.integrator_rate_nm_s - (400.0 + (150.0 - 200.0) / 0.1)).abs() < 1e-9);
         // In range: plain PI.
         let out = c.control(5.0, 20.0, -10.0, 150.0);
         assert_eq!(out.torque_cmd_nm, 30.0);
         assert_eq!(out.integrator_rate_nm_s, 20.0);
+        // The wound-up equilibrium: integrator where kp e + I sits just past the limit.
+        let (e, t_max) = (10.0, 150.0);
+        let i_eq = t_max - 2.0 * e + 4.0 * e * 0.1;
+        assert!(c.control(e, i_eq, -10.0, t_max).integrator_rate_nm_s.abs() < 1e-9);
     }
 }

@@ -4,9 +4,26 @@
 pub mod control;
 pub mod engine;
 pub mod error;
+pub mod fit;
 pub mod gearset;
 pub mod model;
 pub mod params;
+pub mod scenario;
+pub mod sim;
 pub mod table;
 pub mod variator;
 pub mod vehicle;
+
+/// The `gncvt defaults` / `GET /api/v1/defaults` document: the full default parameter set
+/// and the scenarios by name.
+pub fn defaults_document() -> serde_json::Value {
+    let scenarios: serde_json::Map<String, serde_json::Value> = scenario::NAMED_SCENARIOS
+        .iter()
+        .filter_map(|n| scenario::named(n).map(|s| (n.to_string(), serde_json::to_value(s).unwrap_or_default())))
+        .collect();
+    serde_json::json!({
+        "parameters": params::Parameters::default(),
+        "scenarios": scenarios,
+        "sample_interval_s": 0.01,
+    })
+}

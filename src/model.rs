@@ -157,6 +157,7 @@ impl Model {
         let speed_controller = SpeedController {
             kp_nm_s_per_rad: c.positive("speed_kp_nm_s_per_rad", e.speed_kp_nm_s_per_rad)?,
             ki_nm_per_rad: c.non_negative("speed_ki_nm_per_rad", e.speed_ki_nm_per_rad)?,
+            tracking_time_constant_s: c.within("speed_tracking_time_constant_s", e.speed_tracking_time_constant_s, 1e-3, 100.0)?,
         };
 
         let w = &p.vehicle;

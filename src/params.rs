@@ -111,6 +111,8 @@ pub struct EngineParams {
     pub speed_max_rad_s: f64,
     pub speed_kp_nm_s_per_rad: f64,
     pub speed_ki_nm_per_rad: f64,
+    /// Back-calculation anti-windup tracking time constant.
+    pub speed_tracking_time_constant_s: f64,
 }
 
 impl Default for EngineParams {
@@ -128,6 +130,7 @@ impl Default for EngineParams {
             speed_max_rad_s: 6500.0 * RPM,
             speed_kp_nm_s_per_rad: 2.0,
             speed_ki_nm_per_rad: 4.0,
+            speed_tracking_time_constant_s: 0.1,
         }
     }
 }
@@ -201,17 +204,41 @@ impl Default for SensorParams {
     }
 }
 
+/// Explicit Runge–Kutta pairs offered (all with dense output).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Dormand–Prince 5(4): the default.
+    #[default]
+    Dopri5,
+    /// Dormand–Prince 8(5,3).
+    Dop853,
+    /// Runge–Kutta–Fehlberg 4(5).
+    Rkf45,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Dopri5 => "dopri5",
+            Method::Dop853 => "dop853",
+            Method::Rkf45 => "rkf45",
+        }
+    }
+}
+
 /// Integration settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SolverParams {
     pub rtol: f64,
     pub atol: f64,
+    pub method: Method,
 }
 
 impl Default for SolverParams {
     fn default() -> Self {
-        Self { rtol: 1e-6, atol: 1e-8 }
+        Self { rtol: 1e-6, atol: 1e-8, method: Method::Dopri5 }
     }
 }
 

@@ -1,0 +1,267 @@
+//! Bench measurements in (CONTRACT.md "Bench CSV"), validated once at the edge: columns,
+//! cells, physical signs, size limits, and the grouping into operating points.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::ValidationError;
+
+/// One steady-state bench sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BenchRow {
+    /// The blocked-sheave setting `r_G`, a label shared by the samples of an operating point.
+    pub ratio_geometric: f64,
+    pub omega_pri_rad_s: f64,
+    pub omega_sec_rad_s: f64,
+    pub torque_pri_nm: f64,
+    pub torque_sec_nm: f64,
+    pub force_sec_n: f64,
+}
+
+/// The bench CSV columns, in the order the dataset writer uses.
+pub const COLUMNS: [&str; 6] =
+    ["ratio_geometric", "omega_pri_rad_s", "omega_sec_rad_s", "torque_pri_nm", "torque_sec_nm", "force_sec_n"];
+
+/// Most rows one fit accepts (the work grows linearly with them).
+pub const MAX_ROWS: usize = 200_000;
+/// Most operating points one fit accepts.
+pub const MAX_OPERATING_POINTS: usize = 500;
+/// Fewest samples an operating point needs (the magic formula plus `r_w0` has 5 parameters).
+pub const MIN_POINTS: usize = 12;
+/// Grouping resolution of the clamping force and of the primary speed (CONTRACT.md).
+pub const FORCE_BIN_N: f64 = 100.0;
+pub const OMEGA_BIN_RAD_S: f64 = 5.0;
+
+impl BenchRow {
+    fn values(&self) -> [f64; 6] {
+        [
+            self.ratio_geometric,
+            self.omega_pri_rad_s,
+            self.omega_sec_rad_s,
+            self.torque_pri_nm,
+            self.torque_sec_nm,
+            self.force_sec_n,
+        ]
+    }
+
+    fn from_values(v: [f64; 6]) -> Self {
+        Self {
+            ratio_geometric: v[0],
+            omega_pri_rad_s: v[1],
+            omega_sec_rad_s: v[2],
+            torque_pri_nm: v[3],
+            torque_sec_nm: v[4],
+            force_sec_n: v[5],
+        }
+    }
+}
+
+/// Where a row came from, for messages: a CSV row as a spreadsheet numbers it (header = 1)
+/// or an index into the JSON `measurements` array.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Origin<'a> {
+    Csv(&'a [u64]),
+    Json,
+}
+
+impl Origin<'_> {
+    fn cell(&self, row: usize, column: &str) -> String {
+        match self {
+            Origin::Csv(lines) => format!("csv row {}, column {column}", lines[row]),
+            Origin::Json => format!("measurements[{row}].{column}"),
+        }
+    }
+
+    fn whole(&self) -> &'static str {
+        match self {
+            Origin::Csv(_) => "csv",
+            Origin::Json => "measurements",
+        }
+    }
+}
+
+/// Reads bench CSV text into rows and the spreadsheet row number of each.
+pub(crate) fn parse_csv(text: &str) -> Result<(Vec<BenchRow>, Vec<u64>), ValidationError> {
+    let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(text.as_bytes());
+    let header = reader.headers().map_err(|e| ValidationError::new("columns", format!("cannot be read: {e}")))?.clone();
+    if header.iter().all(str::is_empty) {
+        return Err(ValidationError::new("columns", format!("are missing: the CSV has no header row; expected {}", COLUMNS.join(", "))));
+    }
+    let index = column_indices(&header)?;
+    let (mut rows, mut lines) = (Vec::new(), Vec::new());
+    for record in reader.records() {
+        let record = record.map_err(|e| csv_error(&e))?;
+        let line = record.position().map_or(0, |p| p.line());
+        if rows.len() == MAX_ROWS {
+            return Err(too_many_rows("csv"));
+        }
+        let mut values = [0.0; 6];
+        for (k, (&col, name)) in index.iter().zip(COLUMNS).enumerate() {
+            let cell = &record[col];
+            values[k] = cell.parse().map_err(|_| {
+                ValidationError::new(format!("csv row {line}, column {name}"), format!("is not a number: `{cell}`"))
+            })?;
+        }
+        rows.push(BenchRow::from_values(values));
+        lines.push(line);
+    }
+    Ok((rows, lines))
+}
+
+fn csv_error(e: &csv::Error) -> ValidationError {
+    match e.kind() {
+        csv::ErrorKind::UnequalLengths { pos, expected_len, len } => ValidationError::new(
+            format!("csv row {}", pos.as_ref().map_or(0, |p| p.line())),
+            format!("has {len} fields, the header has {expected_len}"),
+        ),
+        _ => ValidationError::new("csv", format!("cannot be read: {e}")),
+    }
+}
+
+fn too_many_rows(field: &str) -> ValidationError {
+    ValidationError::new(field, format!("has more than {MAX_ROWS} rows; thin the sweeps or split the file"))
+}
+
+/// Position of each expected column in the header; missing ones are named together, with
+/// the closest unused header as a suggestion for misspellings.
+fn column_indices(header: &csv::StringRecord) -> Result<[usize; 6], ValidationError> {
+    let position = |name: &str| header.iter().position(|h| h == name);
+    let missing: Vec<&str> = COLUMNS.iter().copied().filter(|c| position(c).is_none()).collect();
+    if missing.is_empty() {
+        return Ok(COLUMNS.map(|c| position(c).unwrap_or_default()));
+    }
+    let unused: Vec<&str> = header.iter().filter(|h| !COLUMNS.contains(h)).collect();
+    let described: Vec<String> = missing
+        .iter()
+        .map(|&name| match closest(name, &unused) {
+            Some(found) => format!("{name} (found `{found}`: did you mean {name}?)"),
+            None => name.to_string(),
+        })
+        .collect();
+    Err(ValidationError::new(
+        "columns",
+        format!("are incomplete: missing {}; the bench CSV needs {}", described.join(", "), COLUMNS.join(", ")),
+    ))
+}
+
+/// The candidate within a few edits of `name` (case-insensitive), if any.
+fn closest<'a>(name: &str, candidates: &[&'a str]) -> Option<&'a str> {
+    let limit = (name.len() / 3).max(2);
+    candidates
+        .iter()
+        .map(|c| (edit_distance(&name.to_lowercase(), &c.to_lowercase()), *c))
+        .filter(|&(d, _)| d <= limit)
+        .min_by_key(|&(d, _)| d)
+        .map(|(_, c)| c)
+}
+
+/// Levenshtein distance.
+fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1; b.len() + 1];
+        for (j, &cb) in b.iter().enumerate() {
+            cur[j + 1] = (prev[j] + usize::from(ca != cb)).min(prev[j + 1] + 1).min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}
+
+/// Cell-level checks: finite everywhere; ratio, speeds and clamping force positive (the bench
+/// runs the primary forwards and the secondary is braked, never driven backwards).
+pub(crate) fn check_rows(rows: &[BenchRow], origin: Origin) -> Result<(), ValidationError> {
+    if rows.is_empty() {
+        return Err(ValidationError::new(origin.whole(), "holds no measurements"));
+    }
+    if rows.len() > MAX_ROWS {
+        return Err(too_many_rows(origin.whole()));
+    }
+    for (i, row) in rows.iter().enumerate() {
+        for (k, (v, name)) in row.values().into_iter().zip(COLUMNS).enumerate() {
+            if !v.is_finite() {
+                return Err(ValidationError::new(origin.cell(i, name), format!("must be a finite number, got {v}")));
+            }
+            let must_be_positive = !matches!(k, 3 | 4);
+            if must_be_positive && v <= 0.0 {
+                return Err(ValidationError::new(origin.cell(i, name), format!("must be positive, got {v}")));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The rows of one operating point and its grouping key values.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct PointRows {
+    pub ratio_geometric: f64,
+    /// Clamping force rounded to [`FORCE_BIN_N`].
+    pub force_sec_n: f64,
+    /// Primary speed rounded to [`OMEGA_BIN_RAD_S`].
+    pub omega_pri_rad_s: f64,
+    pub rows: Vec<BenchRow>,
+}
+
+impl PointRows {
+    /// The field naming this operating point in messages.
+    pub fn field(&self) -> String {
+        format!(
+            "operating_points[r_G={}, F_sec={}, w_pri={}]",
+            self.ratio_geometric, self.force_sec_n, self.omega_pri_rad_s
+        )
+    }
+}
+
+/// Groups rows by (r_G, F_sec to 100 N, w_pri to 5 rad/s), ordered by those keys.
+pub(crate) fn group(rows: &[BenchRow]) -> Result<Vec<PointRows>, ValidationError> {
+    let mut groups: BTreeMap<(u64, i64, i64), Vec<BenchRow>> = BTreeMap::new();
+    for row in rows {
+        // Positive finite f64 bit patterns order like their values.
+        let key = (
+            row.ratio_geometric.to_bits(),
+            (row.force_sec_n / FORCE_BIN_N).round() as i64,
+            (row.omega_pri_rad_s / OMEGA_BIN_RAD_S).round() as i64,
+        );
+        groups.entry(key).or_default().push(*row);
+    }
+    if groups.len() > MAX_OPERATING_POINTS {
+        return Err(ValidationError::new(
+            "operating_points",
+            format!("number {}, at most {MAX_OPERATING_POINTS} are accepted", groups.len()),
+        ));
+    }
+    let points: Vec<PointRows> = groups
+        .into_iter()
+        .map(|((r, f, w), rows)| PointRows {
+            ratio_geometric: f64::from_bits(r),
+            force_sec_n: f as f64 * FORCE_BIN_N,
+            omega_pri_rad_s: w as f64 * OMEGA_BIN_RAD_S,
+            rows,
+        })
+        .collect();
+    for p in &points {
+        if p.rows.len() < MIN_POINTS {
+            return Err(ValidationError::new(
+                p.field(),
+                format!("has {} samples, at least {MIN_POINTS} are needed for a traction curve", p.rows.len()),
+            ));
+        }
+    }
+    Ok(points)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn edit_distance_and_suggestion() {
+        assert_eq!(edit_distance("torque_sec_nm", "torque_sec_nm"), 0);
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
+        assert_eq!(closest("torque_sec_nm", &["torq_sec_nm", "comment"]), Some("torq_sec_nm"));
+        assert_eq!(closest("force_sec_n", &["comment"]), None);
+    }
+}

@@ -1,0 +1,205 @@
+//! Nonlinear least squares through the `levenberg-marquardt` crate (a MINPACK port) and the
+//! statistics of the solution: covariance `s² (JᵀJ)⁻¹`, standard errors, correlations, RMSE,
+//! R² and AICc.
+
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
+use nalgebra::{DMatrix, DVector, Dyn, Owned};
+
+use super::models::CurveModel;
+
+/// Why a fit gave no usable estimate.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FitError {
+    #[error("{points} points cannot determine {params} parameters")]
+    TooFewPoints { points: usize, params: usize },
+    #[error("the minimiser stopped without converging ({reason})")]
+    NotConverged { reason: String },
+    #[error("the parameters are not identifiable from these data (JᵀJ is singular)")]
+    Singular,
+}
+
+/// The least-squares problem of one curve: residuals `f(x_i; p) - y_i`, Jacobian `df/dp`.
+struct Problem<'a, M> {
+    model: &'a M,
+    x: &'a [f64],
+    y: &'a [f64],
+    p: DVector<f64>,
+}
+
+impl<M: CurveModel> LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_, M> {
+    type ResidualStorage = Owned<f64, Dyn>;
+    type JacobianStorage = Owned<f64, Dyn, Dyn>;
+    type ParameterStorage = Owned<f64, Dyn>;
+
+    fn set_params(&mut self, p: &DVector<f64>) {
+        self.p.copy_from(p);
+    }
+
+    fn params(&self) -> DVector<f64> {
+        self.p.clone()
+    }
+
+    fn residuals(&self) -> Option<DVector<f64>> {
+        let mut grad = vec![0.0; self.p.len()];
+        let p = self.p.as_slice();
+        let r = DVector::from_iterator(
+            self.x.len(),
+            self.x.iter().zip(self.y).map(|(&x, &y)| self.model.eval(x, p, &mut grad) - y),
+        );
+        r.iter().all(|v| v.is_finite()).then_some(r)
+    }
+
+    fn jacobian(&self) -> Option<DMatrix<f64>> {
+        let n = self.p.len();
+        let mut jac = DMatrix::zeros(self.x.len(), n);
+        let mut grad = vec![0.0; n];
+        for (i, &x) in self.x.iter().enumerate() {
+            self.model.eval(x, self.p.as_slice(), &mut grad);
+            for (j, &g) in grad.iter().enumerate() {
+                jac[(i, j)] = g;
+            }
+        }
+        jac.iter().all(|v| v.is_finite()).then_some(jac)
+    }
+}
+
+/// A converged least-squares estimate and its statistics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CurveFit {
+    pub names: Vec<&'static str>,
+    pub params: Vec<f64>,
+    /// `s² (JᵀJ)⁻¹` at the solution, `s² = RSS / (n - p)`.
+    pub covariance: DMatrix<f64>,
+    /// Observed minus fitted.
+    pub residuals: Vec<f64>,
+    /// Total sum of squares of `y` about its mean (for R²).
+    total_sum_of_squares: f64,
+}
+
+impl CurveFit {
+    pub fn residual_sum_of_squares(&self) -> f64 {
+        self.residuals.iter().map(|r| r * r).sum()
+    }
+
+    pub fn degrees_of_freedom(&self) -> usize {
+        self.residuals.len() - self.params.len()
+    }
+
+    pub fn stderr(&self, i: usize) -> f64 {
+        self.covariance[(i, i)].sqrt()
+    }
+
+    /// Parameter correlation matrix `cov_ij / (se_i se_j)`.
+    pub fn correlation(&self) -> Vec<Vec<f64>> {
+        let n = self.params.len();
+        (0..n)
+            .map(|i| (0..n).map(|j| self.covariance[(i, j)] / (self.stderr(i) * self.stderr(j))).collect())
+            .collect()
+    }
+
+    pub fn rmse(&self) -> f64 {
+        (self.residual_sum_of_squares() / self.residuals.len() as f64).sqrt()
+    }
+
+    pub fn r2(&self) -> f64 {
+        1.0 - self.residual_sum_of_squares() / self.total_sum_of_squares
+    }
+
+    /// Small-sample Akaike criterion for Gaussian errors, counting the noise variance as a
+    /// parameter: `n ln(RSS/n) + 2k + 2k(k+1)/(n-k-1)` with `k = p + 1`.
+    pub fn aicc(&self) -> f64 {
+        let n = self.residuals.len() as f64;
+        let k = self.params.len() as f64 + 1.0;
+        n * (self.residual_sum_of_squares() / n).ln() + 2.0 * k + 2.0 * k * (k + 1.0) / (n - k - 1.0)
+    }
+
+    /// Half-width of the two-sided 95 % confidence interval of parameter `i` (Student t).
+    pub fn half_width_95(&self, i: usize) -> f64 {
+        student_t_975(self.degrees_of_freedom()) * self.stderr(i)
+    }
+}
+
+/// Fits `model` to `(x, y)` from `start` with the MINPACK Levenberg–Marquardt defaults.
+pub fn fit_curve<M: CurveModel>(model: &M, x: &[f64], y: &[f64], start: &[f64]) -> Result<CurveFit, FitError> {
+    let n = start.len();
+    // One more point than parameters leaves a residual variance to scale the covariance by.
+    if x.len() <= n {
+        return Err(FitError::TooFewPoints { points: x.len(), params: n });
+    }
+    let problem = Problem { model, x, y, p: DVector::from_column_slice(start) };
+    let (problem, report) = LevenbergMarquardt::new().minimize(problem);
+    if !report.termination.was_successful() {
+        return Err(FitError::NotConverged { reason: format!("{:?}", report.termination) });
+    }
+    let residuals: Vec<f64> = problem.residuals().ok_or(FitError::Singular)?.iter().map(|r| -r).collect();
+    let jac = problem.jacobian().ok_or(FitError::Singular)?;
+    // (JᵀJ)⁻¹ = V Σ⁻² Vᵀ from the SVD of J, refusing near rank deficiency.
+    let svd = jac.svd(false, true);
+    let sigma_max = svd.singular_values.max();
+    if svd.singular_values.iter().any(|&s| !(s > 1e-10 * sigma_max)) {
+        return Err(FitError::Singular);
+    }
+    let v_t = svd.v_t.ok_or(FitError::Singular)?;
+    let inv_sigma2 = DMatrix::from_diagonal(&svd.singular_values.map(|s| 1.0 / (s * s)));
+    let rss: f64 = residuals.iter().map(|r| r * r).sum();
+    let s2 = rss / (x.len() - n) as f64;
+    let covariance = v_t.transpose() * inv_sigma2 * &v_t * s2;
+    let mean_y = y.iter().sum::<f64>() / y.len() as f64;
+    Ok(CurveFit {
+        names: model.param_names(),
+        params: problem.p.as_slice().to_vec(),
+        covariance,
+        residuals,
+        total_sum_of_squares: y.iter().map(|v| (v - mean_y).powi(2)).sum(),
+    })
+}
+
+/// 97.5 % quantile of Student's t with `dof` degrees of freedom (Cornish–Fisher expansion,
+/// Abramowitz & Stegun 26.7.5; better than 1e-4 relative for `dof >= 5`).
+pub fn student_t_975(dof: usize) -> f64 {
+    let z: f64 = 1.959_963_984_540_054;
+    let nu = dof as f64;
+    let z2 = z * z;
+    let g1 = (z2 + 1.0) * z / 4.0;
+    let g2 = ((5.0 * z2 + 16.0) * z2 + 3.0) * z / 96.0;
+    let g3 = (((3.0 * z2 + 19.0) * z2 + 17.0) * z2 - 15.0) * z / 384.0;
+    let g4 = ((((79.0 * z2 + 776.0) * z2 + 1482.0) * z2 - 1920.0) * z2 - 945.0) * z / 92160.0;
+    z + g1 / nu + g2 / nu.powi(2) + g3 / nu.powi(3) + g4 / nu.powi(4)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fit::models::Line;
+
+    #[test]
+    fn t_quantile_matches_tables() {
+        // Reference values: t_{0.975} for 5, 10, 30, 100 dof.
+        for (dof, t) in [(5, 2.570_582), (10, 2.228_139), (30, 2.042_272), (100, 1.983_972)] {
+            assert!((student_t_975(dof) / t - 1.0).abs() < 2e-4, "{dof}: {}", student_t_975(dof));
+        }
+    }
+
+    #[test]
+    fn straight_line_matches_the_closed_form() {
+        let x = [0.0, 1.0, 2.0, 3.0, 4.0];
+        let y = [1.1, 2.9, 5.2, 6.8, 9.1];
+        let fit = fit_curve(&Line, &x, &y, &[0.0, 0.0]).unwrap();
+        // Textbook: slope = Sxy/Sxx = 19.9/10, intercept = ybar - slope xbar.
+        assert!((fit.params[1] - 1.99).abs() < 1e-10);
+        assert!((fit.params[0] - (5.02 - 1.99 * 2.0)).abs() < 1e-10);
+        let s2 = fit.residual_sum_of_squares() / 3.0;
+        assert!((fit.stderr(1) - (s2 / 10.0).sqrt()).abs() < 1e-10);
+        assert_eq!(fit.degrees_of_freedom(), 3);
+        assert!(fit.r2() > 0.99);
+    }
+
+    #[test]
+    fn too_few_points_and_singular_problems_are_errors() {
+        assert_eq!(
+            fit_curve(&Line, &[1.0, 2.0], &[1.0, 2.0], &[0.0, 0.0]).unwrap_err(),
+            FitError::TooFewPoints { points: 2, params: 2 }
+        );
+        assert_eq!(fit_curve(&Line, &[1.0; 4], &[1.0, 2.0, 3.0, 4.0], &[0.0, 0.0]).unwrap_err(), FitError::Singular);
+    }
+}

@@ -1,0 +1,130 @@
+//! The traction-curve fitter (MODEL.md §7): bench measurements in, per-operating-point fits
+//! and the simulator's traction and loss tables out (the fit document of CONTRACT.md).
+//!
+//! Every input problem is a [`ValidationError`] naming the field, found before any nonlinear
+//! fit runs: columns and cells, then grouping, then each operating point's coverage.
+
+pub mod bench;
+pub mod input;
+pub mod lsq;
+pub mod models;
+pub mod point;
+pub mod tables;
+
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+pub use input::BenchRow;
+use input::Origin;
+pub use models::Family;
+use point::{BenchVariator, PreparedPoint};
+pub use point::{FamilyFit, OperatingPointFit};
+
+use crate::error::ValidationError;
+use crate::variator::loss::LossTableSpec;
+use crate::variator::traction::TractionTableSpec;
+
+/// Which traction family to fit: one by name, or `auto` (all, lowest AICc wins).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ModelChoice {
+    #[default]
+    Auto,
+    Tanh,
+    Exp,
+    Magic,
+}
+
+impl ModelChoice {
+    pub fn families(self) -> &'static [Family] {
+        match self {
+            ModelChoice::Auto => &Family::ALL,
+            ModelChoice::Tanh => &[Family::Tanh],
+            ModelChoice::Exp => &[Family::Exp],
+            ModelChoice::Magic => &[Family::Magic],
+        }
+    }
+}
+
+impl FromStr for ModelChoice {
+    type Err = ValidationError;
+
+    fn from_str(s: &str) -> Result<Self, ValidationError> {
+        match s {
+            "auto" => Ok(ModelChoice::Auto),
+            "tanh" => Ok(ModelChoice::Tanh),
+            "exp" => Ok(ModelChoice::Exp),
+            "magic" => Ok(ModelChoice::Magic),
+            other => Err(ValidationError::new("model", format!("must be one of auto, tanh, exp, magic, got `{other}`"))),
+        }
+    }
+}
+
+/// The JSON form of a fit request (CONTRACT.md `POST /api/v1/fits`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FitRequest {
+    pub measurements: Vec<BenchRow>,
+    #[serde(default)]
+    pub model: ModelChoice,
+}
+
+/// The fitted tables under the names of the fit document.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FitTables {
+    pub mu_eff: TractionTableSpec,
+    pub torque_loss_nm: LossTableSpec,
+}
+
+/// The partial `variator` parameter override carrying the fitted tables: a simulation
+/// request with `{"parameters": {"variator": <this>}}` runs on them.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct VariatorOverride {
+    pub traction: TractionTableSpec,
+    pub torque_loss: LossTableSpec,
+}
+
+/// The fit document (CONTRACT.md).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FitDocument {
+    pub operating_points: Vec<OperatingPointFit>,
+    pub tables: FitTables,
+    pub variator: VariatorOverride,
+}
+
+/// Fits bench CSV text.
+pub fn fit_csv(text: &str, model: ModelChoice) -> Result<FitDocument, ValidationError> {
+    let (rows, lines) = input::parse_csv(text)?;
+    document(fit_located(&rows, Origin::Csv(&lines), model)?)
+}
+
+/// Fits measurement rows (the JSON form; messages name `measurements[i].field`).
+pub fn fit_rows(rows: &[BenchRow], model: ModelChoice) -> Result<FitDocument, ValidationError> {
+    document(fit_operating_points(rows, model)?)
+}
+
+/// The per-operating-point fits alone, without tables (one operating point is enough).
+pub fn fit_operating_points(rows: &[BenchRow], model: ModelChoice) -> Result<Vec<OperatingPointFit>, ValidationError> {
+    fit_located(rows, Origin::Json, model)
+}
+
+fn fit_located(rows: &[BenchRow], origin: Origin, model: ModelChoice) -> Result<Vec<OperatingPointFit>, ValidationError> {
+    input::check_rows(rows, origin)?;
+    let bench = BenchVariator::default();
+    let prepared = input::group(rows)?
+        .into_iter()
+        .map(|p| PreparedPoint::new(p, &bench))
+        .collect::<Result<Vec<_>, _>>()?;
+    prepared.into_iter().map(|p| p.fit(model.families(), &bench)).collect()
+}
+
+fn document(operating_points: Vec<OperatingPointFit>) -> Result<FitDocument, ValidationError> {
+    let mu_eff = tables::traction_table(&operating_points)?;
+    let torque_loss_nm = tables::loss_table(&operating_points)?;
+    Ok(FitDocument {
+        variator: VariatorOverride { traction: mu_eff.clone(), torque_loss: torque_loss_nm.clone() },
+        tables: FitTables { mu_eff, torque_loss_nm },
+        operating_points,
+    })
+}

@@ -1,0 +1,318 @@
+//! One operating point through MODEL.md §7 steps 1–4: Eq. 9 regression, `mu_eff` by Eq. 12,
+//! the coverage check, the joint `(r_w0, traction model)` fits and the efficiency optimum.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use super::input::PointRows;
+use super::lsq::{fit_curve, CurveFit};
+use super::models::{Family, Line, NoSlipJoint};
+use crate::error::ValidationError;
+use crate::params::VariatorParams;
+use crate::variator::geometry::BeltGeometry;
+use crate::variator::traction::{mu_eff_from_torque, torque_sec_nm};
+
+/// Fewest samples in micro-slip (`|mu| <= 0.5 mu_top`): they pin `r_w0` and the slope.
+pub const MIN_MICRO_SLIP: usize = 4;
+/// Fewest samples in saturation (slip at least 1.5 × where `mu` first reaches 90 % of its
+/// top): they pin `mu_max`. A sweep that ends while the curve still rises has none.
+pub const MIN_SATURATION: usize = 4;
+const MICRO_FRACTION: f64 = 0.5;
+const KNEE_FRACTION: f64 = 0.9;
+const SATURATION_SLIP_FACTOR: f64 = 1.5;
+
+/// The bench variator's geometry: the default belt and sheave angle (MODEL.md §4).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct BenchVariator {
+    pub geometry: BeltGeometry,
+    pub cos_beta: f64,
+}
+
+impl Default for BenchVariator {
+    fn default() -> Self {
+        let v = VariatorParams::default();
+        Self {
+            geometry: BeltGeometry { center_distance_m: v.center_distance_m, belt_length_m: v.belt_length_m },
+            cos_beta: v.sheave_half_angle_rad.cos(),
+        }
+    }
+}
+
+/// A parameter estimate with its standard error and 95 % confidence interval (Student t).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ParamEstimate {
+    pub value: f64,
+    pub stderr: f64,
+    pub ci95: [f64; 2],
+}
+
+impl ParamEstimate {
+    fn of(fit: &CurveFit, i: usize) -> Self {
+        let (value, half) = (fit.params[i], fit.half_width_95(i));
+        Self { value, stderr: fit.stderr(i), ci95: [value - half, value + half] }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Correlation {
+    pub names: Vec<&'static str>,
+    pub matrix: Vec<Vec<f64>>,
+}
+
+/// One traction family fitted jointly with the no-slip ratio.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FamilyFit {
+    pub model: Family,
+    pub params: BTreeMap<&'static str, ParamEstimate>,
+    /// `r_w0`, the speed ratio at zero torque (Eq. 11).
+    pub r_speed_no_slip: f64,
+    pub r_speed_no_slip_stderr: f64,
+    pub mu_max: f64,
+    /// Slip where `mu` reaches 95 % of `mu_max`.
+    pub slip_saturation: f64,
+    /// Slip of the highest `eta_var+` on the fitted curve, within the measured slip range.
+    pub slip_eta_max: f64,
+    pub eta_max: f64,
+    pub rmse: f64,
+    pub r2: f64,
+    pub aicc: f64,
+    pub correlation: Correlation,
+    /// Observed minus fitted `mu_eff`, in sample order.
+    pub residuals: Vec<f64>,
+    /// The family's parameters in model order.
+    #[serde(skip)]
+    theta: Vec<f64>,
+}
+
+impl FamilyFit {
+    /// The fitted curve `mu_eff(s)`.
+    pub fn mu_eff(&self, slip: f64) -> f64 {
+        self.model.value(slip, &self.theta)
+    }
+}
+
+/// A family the minimiser could not fit at this point (skipped by `auto`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FamilyFailure {
+    pub model: Family,
+    pub reason: String,
+}
+
+/// The measured curve in fitted coordinates, for plots.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Samples {
+    /// `1 - r_w/r_w0` with the chosen family's `r_w0`.
+    pub slip: Vec<f64>,
+    /// Eq. 12.
+    pub mu_eff: Vec<f64>,
+    /// `T_sec w_sec / (T_pri w_pri)`.
+    pub efficiency: Vec<f64>,
+}
+
+/// The fit of one operating point (CONTRACT.md fit document), the chosen family flattened in.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct OperatingPointFit {
+    pub ratio_geometric: f64,
+    pub force_sec_n: f64,
+    pub omega_pri_rad_s: f64,
+    pub n: usize,
+    /// Eq. 9 slope `r_T`.
+    pub r_torque: f64,
+    pub r_torque_stderr: f64,
+    /// Eq. 9 intercept `T_loss`.
+    pub torque_loss_nm: f64,
+    pub torque_loss_nm_stderr: f64,
+    #[serde(flatten)]
+    pub chosen: FamilyFit,
+    /// Every family fitted (all three for `auto`).
+    pub families: Vec<FamilyFit>,
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub failed: Vec<FamilyFailure>,
+    pub samples: Samples,
+}
+
+impl OperatingPointFit {
+    /// Largest measured slip.
+    pub fn slip_max(&self) -> f64 {
+        self.samples.slip.iter().cloned().fold(0.0, f64::max)
+    }
+}
+
+/// An operating point that passed validation, with its starting values.
+#[derive(Debug, Clone)]
+pub(crate) struct PreparedPoint {
+    key: PointRows,
+    radius_sec_m: f64,
+    force_sec_n: f64,
+    ratio_speed: Vec<f64>,
+    mu_eff: Vec<f64>,
+    mu_top: f64,
+    r_w0_start: f64,
+    slope_start_per_slip: f64,
+}
+
+impl PreparedPoint {
+    /// Eq. 12 per sample and the coverage check; refuses points the models cannot pin down.
+    pub fn new(key: PointRows, bench: &BenchVariator) -> Result<Self, ValidationError> {
+        let field = key.field();
+        let (radius_sec_m, _) = bench
+            .geometry
+            .radius_sec(key.ratio_geometric)
+            .map_err(|e| ValidationError::new(format!("{field}.ratio_geometric"), format!("is not reachable: {e}")))?;
+        let ratio_speed: Vec<f64> = key.rows.iter().map(|r| r.omega_sec_rad_s / r.omega_pri_rad_s).collect();
+        let mu_eff: Vec<f64> = key
+            .rows
+            .iter()
+            .map(|r| mu_eff_from_torque(r.torque_sec_nm, r.force_sec_n, radius_sec_m, bench.cos_beta))
+            .collect();
+        let force_sec_n = key.rows.iter().map(|r| r.force_sec_n).sum::<f64>() / key.rows.len() as f64;
+
+        let mut top: Vec<f64> = mu_eff.iter().map(|m| m.abs()).collect();
+        top.sort_by(|a, b| b.total_cmp(a));
+        let mu_top = top[1]; // median of the three largest: one outlier cannot set the scale
+        let micro: Vec<usize> = (0..mu_eff.len()).filter(|&i| mu_eff[i].abs() <= MICRO_FRACTION * mu_top).collect();
+        if micro.len() < MIN_MICRO_SLIP {
+            return Err(ValidationError::new(
+                field,
+                format!(
+                    "has {} samples in micro-slip (|mu_eff| <= {:.4}, half its top), at least {MIN_MICRO_SLIP} are needed \
+                     to find the no-slip ratio and the initial slope: extend the sweep towards zero slip",
+                    micro.len(),
+                    MICRO_FRACTION * mu_top
+                ),
+            ));
+        }
+        // Micro-slip is nearly linear: r_w = r_w0 - (r_w0/k) mu with k = dmu/ds.
+        let xs: Vec<f64> = micro.iter().map(|&i| mu_eff[i]).collect();
+        let ys: Vec<f64> = micro.iter().map(|&i| ratio_speed[i]).collect();
+        let line = fit_curve(&Line, &xs, &ys, &[ys[0], 0.0])
+            .map_err(|e| ValidationError::new(field.clone(), format!("micro-slip samples do not fix the no-slip ratio: {e}")))?;
+        let (r_w0_start, slope) = (line.params[0], -line.params[0] / line.params[1]);
+        if !(slope.is_finite() && slope > 0.0) {
+            return Err(ValidationError::new(
+                field,
+                "mu_eff does not grow with slip in micro-slip (is the secondary slower than the no-slip ratio, \
+                 and torque_sec_nm of the sign of the drive?)",
+            ));
+        }
+        let slip: Vec<f64> = ratio_speed.iter().map(|r| (1.0 - r / r_w0_start).abs()).collect();
+        let knee = (0..slip.len())
+            .filter(|&i| mu_eff[i].abs() >= KNEE_FRACTION * mu_top)
+            .map(|i| slip[i])
+            .fold(f64::INFINITY, f64::min);
+        let saturated = slip.iter().filter(|&&s| s >= SATURATION_SLIP_FACTOR * knee).count();
+        if saturated < MIN_SATURATION {
+            return Err(ValidationError::new(
+                field,
+                format!(
+                    "has {saturated} samples in saturation (slip >= {:.4}, 1.5 x where mu_eff first reaches 90 % of its top), \
+                     at least {MIN_SATURATION} are needed to find mu_max: the curve has not levelled off, extend the sweep \
+                     to larger slip",
+                    SATURATION_SLIP_FACTOR * knee
+                ),
+            ));
+        }
+        Ok(Self { key, radius_sec_m, force_sec_n, ratio_speed, mu_eff, mu_top, r_w0_start, slope_start_per_slip: slope })
+    }
+
+    /// Steps 1–4 of MODEL.md §7 with the given families; `auto` (several) picks the lowest AICc.
+    pub fn fit(self, families: &[Family], bench: &BenchVariator) -> Result<OperatingPointFit, ValidationError> {
+        let field = self.key.field();
+        let t_sec: Vec<f64> = self.key.rows.iter().map(|r| r.torque_sec_nm).collect();
+        let t_pri: Vec<f64> = self.key.rows.iter().map(|r| r.torque_pri_nm).collect();
+        let eq9 = fit_curve(&Line, &t_sec, &t_pri, &[0.0, self.key.ratio_geometric])
+            .map_err(|e| ValidationError::new(field.clone(), format!("Eq. 9 regression T_pri = r_T T_sec + T_loss failed: {e}")))?;
+        let (torque_loss_nm, r_torque) = (eq9.params[0], eq9.params[1]);
+
+        let mut fitted = Vec::new();
+        let mut failed = Vec::new();
+        for &family in families {
+            let mut start = vec![self.r_w0_start];
+            start.extend(family.start(self.mu_top, self.slope_start_per_slip));
+            match fit_curve(&NoSlipJoint(family), &self.ratio_speed, &self.mu_eff, &start) {
+                Ok(fit) => fitted.push(self.family_fit(family, &fit, r_torque, torque_loss_nm, bench)),
+                Err(e) => failed.push(FamilyFailure { model: family, reason: e.to_string() }),
+            }
+        }
+        let Some(chosen) = fitted.iter().min_by(|a, b| a.aicc.total_cmp(&b.aicc)).cloned() else {
+            let reasons: Vec<String> = failed.iter().map(|f| format!("{}: {}", f.model.name(), f.reason)).collect();
+            return Err(ValidationError::new(field, format!("cannot be fitted ({})", reasons.join("; "))));
+        };
+        let samples = Samples {
+            slip: self.ratio_speed.iter().map(|r| 1.0 - r / chosen.r_speed_no_slip).collect(),
+            mu_eff: self.mu_eff.clone(),
+            efficiency: self
+                .key
+                .rows
+                .iter()
+                .map(|r| r.torque_sec_nm * r.omega_sec_rad_s / (r.torque_pri_nm * r.omega_pri_rad_s))
+                .collect(),
+        };
+        Ok(OperatingPointFit {
+            ratio_geometric: self.key.ratio_geometric,
+            force_sec_n: self.key.force_sec_n,
+            omega_pri_rad_s: self.key.omega_pri_rad_s,
+            n: self.key.rows.len(),
+            r_torque,
+            r_torque_stderr: eq9.stderr(1),
+            torque_loss_nm,
+            torque_loss_nm_stderr: eq9.stderr(0),
+            chosen,
+            families: fitted,
+            failed,
+            samples,
+        })
+    }
+
+    fn family_fit(&self, family: Family, fit: &CurveFit, r_torque: f64, torque_loss_nm: f64, bench: &BenchVariator) -> FamilyFit {
+        let theta = &fit.params[1..];
+        let (mu_max, slip_saturation) = family.plateau(theta);
+        let r_w0 = fit.params[0];
+        let slips = self.ratio_speed.iter().map(|r| 1.0 - r / r_w0);
+        let (s_lo, s_hi) = slips.fold((f64::INFINITY, 0.0f64), |(lo, hi), s| (lo.min(s.max(1e-6)), hi.max(s)));
+        let eta = |s: f64| {
+            let t_sec = torque_sec_nm(self.force_sec_n, family.value(s, theta), self.radius_sec_m, bench.cos_beta);
+            efficiency(s, r_w0, r_torque, t_sec, torque_loss_nm)
+        };
+        let (slip_eta_max, eta_max) = maximise_log(eta, s_lo, s_hi.max(s_lo));
+        FamilyFit {
+            model: family,
+            params: (1..fit.params.len()).map(|i| (fit.names[i], ParamEstimate::of(fit, i))).collect(),
+            r_speed_no_slip: r_w0,
+            r_speed_no_slip_stderr: fit.stderr(0),
+            mu_max,
+            slip_saturation,
+            slip_eta_max,
+            eta_max,
+            rmse: fit.rmse(),
+            r2: fit.r2(),
+            aicc: fit.aicc(),
+            correlation: Correlation { names: fit.names.clone(), matrix: fit.correlation() },
+            residuals: fit.residuals.clone(),
+            theta: theta.to_vec(),
+        }
+    }
+}
+
+/// `eta_var+ = T_sec w_sec / (T_pri w_pri)` (MODEL.md §4) with Eq. 9 for `T_pri` and Eq. 11
+/// for `w_sec = (1 - s) r_w0 w_pri`: `(1 - s) r_w0 T_sec / (r_T T_sec + T_loss)`.
+pub fn efficiency(slip: f64, r_w0: f64, r_torque: f64, torque_sec_nm: f64, torque_loss_nm: f64) -> f64 {
+    (1.0 - slip) * r_w0 * torque_sec_nm / (r_torque * torque_sec_nm + torque_loss_nm)
+}
+
+/// Maximum of a unimodal `f` on `[lo, hi]`: a log-spaced scan, then golden-section search in
+/// the bracket around the best scan point.
+fn maximise_log(f: impl Fn(f64) -> f64, lo: f64, hi: f64) -> (f64, f64) {
+    const N: usize = 64;
+    let at = |k: usize| lo * (hi / lo).powf(k as f64 / N as f64);
+    let best = (0..=N).max_by(|&a, &b| f(at(a)).total_cmp(&f(at(b)))).unwrap_or(0);
+    let (mut a, mut b) = (at(best.saturating_sub(1)), at((best + 1).min(N)));
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    for _ in 0..60 {
+        let (c, d) = (b - g * (b - a), a + g * (b - a));
+        if f(c) > f(d) { b = d } else { a = c }
+    }
+    let s = 0.5 * (a + b);
+    (s, f(s))
+}

@@ -1,0 +1,432 @@
+//! Hybrid integration: an adaptive explicit Runge–Kutta method (from the
+//! `differential-equations` crate, chosen by measurement, see BENCHMARKS.md) between events,
+//! with the crate's Brent–Dekker event location on dense output for mode changes, restarts
+//! at every setpoint breakpoint, and output on a uniform grid by dense interpolation.
+//!
+//! The run can be advanced incrementally (`advance_to`), with setpoints changed in between
+//! (`set`), which is what the live WebSocket mode drives.
+
+use differential_equations::ode::OrdinaryNumericalMethod;
+use differential_equations::prelude::*;
+use differential_equations::solout::EventSolout;
+use rand::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::Serialize;
+
+use super::dynamics::{Mode, Motion, Point, RatioStop, State, R_G, W_IN, W_OUT};
+use super::signals::Signals;
+use crate::error::SimulationError;
+use crate::model::Model;
+pub use crate::params::Method;
+use crate::scenario::{Channel, Schedule, Setpoints};
+
+/// Band-limited slip-sensor noise: independent normal values `interval` apart, linearly
+/// interpolated, so the right-hand side stays continuous and the run reproducible by seed.
+#[derive(Debug, Clone)]
+struct Noise {
+    interval_s: f64,
+    values: Vec<f64>,
+}
+
+impl Noise {
+    fn new(std: f64, interval_s: f64, seed: u64, t_end_s: f64) -> Self {
+        if std == 0.0 {
+            return Self { interval_s, values: Vec::new() };
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let n = (t_end_s / interval_s).ceil() as usize + 2;
+        let values = (0..n).map(|_| std * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, &mut rng)).collect();
+        Self { interval_s, values }
+    }
+
+    #[inline]
+    fn at(&self, t: f64) -> f64 {
+        if self.values.is_empty() {
+            return 0.0;
+        }
+        let u = (t / self.interval_s).max(0.0);
+        let k = (u as usize).min(self.values.len() - 2);
+        let f = (u - k as f64).min(1.0);
+        self.values[k] + f * (self.values[k + 1] - self.values[k])
+    }
+}
+
+/// A mode change found during the run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ModeEvent {
+    pub time_s: f64,
+    pub event: &'static str,
+}
+
+/// Integration statistics.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Stats {
+    pub steps: usize,
+    pub rejected_steps: usize,
+    pub rhs_evaluations: usize,
+    pub restarts: usize,
+}
+
+/// The system as the ODE crate sees it during one segment (fixed mode).
+struct Segment<'a> {
+    model: &'a Model,
+    schedule: &'a Schedule,
+    noise: &'a Noise,
+    mode: Mode,
+    /// Start of the segment: the setpoint changes up to here are in force.
+    t0: f64,
+}
+
+impl Segment<'_> {
+    #[inline]
+    fn point(&self, t: f64, y: &State) -> Point {
+        self.model.point(y, &self.schedule.at_since(t, self.t0), self.mode, self.noise.at(t))
+    }
+
+    /// Guards of the current mode, each positive while the mode holds.
+    fn guards(&self, p: &Point) -> [f64; 3] {
+        let motion = match self.mode.motion {
+            Motion::Held => -p.event_unhold,
+            // A fresh departure starts at exactly 0; `+ 0.0` keeps that from reading as -0.
+            Motion::Moving(dir) => dir as f64 * p.output_speed_rad_s + 0.0,
+        };
+        let (lo, hi) = match self.mode.ratio {
+            RatioStop::Free => (p.ratio_geometric - self.model.ratio_min, self.model.ratio_max - p.ratio_geometric),
+            // The ratio leaves a stop once the forces shift it away at a real rate: with
+            // the thrust into the stop dropped, the forces settle on equilibrium and the
+            // free rate creeps to zero, and a zero threshold would chatter on it.
+            RatioStop::AtMin => (RATIO_RATE_LEAVE_STOP_PER_S - p.ratio_rate_free_per_s, f64::INFINITY),
+            RatioStop::AtMax => (f64::INFINITY, RATIO_RATE_LEAVE_STOP_PER_S + p.ratio_rate_free_per_s),
+        };
+        [motion, lo, hi]
+    }
+}
+
+impl ODE<f64, State> for Segment<'_> {
+    fn diff(&self, t: f64, y: &State, dydt: &mut State) {
+        *dydt = self.point(t, y).derivative;
+    }
+}
+
+impl Event<f64, State> for Segment<'_> {
+    fn config(&self) -> EventConfig {
+        EventConfig::new(CrossingDirection::Negative, Some(1))
+    }
+
+    /// The earliest guard to reach zero ends the mode: their minimum is continuous.
+    fn event(&self, t: f64, y: &State) -> f64 {
+        let g = self.guards(&self.point(t, y));
+        g[0].min(g[1]).min(g[2])
+    }
+}
+
+/// Shift rate away from a ratio stop at which the ratio leaves it (1/s).
+const RATIO_RATE_LEAVE_STOP_PER_S: f64 = 1e-3;
+
+/// Caps that bound the work of one run.
+pub const MAX_SAMPLES: usize = 200_001;
+pub const MAX_DURATION_S: f64 = 600.0;
+const MAX_EVENTS: usize = 10_000;
+const MAX_STEPS_PER_SEGMENT: usize = 1_000_000;
+
+/// An incremental simulation run.
+pub struct Simulation {
+    model: Model,
+    schedule: Schedule,
+    noise: Noise,
+    method: Method,
+    t: f64,
+    x: State,
+    x0: State,
+    mode: Mode,
+    dt: f64,
+    n_samples: usize,
+    signals: Signals,
+    stats: Stats,
+    events: Vec<ModeEvent>,
+}
+
+impl Simulation {
+    /// Start a run at rest in equilibrium with the t = 0 setpoints. The sample interval
+    /// and schedule are assumed validated against [`MAX_SAMPLES`] by the caller.
+    pub fn new(model: Model, schedule: Schedule, sample_interval_s: f64, method: Method) -> Self {
+        let sensor = &model.params.sensor;
+        let noise = Noise::new(sensor.slip_noise_std, sensor.slip_noise_interval_s, sensor.seed, schedule.t_end_s);
+        let (x, mode) = model.initial_state(&schedule.at(0.0));
+        let n_samples = (schedule.t_end_s / sample_interval_s + 1e-9).floor() as usize + 1;
+        let mut sim = Self {
+            model,
+            schedule,
+            noise,
+            method,
+            t: 0.0,
+            x,
+            x0: x,
+            mode,
+            dt: sample_interval_s,
+            n_samples,
+            signals: Signals::with_capacity(n_samples),
+            stats: Stats::default(),
+            events: Vec::new(),
+        };
+        sim.emit_sample(0.0, &x, 0.0);
+        sim
+    }
+
+    pub fn time_s(&self) -> f64 {
+        self.t
+    }
+
+    pub fn t_end_s(&self) -> f64 {
+        self.schedule.t_end_s
+    }
+
+    pub fn is_done(&self) -> bool {
+        self.signals.len() >= self.n_samples
+    }
+
+    pub fn signals(&self) -> &Signals {
+        &self.signals
+    }
+
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    pub fn stats(&self) -> &Stats {
+        &self.stats
+    }
+
+    pub fn events(&self) -> &[ModeEvent] {
+        &self.events
+    }
+
+    pub fn sample_interval_s(&self) -> f64 {
+        self.dt
+    }
+
+    pub fn initial_state(&self) -> &State {
+        &self.x0
+    }
+
+    pub fn state(&self) -> &State {
+        &self.x
+    }
+
+    /// Time of the next output sample not yet emitted.
+    pub fn next_sample_time_s(&self) -> f64 {
+        self.signals.len() as f64 * self.dt
+    }
+
+    /// Change a setpoint from the next output sample on (live mode).
+    pub fn set(&mut self, channel: Channel, value: f64) -> Result<f64, crate::error::ValidationError> {
+        let t = self.next_sample_time_s().max(self.t);
+        self.schedule.set(t, channel, value)?;
+        Ok(t)
+    }
+
+    /// Setpoints in force at `t`.
+    pub fn setpoints_at(&self, t: f64) -> Setpoints {
+        self.schedule.at(t)
+    }
+
+    /// Integrate up to `t_target` (clamped to the end of the run), emitting every output
+    /// sample on the way.
+    pub fn advance_to(&mut self, t_target: f64) -> Result<(), SimulationError> {
+        let t_target = t_target.min(self.schedule.t_end_s);
+        while self.t < t_target && !self.is_done() {
+            let seg_end = self.schedule.next_breakpoint_after(self.t).min(t_target);
+            self.integrate_segment(seg_end)?;
+        }
+        if t_target >= self.schedule.t_end_s {
+            // The grid's last sample may sit a rounding error past the final step.
+            while !self.is_done() {
+                let (t, x) = (self.next_sample_time_s(), self.x);
+                self.emit_sample(t, &x, self.t);
+            }
+        }
+        Ok(())
+    }
+
+    /// Record the sample at `t` of the segment that started at `t0`.
+    fn emit_sample(&mut self, t: f64, y: &State, t0: f64) {
+        let p = self.model.point(y, &self.schedule.at_since(t, t0), self.mode, self.noise.at(t));
+        self.signals.push(t, &p);
+    }
+
+    fn segment(&self) -> Segment<'_> {
+        Segment { model: &self.model, schedule: &self.schedule, noise: &self.noise, mode: self.mode, t0: self.t }
+    }
+
+    fn fail(&self, time_s: f64, reason: impl Into<String>) -> SimulationError {
+        SimulationError::Numerical { time_s, reason: reason.into() }
+    }
+
+    /// One segment with fixed setpoint structure, ending at `t_end` or at an event.
+    fn integrate_segment(&mut self, t_end: f64) -> Result<(), SimulationError> {
+        match self.method {
+            Method::Dopri5 => self.integrate_with(ExplicitRungeKutta::dopri5(), t_end),
+            Method::Dop853 => self.integrate_with(ExplicitRungeKutta::dop853(), t_end),
+            Method::Rkf45 => self.integrate_with(ExplicitRungeKutta::rkf45(), t_end),
+        }
+    }
+
+    fn integrate_with<S>(&mut self, solver: S, t_end: f64) -> Result<(), SimulationError>
+    where
+        S: OrdinaryNumericalMethod<f64, State> + Interpolation<f64, State> + Tolerances,
+    {
+        // A setpoint change at the segment start may end the mode at once (brake released
+        // against a drive torque): switch before integrating, as the crossing has no width.
+        let t0 = self.t;
+        if self.segment().guards(&self.segment().point(t0, &self.x)).iter().any(|&g| g < 0.0) {
+            return self.apply_event(t0, self.x);
+        }
+        // Field by field, so the statistics stay writable while the segment borrows.
+        let seg = Segment { model: &self.model, schedule: &self.schedule, noise: &self.noise, mode: self.mode, t0 };
+        let tol = &self.model.params.solver;
+        let mut solver = solver.with_tolerances(tol.rtol, tol.atol, MAX_STEPS_PER_SEGMENT);
+        let evals = solver.init(&seg, t0, t_end, &self.x).map_err(|e| self.fail(t0, format!("{e:?}")))?;
+        self.stats.rhs_evaluations += evals.function;
+        self.stats.restarts += 1;
+        let mut watcher = EventSolout::new(&seg, t0, t_end);
+        let mut events_found: Solution<f64, State> = Solution::new();
+        let (y, yp) = (*solver.y(), *solver.y_prev());
+        let _ = watcher.solout(solver.t(), solver.t_prev(), &y, &yp, &mut solver, &mut events_found);
+        let mut pending: Vec<(f64, State)> = Vec::new();
+        let eps = 1e-12 * t_end.abs().max(1.0);
+        let mut event = None;
+        while t_end - solver.t() > eps {
+            if solver.t() + solver.h() > t_end {
+                solver.set_h(t_end - solver.t());
+            }
+            let t_before = solver.t();
+            let evals = solver.step(&seg).map_err(|e| self.fail(t_before, format!("{e:?}")))?;
+            self.stats.rhs_evaluations += evals.function;
+            if let Status::RejectedStep = solver.status() {
+                self.stats.rejected_steps += 1;
+                continue;
+            }
+            self.stats.steps += 1;
+            let (t, t_prev) = (solver.t(), solver.t_prev());
+            let (y, yp) = (*solver.y(), *solver.y_prev());
+            check_state(&self.model, t, &y).map_err(|r| self.fail(t, r))?;
+            let flag = watcher.solout(t, t_prev, &y, &yp, &mut solver, &mut events_found);
+            let t_stop = match flag {
+                ControlFlag::Terminate => {
+                    let (te, ye) = (*events_found.t.last().unwrap_or(&t), *events_found.y.last().unwrap_or(&y));
+                    event = Some((te, ye));
+                    te
+                }
+                _ => t,
+            };
+            // Samples inside this step (up to the event, if any), by dense output.
+            let mut k = self.signals.len() + pending.len();
+            while k < self.n_samples {
+                let tk = k as f64 * self.dt;
+                if tk > t_stop + 1e-9 * self.dt {
+                    break;
+                }
+                let yk = solver.interpolate(tk.min(t_stop)).map_err(|e| self.fail(tk, format!("{e:?}")))?;
+                pending.push((tk, yk));
+                k += 1;
+            }
+            if event.is_some() {
+                break;
+            }
+        }
+        for (tk, yk) in pending {
+            self.emit_sample(tk, &yk, t0);
+        }
+        match event {
+            Some((te, ye)) => self.apply_event(te, ye),
+            None => {
+                self.t = t_end;
+                self.x = *solver.y();
+                Ok(())
+            }
+        }
+    }
+
+    /// Switch the mode at an event and restart there with the state put exactly on the
+    /// constraint it meets.
+    fn apply_event(&mut self, te: f64, mut y: State) -> Result<(), SimulationError> {
+        if self.events.len() >= MAX_EVENTS {
+            return Err(self.fail(te, "too many mode changes (chattering between modes)"));
+        }
+        let seg = self.segment();
+        let g = seg.guards(&seg.point(te, &y));
+        let which = (0..3).min_by(|&a, &b| g[a].total_cmp(&g[b])).unwrap_or(0);
+        let mut mode = self.mode;
+        let name = match (which, self.mode.ratio) {
+            (0, _) => match self.mode.motion {
+                Motion::Held => {
+                    mode.motion = Motion::Moving(self.departure_direction(te, &y));
+                    "standstill released"
+                }
+                Motion::Moving(_) => {
+                    y[W_OUT] = 0.0;
+                    let held = Mode { motion: Motion::Held, ..self.mode };
+                    let p = self.model.point(&y, &self.schedule.at_since(te, self.t), held, self.noise.at(te));
+                    if p.event_unhold <= 0.0 {
+                        mode.motion = Motion::Held;
+                        "standstill"
+                    } else {
+                        mode.motion = Motion::Moving(self.departure_direction(te, &y));
+                        "direction reversed"
+                    }
+                }
+            },
+            (1, RatioStop::Free) => {
+                y[R_G] = self.model.ratio_min;
+                mode.ratio = RatioStop::AtMin;
+                "ratio at low limit"
+            }
+            (2, RatioStop::Free) => {
+                y[R_G] = self.model.ratio_max;
+                mode.ratio = RatioStop::AtMax;
+                "ratio at high limit"
+            }
+            _ => {
+                mode.ratio = RatioStop::Free;
+                "ratio leaves limit"
+            }
+        };
+        self.events.push(ModeEvent { time_s: te, event: name });
+        self.mode = mode;
+        self.t = te;
+        self.x = y;
+        Ok(())
+    }
+
+    /// Direction the net torque on a standing vehicle pushes it.
+    fn departure_direction(&self, t: f64, y: &State) -> i8 {
+        let held = Mode { motion: Motion::Held, ..self.mode };
+        let p = self.model.point(y, &self.schedule.at_since(t, self.t), held, self.noise.at(t));
+        if p.torque_out_nm - self.model.vehicle.torque_grade_nm() >= 0.0 { 1 } else { -1 }
+    }
+}
+
+/// States must stay physical; a run that leaves the range fails instead of emitting NaN.
+fn check_state(model: &Model, t: f64, y: &State) -> Result<(), String> {
+    if let Some(i) = y.iter().position(|v| !v.is_finite()) {
+        return Err(format!("state {i} is not finite at t = {t}"));
+    }
+    let w_min = 0.25 * model.params.engine.idle_speed_rad_s;
+    if y[W_IN] < w_min {
+        return Err(format!("engine stalled: speed {:.1} rad/s below {:.1} rad/s", y[W_IN], w_min));
+    }
+    Ok(())
+}
+
+/// Tolerance and step-limit setters shared by the explicit methods offered.
+pub trait Tolerances: Sized {
+    fn with_tolerances(self, rtol: f64, atol: f64, max_steps: usize) -> Self;
+}
+
+impl<E, F, const O: usize, const S: usize, const I: usize> Tolerances
+    for differential_equations::methods::ExplicitRungeKutta<E, F, f64, State, O, S, I>
+{
+    fn with_tolerances(self, rtol: f64, atol: f64, max_steps: usize) -> Self {
+        self.rtol(rtol).atol(atol).max_steps(max_steps)
+    }
+}
