@@ -1,0 +1,99 @@
+//! Truth recovery on the synthetic bench data (issue 3): Eq. 9, the no-slip ratio, the loss
+//! and the traction plateau against the truth the data were generated from, the coverage of
+//! the reported 95 % intervals, and the assembled tables.
+
+use gncvt::fit::{bench, fit_csv, fit_operating_points, FitDocument, ModelChoice};
+use gncvt::variator::loss::{LossMap, LossTruth};
+use gncvt::variator::traction::{TractionMap, TractionTruth};
+
+fn assert_recovers_truth(doc: &FitDocument) {
+    assert_eq!(doc.operating_points.len(), 27);
+    for p in &doc.operating_points {
+        let r = p.ratio_geometric;
+        let at = format!("r_G={r} F={} w={}", p.force_sec_n, p.omega_pri_rad_s);
+        assert!((p.r_torque / r - 1.0).abs() < 0.01, "{at}: r_T = {}", p.r_torque);
+        assert!((p.chosen.r_speed_no_slip / r - 1.0).abs() < 0.001, "{at}: r_w0 = {}", p.chosen.r_speed_no_slip);
+        let loss = LossTruth::torque_loss_nm(r, p.force_sec_n);
+        assert!(
+            (p.torque_loss_nm - loss).abs() < 4.0 * p.torque_loss_nm_stderr,
+            "{at}: T_loss = {} ± {} vs {loss}",
+            p.torque_loss_nm,
+            p.torque_loss_nm_stderr
+        );
+        let mu_max = TractionTruth::mu_max(r);
+        assert!((p.chosen.mu_max / mu_max - 1.0).abs() < 0.015, "{at}: mu_max = {}", p.chosen.mu_max);
+        let s_sat = TractionTruth::slip_saturation(r);
+        assert!((p.chosen.slip_saturation / s_sat - 1.0).abs() < 0.05, "{at}: s_sat = {}", p.chosen.slip_saturation);
+        assert!(p.chosen.r2 > 0.999, "{at}: R² = {}", p.chosen.r2);
+        // Every family is reported under auto, each with its own statistics.
+        assert_eq!(p.families.len(), 3, "{at}: {:?}", p.failed);
+    }
+}
+
+#[test]
+fn default_dataset_recovers_the_truth() {
+    let doc = fit_csv(&bench::dataset_csv(bench::DEFAULT_SEED), ModelChoice::Auto).unwrap();
+    assert_recovers_truth(&doc);
+    // The data are tanh; AICc should see that at every point.
+    assert!(doc.operating_points.iter().all(|p| p.chosen.model == gncvt::fit::Family::Tanh));
+    // MODEL.md §4: best efficiency at about 2.5 % slip in Low, 1–1.5 % in Medium and OD.
+    for p in &doc.operating_points {
+        let expected = if p.ratio_geometric < 0.5 { 0.025 } else { 0.0095 };
+        assert!((p.chosen.slip_eta_max - expected).abs() < 0.003, "{}: {}", p.ratio_geometric, p.chosen.slip_eta_max);
+        assert!(p.chosen.eta_max > 0.8 && p.chosen.eta_max < 1.0);
+    }
+}
+
+#[test]
+fn fresh_seeds_recover_the_truth() {
+    for seed in [1, 2, 3] {
+        assert_recovers_truth(&fit_csv(&bench::dataset_csv(seed), ModelChoice::Auto).unwrap());
+    }
+}
+
+/// Monte Carlo over noise draws at one operating point per family parameter of interest:
+/// the reported 95 % intervals must hold the truth in 90–98 % of 200 draws.
+#[test]
+fn ninety_five_percent_intervals_cover_the_truth() {
+    const DRAWS: u64 = 200;
+    let (r, f, w) = (1.0, 8_000.0, 225.0);
+    let (mut mu_hits, mut rw0_hits, mut s0_hits) = (0, 0, 0);
+    for seed in 0..DRAWS {
+        let rows = bench::operating_point_rows(r, f, w, 1_000 + seed);
+        let p = &fit_operating_points(&rows, ModelChoice::Tanh).unwrap()[0].chosen;
+        let inside = |ci: [f64; 2], truth: f64| usize::from(ci[0] <= truth && truth <= ci[1]);
+        mu_hits += inside(p.params["mu_max"].ci95, TractionTruth::mu_max(r));
+        s0_hits += inside(p.params["s0"].ci95, TractionTruth::slip_scale(r));
+        let se = p.r_speed_no_slip_stderr * gncvt::fit::lsq::student_t_975(rows.len() - 3);
+        rw0_hits += usize::from((p.r_speed_no_slip - r).abs() <= se);
+    }
+    for (name, hits) in [("mu_max", mu_hits), ("s0", s0_hits), ("r_w0", rw0_hits)] {
+        let coverage = hits as f64 / DRAWS as f64;
+        println!("{name}: {coverage}");
+        assert!((0.90..=0.98).contains(&coverage), "{name}: coverage {coverage}");
+    }
+}
+
+#[test]
+fn tables_follow_the_truth_and_run_in_the_simulator_maps() {
+    let doc = fit_csv(&bench::dataset_csv(bench::DEFAULT_SEED), ModelChoice::Auto).unwrap();
+    let traction = TractionMap::new(&doc.variator.traction).unwrap();
+    let loss = LossMap::new(&doc.variator.torque_loss).unwrap();
+    assert_eq!(doc.tables.mu_eff, doc.variator.traction);
+    for &r in &bench::RATIOS {
+        for s in [0.001f64, 0.004, 0.01, 0.02, 0.035, 0.06, 0.15] {
+            let truth = TractionTruth::mu_eff(r, s.min(0.06));
+            let m = traction.mu_eff(r, s);
+            assert!((m / truth - 1.0).abs() < 0.02, "r={r} s={s}: {m} vs {truth}");
+            assert_eq!(traction.mu_eff(r, -s), -m);
+        }
+        for f in [0.0, 5_000.0, 12_000.0, 45_000.0] {
+            let truth = LossTruth::torque_loss_nm(r, f);
+            // The straight line through three forces extrapolates to 0 and 45 kN.
+            let got = loss.torque_loss_nm(r, f);
+            assert!((got - truth).abs() < 0.3 + 0.05 * truth, "r={r} F={f}: {got} vs {truth}");
+        }
+    }
+    let row = &doc.variator.traction.mu_eff[0];
+    assert!(row.windows(2).all(|w| w[1] >= w[0]), "monotone");
+}
