@@ -51,7 +51,7 @@ fn fresh_seeds_recover_the_truth() {
     }
 }
 
-/// Monte Carlo over noise draws at one operating point per family parameter of interest:
+/// Monte Carlo over 200 noise draws of one operating point (Medium, 8 kN, 225 rad/s):
 /// the reported 95 % intervals must hold the truth in 90–98 % of 200 draws.
 #[test]
 fn ninety_five_percent_intervals_cover_the_truth() {
@@ -64,8 +64,8 @@ fn ninety_five_percent_intervals_cover_the_truth() {
         let inside = |ci: [f64; 2], truth: f64| usize::from(ci[0] <= truth && truth <= ci[1]);
         mu_hits += inside(p.params["mu_max"].ci95, TractionTruth::mu_max(r));
         s0_hits += inside(p.params["s0"].ci95, TractionTruth::slip_scale(r));
-        let se = p.r_speed_no_slip_stderr * gncvt::fit::lsq::student_t_975(rows.len() - 3);
-        rw0_hits += usize::from((p.r_speed_no_slip - r).abs() <= se);
+        let half = p.r_speed_no_slip_stderr * gncvt::fit::lsq::student_t_975(rows.len() - 3);
+        rw0_hits += usize::from((p.r_speed_no_slip - r).abs() <= half);
     }
     for (name, hits) in [("mu_max", mu_hits), ("s0", s0_hits), ("r_w0", rw0_hits)] {
         let coverage = hits as f64 / DRAWS as f64;
@@ -96,4 +96,27 @@ fn tables_follow_the_truth_and_run_in_the_simulator_maps() {
     }
     let row = &doc.variator.traction.mu_eff[0];
     assert!(row.windows(2).all(|w| w[1] >= w[0]), "monotone");
+}
+
+#[test]
+fn document_has_the_contract_fields_and_its_variator_is_a_parameter_override() {
+    let doc = fit_csv(&bench::dataset_csv(bench::DEFAULT_SEED), ModelChoice::Auto).unwrap();
+    let json = serde_json::to_value(&doc).unwrap();
+    let op = &json["operating_points"][0];
+    for key in [
+        "ratio_geometric", "force_sec_n", "omega_pri_rad_s", "n", "r_torque", "torque_loss_nm", "r_speed_no_slip",
+        "model", "params", "mu_max", "slip_saturation", "slip_eta_max", "eta_max", "rmse", "r2",
+    ] {
+        assert!(op.get(key).is_some(), "operating point lacks {key}");
+    }
+    assert_eq!(op["model"], "tanh");
+    assert!(op["params"]["mu_max"]["value"].is_f64() && op["params"]["s0"]["stderr"].is_f64());
+    assert_eq!(op["residuals"].as_array().unwrap().len(), op["n"].as_u64().unwrap() as usize);
+    assert_eq!(op["families"].as_array().unwrap().len(), 3);
+    assert_eq!(op["correlation"]["matrix"][1][1], 1.0);
+    assert!(json["tables"]["mu_eff"].is_object() && json["tables"]["torque_loss_nm"].is_object());
+    let params: gncvt::params::Parameters =
+        serde_json::from_value(serde_json::json!({"variator": json["variator"]})).unwrap();
+    assert_eq!(params.variator.traction, doc.variator.traction);
+    assert_eq!(params.variator.sheave_half_angle_rad, gncvt::params::VariatorParams::default().sheave_half_angle_rad);
 }

@@ -22,11 +22,12 @@ const MICRO_FRACTION: f64 = 0.5;
 const KNEE_FRACTION: f64 = 0.9;
 const SATURATION_SLIP_FACTOR: f64 = 1.5;
 
-/// The bench variator's geometry: the default belt and sheave angle (MODEL.md §4).
+/// The bench variator: the default belt, sheave angle and ratio range (MODEL.md §4).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct BenchVariator {
     pub geometry: BeltGeometry,
     pub cos_beta: f64,
+    pub ratio_range: (f64, f64),
 }
 
 impl Default for BenchVariator {
@@ -35,6 +36,7 @@ impl Default for BenchVariator {
         Self {
             geometry: BeltGeometry { center_distance_m: v.center_distance_m, belt_length_m: v.belt_length_m },
             cos_beta: v.sheave_half_angle_rad.cos(),
+            ratio_range: (v.ratio_min, v.ratio_max),
         }
     }
 }
@@ -156,6 +158,13 @@ impl PreparedPoint {
     /// Eq. 12 per sample and the coverage check; refuses points the models cannot pin down.
     pub fn new(key: PointRows, bench: &BenchVariator) -> Result<Self, ValidationError> {
         let field = key.field();
+        let (lo, hi) = bench.ratio_range;
+        if !(lo..=hi).contains(&key.ratio_geometric) {
+            return Err(ValidationError::new(
+                format!("{field}.ratio_geometric"),
+                format!("is outside the variator's ratio range {lo}–{hi}"),
+            ));
+        }
         let (radius_sec_m, _) = bench
             .geometry
             .radius_sec(key.ratio_geometric)
