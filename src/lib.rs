@@ -3,6 +3,7 @@
 
 pub mod control;
 pub mod engine;
+pub mod api;
 pub mod error;
 pub mod fit;
 pub mod gearset;

@@ -22,8 +22,59 @@ enum Format {
     Csv,
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum FitFormat {
+    Json,
+}
+
+#[derive(Parser, Clone)]
+struct ServeArgs {
+    /// Address to listen on (0.0.0.0:8080 inside the container).
+    #[arg(long, env = "GNCVT_ADDR", default_value = "127.0.0.1:8080")]
+    addr: std::net::SocketAddr,
+    /// Largest request body; larger ones get 413.
+    #[arg(long, env = "GNCVT_BODY_LIMIT_BYTES", default_value_t = 8 * 1024 * 1024)]
+    body_limit_bytes: usize,
+    /// Requests handled at once; more are shed with 503.
+    #[arg(long, env = "GNCVT_MAX_CONCURRENT_REQUESTS", default_value_t = 64)]
+    max_concurrent_requests: usize,
+    /// Requests running longer get 503.
+    #[arg(long, env = "GNCVT_REQUEST_TIMEOUT_S", default_value_t = 30.0)]
+    request_timeout_s: f64,
+    /// Live WebSocket runs at once; more get an error message.
+    #[arg(long, env = "GNCVT_MAX_LIVE_RUNS", default_value_t = 64)]
+    max_live_runs: usize,
+    /// CORS origins allowed, comma-separated; `*` for any; none = same origin only.
+    #[arg(long, env = "GNCVT_CORS_ORIGINS", value_delimiter = ',')]
+    cors_origins: Vec<String>,
+}
+
+impl Default for ServeArgs {
+    fn default() -> Self {
+        ServeArgs::parse_from(["serve"])
+    }
+}
+
 #[derive(Subcommand)]
 enum Command {
+    /// Run the HTTP service (the default without a subcommand). Logs go to stderr
+    /// (RUST_LOG filters them).
+    Serve(ServeArgs),
+    /// Fit traction and loss curves to bench CSV and write the fit document.
+    Fit {
+        /// Bench CSV; `-` reads standard input.
+        #[arg(long)]
+        input: String,
+        #[arg(long, default_value = "auto", value_parser = ["auto", "tanh", "exp", "magic"])]
+        model: String,
+        #[arg(long, value_enum, default_value = "json")]
+        format: FitFormat,
+    },
+    /// Write the embedded default bench dataset (or another noise realisation) as bench CSV.
+    BenchData {
+        #[arg(long, default_value_t = gncvt::fit::bench::DEFAULT_SEED)]
+        seed: u64,
+    },
     /// Run one simulation and write the result document (JSON) or its signals (CSV).
     Simulate {
         /// A named scenario (paper_fig8, reverse_launch).
@@ -77,7 +128,16 @@ fn write_out(bytes: &[u8]) -> Result<(), Failure> {
 
 fn run(cli: Cli) -> Result<(), Failure> {
     match cli.command {
-        None => Err(Failure::Other("the service is not part of this build yet; use a subcommand".into())),
+        None => serve(ServeArgs::default()),
+        Some(Command::Serve(args)) => serve(args),
+        Some(Command::Fit { input, model, format: FitFormat::Json }) => {
+            let model: gncvt::fit::ModelChoice = model.parse()?;
+            let doc = gncvt::fit::fit_csv(&read_source(&input)?, model)?;
+            let mut text = serde_json::to_vec(&doc).map_err(|e| Failure::Other(e.to_string()))?;
+            text.push(b'\n');
+            write_out(&text)
+        }
+        Some(Command::BenchData { seed }) => write_out(gncvt::fit::bench::dataset_csv(seed).as_bytes()),
         Some(Command::Simulate { scenario, request, format }) => {
             let req = match (scenario, request) {
                 (_, Some(path)) => SimulationRequest::from_json(&read_source(&path)?)?,
@@ -104,6 +164,37 @@ fn run(cli: Cli) -> Result<(), Failure> {
             write_out(&text)
         }
     }
+}
+
+fn serve(args: ServeArgs) -> Result<(), Failure> {
+    if !(args.request_timeout_s.is_finite() && args.request_timeout_s > 0.0) {
+        return Err(Failure::BadInput("request_timeout_s must be positive".into()));
+    }
+    if args.max_concurrent_requests == 0 || args.max_live_runs == 0 {
+        return Err(Failure::BadInput("max_concurrent_requests and max_live_runs must be at least 1".into()));
+    }
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info,tower_http=info".into()))
+        .with_writer(std::io::stderr)
+        .init();
+    let config = gncvt::api::Config {
+        body_limit_bytes: args.body_limit_bytes,
+        max_concurrent_requests: args.max_concurrent_requests,
+        request_timeout: std::time::Duration::from_secs_f64(args.request_timeout_s),
+        max_live_runs: args.max_live_runs,
+        cors_origins: args.cors_origins,
+    };
+    let rt = tokio::runtime::Runtime::new().map_err(|e| Failure::Other(e.to_string()))?;
+    rt.block_on(async {
+        let listener = tokio::net::TcpListener::bind(args.addr)
+            .await
+            .map_err(|e| Failure::Other(format!("cannot listen on {}: {e}", args.addr)))?;
+        let addr = listener.local_addr().map_err(|e| Failure::Other(e.to_string()))?;
+        println!("gncvt listening on http://{addr}");
+        gncvt::api::serve_on(listener, config, gncvt::api::shutdown_signal())
+            .await
+            .map_err(|e| Failure::Other(e.to_string()))
+    })
 }
 
 fn main() -> ExitCode {

@@ -18,7 +18,7 @@ pub struct Setpoints {
 }
 
 /// A brake value: `true`/`false` or an application in `[0, 1]`.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, utoipa::ToSchema)]
 #[serde(untagged)]
 pub enum BrakeValue {
     On(bool),
@@ -44,7 +44,7 @@ impl Serialize for BrakeValue {
 }
 
 /// Any subset of the setpoints.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SetpointValues {
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -58,7 +58,7 @@ pub struct SetpointValues {
 }
 
 /// A change of some setpoints at `t_s`, as a step (`ramp_s = 0`) or a linear ramp.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SetpointStep {
     pub t_s: f64,
@@ -88,7 +88,7 @@ impl SetpointStep {
 
 /// A scenario: initial setpoints and timed changes. The vehicle starts at rest with the
 /// engine at its initial setpoint and the variator in equilibrium.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct CustomScenario {
     #[serde(default, skip_serializing_if = "Option::is_none")]

@@ -1,14 +1,17 @@
 //! Hybrid integration: an adaptive explicit Runge–Kutta method (from the
-//! `differential-equations` crate, chosen by measurement, see BENCHMARKS.md) between events,
-//! with the crate's Brent–Dekker event location on dense output for mode changes, restarts
-//! at every setpoint breakpoint, and output on a uniform grid by dense interpolation.
+//! `differential-equations` crate, chosen by measurement, see BENCHMARKS.md) between events;
+//! mode changes located by Brent's method (`roots` crate) on the method's dense output,
+//! restarts at every setpoint breakpoint, and output on a uniform grid by dense interpolation.
+//!
+//! The crate's own `EventSolout` is not used: its Brent–Dekker variant loses the bracket and
+//! returned event times where the event function was far from zero (seen on a brake
+//! release against a torque step).
 //!
 //! The run can be advanced incrementally (`advance_to`), with setpoints changed in between
 //! (`set`), which is what the live WebSocket mode drives.
 
 use differential_equations::ode::OrdinaryNumericalMethod;
 use differential_equations::prelude::*;
-use differential_equations::solout::EventSolout;
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::Serialize;
@@ -52,14 +55,15 @@ impl Noise {
 }
 
 /// A mode change found during the run.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct ModeEvent {
     pub time_s: f64,
+    #[schema(value_type = String)]
     pub event: &'static str,
 }
 
 /// Integration statistics.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct Stats {
     pub steps: usize,
     pub rejected_steps: usize,
@@ -108,11 +112,7 @@ impl ODE<f64, State> for Segment<'_> {
     }
 }
 
-impl Event<f64, State> for Segment<'_> {
-    fn config(&self) -> EventConfig {
-        EventConfig::new(CrossingDirection::Negative, Some(1))
-    }
-
+impl Segment<'_> {
     /// The earliest guard to reach zero ends the mode: their minimum is continuous.
     fn event(&self, t: f64, y: &State) -> f64 {
         let g = self.guards(&self.point(t, y));
@@ -288,10 +288,7 @@ impl Simulation {
         let evals = solver.init(&seg, t0, t_end, &self.x).map_err(|e| self.fail(t0, format!("{e:?}")))?;
         self.stats.rhs_evaluations += evals.function;
         self.stats.restarts += 1;
-        let mut watcher = EventSolout::new(&seg, t0, t_end);
-        let mut events_found: Solution<f64, State> = Solution::new();
-        let (y, yp) = (*solver.y(), *solver.y_prev());
-        let _ = watcher.solout(solver.t(), solver.t_prev(), &y, &yp, &mut solver, &mut events_found);
+        let mut g_prev = seg.event(t0, &self.x);
         let mut pending: Vec<(f64, State)> = Vec::new();
         let eps = 1e-12 * t_end.abs().max(1.0);
         let mut event = None;
@@ -308,17 +305,18 @@ impl Simulation {
             }
             self.stats.steps += 1;
             let (t, t_prev) = (solver.t(), solver.t_prev());
-            let (y, yp) = (*solver.y(), *solver.y_prev());
+            let y = *solver.y();
             check_state(&self.model, t, &y).map_err(|r| self.fail(t, r))?;
-            let flag = watcher.solout(t, t_prev, &y, &yp, &mut solver, &mut events_found);
-            let t_stop = match flag {
-                ControlFlag::Terminate => {
-                    let (te, ye) = (*events_found.t.last().unwrap_or(&t), *events_found.y.last().unwrap_or(&y));
-                    event = Some((te, ye));
-                    te
-                }
-                _ => t,
+            let g = seg.event(t, &y);
+            let t_stop = if g_prev > 0.0 && g <= 0.0 {
+                let te = locate_event(&seg, &mut solver, t_prev, t).map_err(|r| self.fail(t, r))?;
+                let ye = solver.interpolate(te).map_err(|e| self.fail(te, format!("{e:?}")))?;
+                event = Some((te, ye));
+                te
+            } else {
+                t
             };
+            g_prev = g;
             // Samples inside this step (up to the event, if any), by dense output.
             let mut k = self.signals.len() + pending.len();
             while k < self.n_samples {
@@ -356,6 +354,7 @@ impl Simulation {
         let seg = self.segment();
         let g = seg.guards(&seg.point(te, &y));
         let which = (0..3).min_by(|&a, &b| g[a].total_cmp(&g[b])).unwrap_or(0);
+        if std::env::var_os("GNCVT_TRACE").is_some() { eprintln!("EVENT {te} {g:?} {:?}", self.mode); }
         let mut mode = self.mode;
         let name = match (which, self.mode.ratio) {
             (0, _) => match self.mode.motion {
@@ -404,6 +403,29 @@ impl Simulation {
         let p = self.model.point(y, &self.schedule.at_since(t, self.t), held, self.noise.at(t));
         if p.torque_out_nm - self.model.vehicle.torque_grade_nm() >= 0.0 { 1 } else { -1 }
     }
+}
+
+/// Time in `[t_prev, t]` where the segment's event function reaches zero, by Brent's
+/// method on the dense output; the later end of the final bracket, so the guard there is
+/// already crossed.
+fn locate_event<S>(seg: &Segment, solver: &mut S, t_prev: f64, t: f64) -> Result<f64, String>
+where
+    S: Interpolation<f64, State>,
+{
+    let mut g = |tau: f64| match solver.interpolate(tau) {
+        Ok(y) => seg.event(tau, &y),
+        Err(_) => f64::NAN,
+    };
+    let mut conv = roots::SimpleConvergency { eps: 1e-13 * t.abs().max(1.0), max_iter: 100 };
+    let root = roots::find_root_brent(t_prev, t, &mut g, &mut conv).map_err(|e| format!("event location failed: {e:?}"))?;
+    // Step just past the crossing when the root landed on its positive side.
+    let mut te = root;
+    let mut dt = 1e-12 * t.abs().max(1.0);
+    while g(te) > 0.0 && te < t {
+        te = (te + dt).min(t);
+        dt *= 2.0;
+    }
+    Ok(te)
 }
 
 /// States must stay physical; a run that leaves the range fails instead of emitting NaN.

@@ -15,7 +15,7 @@ use crate::params::Parameters;
 use crate::scenario::{self, CustomScenario, Schedule};
 
 /// A named scenario or a custom one.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 #[serde(untagged)]
 pub enum ScenarioSpec {
     Named(String),
@@ -53,12 +53,14 @@ fn default_sample_interval() -> f64 {
 }
 
 /// `POST /api/v1/simulations` and `gncvt simulate --request`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SimulationRequest {
     #[serde(default)]
     pub scenario: ScenarioSpec,
+    /// Partial overrides of the default parameter set (`GET /api/v1/defaults`).
     #[serde(default)]
+    #[schema(value_type = Object)]
     pub parameters: Parameters,
     #[serde(default = "default_sample_interval")]
     pub sample_interval_s: f64,
@@ -144,7 +146,7 @@ fn clean_serde_message(msg: &str) -> String {
 }
 
 /// Figures of a run (CONTRACT.md `summary`); `None` where the run never got there.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct Summary {
     /// Mean output torque while the vehicle is held against a demand (after 0.5 s settling).
     pub stall_torque_out_nm: Option<f64>,
@@ -176,7 +178,7 @@ pub struct Summary {
 }
 
 /// Largest deviations from the invariants of MODEL.md §10 over all samples.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct Invariants {
     pub eq1_max_residual_rad_s: f64,
     pub torque_out_max_residual_nm: f64,
@@ -187,7 +189,7 @@ pub struct Invariants {
     pub ok: bool,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct Diagnostics {
     /// |∫P_eng dt - ΔE_kin - ∫(P_slip + P_tloss + P_road + P_brake) dt| over the sum of the
     /// magnitudes of those terms.
@@ -204,11 +206,13 @@ pub struct Diagnostics {
 }
 
 /// The result document of CONTRACT.md.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, utoipa::ToSchema)]
 pub struct SimulationResult {
     pub signals: Signals,
     pub summary: Summary,
     pub diagnostics: Diagnostics,
+    /// The fully resolved parameter set that ran.
+    #[schema(value_type = Object)]
     pub parameters: Parameters,
     /// The scenario that ran, live changes included.
     pub scenario: CustomScenario,

@@ -152,3 +152,18 @@ impl Serialize for Signals {
         m.end()
     }
 }
+
+/// Schema: an object of equal-length number arrays, one per name of [`SIGNAL_NAMES`].
+impl utoipa::PartialSchema for Signals {
+    fn schema() -> utoipa::openapi::RefOr<utoipa::openapi::schema::Schema> {
+        use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, Type};
+        let column = || ArrayBuilder::new().items(ObjectBuilder::new().schema_type(Type::Number));
+        let obj = SIGNAL_NAMES.iter().fold(
+            ObjectBuilder::new().description(Some("Columnar signals on a uniform time grid, equal lengths, SI units.")),
+            |b, name| b.property(*name, column()).required(*name),
+        );
+        obj.into()
+    }
+}
+
+impl utoipa::ToSchema for Signals {}

@@ -1,0 +1,148 @@
+//! The one error type of the service: every 4xx/5xx body is
+//! `{"error": {"code", "message", "field"?}}` (CONTRACT.md), built in one `IntoResponse`.
+
+use axum::Json;
+use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
+use serde::Serialize;
+use utoipa::ToSchema;
+
+use crate::error::{SimulationError, ValidationError};
+
+/// The error body of every failed request.
+#[derive(Debug, Clone, Serialize, ToSchema)]
+#[schema(example = json!({"error": {"code": "validation_failed", "message": "must be positive", "field": "parameters.vehicle.mass_kg"}}))]
+pub struct ErrorBody {
+    pub error: ErrorDetail,
+}
+
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct ErrorDetail {
+    /// Stable machine-readable code, e.g. `validation_failed`, `malformed_json`.
+    pub code: &'static str,
+    /// What is wrong, in words an engineer can act on.
+    pub message: String,
+    /// Path of the offending field from the request root, when one field is at fault.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub field: Option<String>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ApiError {
+    /// A field holds no usable value (422), including unknown fields and exceeded caps.
+    #[error("{0}")]
+    Validation(ValidationError),
+    /// The body is not well-formed JSON or CSV at all (400).
+    #[error("{0}")]
+    Malformed(String),
+    /// The body's content type is not one the route reads (415).
+    #[error("{0}")]
+    UnsupportedMediaType(String),
+    /// None of the `Accept`ed types can be produced (406).
+    #[error("this route produces {0}")]
+    NotAcceptable(&'static str),
+    /// The body exceeds the configured limit (413).
+    #[error("the request body exceeds the size limit (--body-limit-bytes)")]
+    PayloadTooLarge,
+    #[error("no route for this path")]
+    NotFound,
+    #[error("method not allowed on this path")]
+    MethodNotAllowed,
+    /// Load shedding: every request slot is taken (503).
+    #[error("the server is at its concurrency limit; retry later")]
+    Overloaded,
+    /// Every live-run slot is taken.
+    #[error("at most {max} live runs may run at once; retry later")]
+    TooManyLiveRuns { max: usize },
+    /// The request ran past the configured timeout (503).
+    #[error("the request took longer than {timeout_s} s")]
+    Timeout { timeout_s: f64 },
+    /// The run failed numerically for these inputs (422).
+    #[error("{0}")]
+    SimulationFailed(String),
+    /// Anything else; the detail is logged, never sent (500).
+    #[error("internal server error")]
+    Internal(String),
+}
+
+impl ApiError {
+    pub fn status(&self) -> StatusCode {
+        match self {
+            ApiError::Validation(_) | ApiError::SimulationFailed(_) => StatusCode::UNPROCESSABLE_ENTITY,
+            ApiError::Malformed(_) => StatusCode::BAD_REQUEST,
+            ApiError::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            ApiError::NotAcceptable(_) => StatusCode::NOT_ACCEPTABLE,
+            ApiError::PayloadTooLarge => StatusCode::PAYLOAD_TOO_LARGE,
+            ApiError::NotFound => StatusCode::NOT_FOUND,
+            ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
+            ApiError::Overloaded | ApiError::TooManyLiveRuns { .. } | ApiError::Timeout { .. } => {
+                StatusCode::SERVICE_UNAVAILABLE
+            }
+            ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
+        }
+    }
+
+    pub fn code(&self) -> &'static str {
+        match self {
+            ApiError::Validation(_) => "validation_failed",
+            ApiError::Malformed(_) => "malformed_body",
+            ApiError::UnsupportedMediaType(_) => "unsupported_media_type",
+            ApiError::NotAcceptable(_) => "not_acceptable",
+            ApiError::PayloadTooLarge => "payload_too_large",
+            ApiError::NotFound => "not_found",
+            ApiError::MethodNotAllowed => "method_not_allowed",
+            ApiError::Overloaded => "overloaded",
+            ApiError::TooManyLiveRuns { .. } => "too_many_live_runs",
+            ApiError::Timeout { .. } => "timeout",
+            ApiError::SimulationFailed(_) => "simulation_failed",
+            ApiError::Internal(_) => "internal",
+        }
+    }
+
+    pub fn body(&self) -> ErrorBody {
+        let field = match self {
+            ApiError::Validation(v) => Some(v.field.clone()),
+            _ => None,
+        };
+        let message = match self {
+            ApiError::Validation(v) => v.message.clone(),
+            other => other.to_string(),
+        };
+        ErrorBody { error: ErrorDetail { code: self.code(), message, field } }
+    }
+}
+
+impl From<ValidationError> for ApiError {
+    fn from(e: ValidationError) -> Self {
+        ApiError::Validation(e)
+    }
+}
+
+impl From<SimulationError> for ApiError {
+    fn from(e: SimulationError) -> Self {
+        match e {
+            SimulationError::Invalid(v) => ApiError::Validation(v),
+            SimulationError::Numerical { .. } => ApiError::SimulationFailed(e.to_string()),
+            SimulationError::Cancelled => ApiError::Internal(e.to_string()),
+        }
+    }
+}
+
+impl From<axum::extract::rejection::BytesRejection> for ApiError {
+    fn from(r: axum::extract::rejection::BytesRejection) -> Self {
+        if r.status() == StatusCode::PAYLOAD_TOO_LARGE {
+            ApiError::PayloadTooLarge
+        } else {
+            ApiError::Malformed(r.body_text())
+        }
+    }
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        if let ApiError::Internal(detail) = &self {
+            tracing::error!(%detail, "internal error");
+        }
+        (self.status(), Json(self.body())).into_response()
+    }
+}

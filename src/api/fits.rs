@@ -1,0 +1,77 @@
+//! `POST /api/v1/fits`: bench CSV (`text/csv`, `?model=`) or JSON `{"measurements", "model"}`.
+
+use axum::Json;
+use axum::body::Bytes;
+use axum::extract::Query;
+use axum::extract::rejection::BytesRejection;
+use axum::http::HeaderMap;
+use serde::Deserialize;
+use utoipa::IntoParams;
+
+use super::openapi::{FitDocumentSchema, FitRequestSchema};
+use super::{ApiError, accept};
+use crate::fit::{FitDocument, FitRequest, ModelChoice, fit_csv, fit_rows};
+
+#[derive(Debug, Deserialize, IntoParams)]
+pub struct FitQuery {
+    /// Traction family for a CSV body: auto, tanh, exp or magic (a JSON body carries its own).
+    pub model: Option<String>,
+}
+
+enum Input {
+    Csv(String, ModelChoice),
+    Rows(FitRequest),
+}
+
+fn parse(headers: &HeaderMap, query: &FitQuery, body: &[u8]) -> Result<Input, ApiError> {
+    let text = std::str::from_utf8(body).map_err(|_| ApiError::Malformed("the body is not UTF-8".into()))?;
+    let ct = accept::content_type(headers).unwrap_or_default();
+    if ct == "text/csv" || ct == "text/plain" {
+        let model = query.model.as_deref().unwrap_or("auto").parse::<ModelChoice>()?;
+        return Ok(Input::Csv(text.to_string(), model));
+    }
+    if !accept::is_json(&ct) {
+        return Err(ApiError::UnsupportedMediaType(format!(
+            "expected Content-Type text/csv or application/json, got {}",
+            if ct.is_empty() { "none" } else { &ct }
+        )));
+    }
+    if let Err(e) = serde_json::from_str::<serde::de::IgnoredAny>(text) {
+        return Err(ApiError::Malformed(format!("the body is not valid JSON: {e}")));
+    }
+    let de = &mut serde_json::Deserializer::from_str(text);
+    let req: FitRequest = serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let field = if path == "." { "request".to_string() } else { path };
+        let msg = e.inner().to_string();
+        ApiError::Validation(crate::error::ValidationError::new(field, msg.split(" at line ").next().unwrap_or(&msg)))
+    })?;
+    Ok(Input::Rows(req))
+}
+
+/// Fit traction and loss curves to bench data.
+#[utoipa::path(post, path = "/api/v1/fits", tag = "fit", params(FitQuery),
+    request_body(description = "Bench CSV (CONTRACT.md) or the JSON form",
+        content((String = "text/csv"), (FitRequestSchema = "application/json"))),
+    responses(
+        (status = 200, description = "The fit document", body = FitDocumentSchema),
+        (status = 400, description = "The body is not valid JSON or UTF-8", body = super::error::ErrorBody),
+        (status = 413, description = "The body exceeds the size limit", body = super::error::ErrorBody),
+        (status = 415, description = "Neither text/csv nor application/json", body = super::error::ErrorBody),
+        (status = 422, description = "A column, row or field is invalid; message names it", body = super::error::ErrorBody),
+        (status = 503, description = "Overloaded or timed out", body = super::error::ErrorBody),
+    ))]
+pub async fn post(
+    headers: HeaderMap,
+    Query(query): Query<FitQuery>,
+    body: Result<Bytes, BytesRejection>,
+) -> Result<Json<FitDocument>, ApiError> {
+    let input = parse(&headers, &query, &body?)?;
+    let doc = tokio::task::spawn_blocking(move || match input {
+        Input::Csv(text, model) => fit_csv(&text, model),
+        Input::Rows(req) => fit_rows(&req.measurements, req.model),
+    })
+    .await
+    .map_err(|e| ApiError::Internal(format!("fit task failed: {e}")))??;
+    Ok(Json(doc))
+}

@@ -1,0 +1,65 @@
+//! Every route of the service in one place (CONTRACT.md REST + WebSocket).
+
+use std::time::Duration;
+
+use axum::Router;
+use axum::extract::DefaultBodyLimit;
+use axum::http::{HeaderName, HeaderValue, Method, Request, header};
+use axum::routing::{get, post};
+use tower::ServiceBuilder;
+use tower_http::catch_panic::CatchPanicLayer;
+use tower_http::compression::CompressionLayer;
+use tower_http::cors::{AllowOrigin, Any, CorsLayer};
+use tower_http::request_id::{PropagateRequestIdLayer, SetRequestIdLayer};
+use tower_http::trace::{DefaultOnResponse, TraceLayer};
+
+use super::{AppState, assets, datasets, defaults, fits, health, layers, live, openapi, simulations};
+
+const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
+
+pub fn app(state: AppState) -> Router {
+    let rest = Router::new()
+        .route("/api/v1/health", get(health::get))
+        .route("/api/v1/defaults", get(defaults::get))
+        .route("/api/v1/simulations", post(simulations::post))
+        .route("/api/v1/fits", post(fits::post))
+        .route("/api/v1/datasets/bench-default", get(datasets::bench_default))
+        .route("/openapi.json", get(openapi::get))
+        .merge(openapi::swagger_ui())
+        .route("/api/v1/{*rest}", get(layers::not_found))
+        .fallback(assets::get)
+        .layer(CompressionLayer::new());
+    let live = Router::new().route("/api/v1/simulations/live", get(live::upgrade));
+
+    let cors = cors(&state.config.cors_origins);
+    let middleware = ServiceBuilder::new()
+        .layer(SetRequestIdLayer::new(REQUEST_ID, layers::CountingRequestId))
+        .layer(TraceLayer::new_for_http().make_span_with(|req: &Request<_>| {
+            let id = req.headers().get(REQUEST_ID).and_then(|v| v.to_str().ok()).unwrap_or("-");
+            tracing::info_span!("request", id, method = %req.method(), path = %req.uri().path())
+        }).on_response(DefaultOnResponse::new().level(tracing::Level::INFO)))
+        .layer(PropagateRequestIdLayer::new(REQUEST_ID))
+        .layer(CatchPanicLayer::custom(layers::panic_response))
+        .layer(axum::middleware::from_fn_with_state(state.clone(), layers::shed_and_time_out))
+        .layer(DefaultBodyLimit::max(state.config.body_limit_bytes));
+
+    rest.merge(live)
+        .method_not_allowed_fallback(layers::method_not_allowed)
+        .layer(middleware)
+        .layer(cors)
+        .with_state(state)
+}
+
+/// Empty list: no CORS headers (same origin only); `*`: any origin; else the listed ones.
+fn cors(origins: &[String]) -> CorsLayer {
+    let base = CorsLayer::new()
+        .allow_methods([Method::GET, Method::POST])
+        .allow_headers([header::CONTENT_TYPE, header::ACCEPT, REQUEST_ID])
+        .max_age(Duration::from_secs(600));
+    if origins.iter().any(|o| o == "*") {
+        base.allow_origin(Any)
+    } else {
+        let list: Vec<HeaderValue> = origins.iter().filter_map(|o| o.parse().ok()).collect();
+        base.allow_origin(AllowOrigin::list(list))
+    }
+}
