@@ -82,29 +82,23 @@ pub async fn upgrade(State(state): State<AppState>, ws: WebSocketUpgrade) -> Res
 }
 
 async fn session(mut socket: WebSocket, state: AppState) {
-    let (request, pace) = loop {
+    let (scenario, sim, pace) = loop {
         let Some(Ok(msg)) = socket.recv().await else { return };
-        match parse(&msg) {
-            Some(Ok(ClientMessage::Start { request, pace })) => match validate(request, pace) {
-                Ok(v) => break v,
-                Err(e) => send(&mut socket, ServerMessage::error(e)).await,
-            },
-            Some(Ok(_)) => {
-                let e = ValidationError::new("type", "the first message must be `start`");
-                send(&mut socket, ServerMessage::error(e.into())).await;
-            }
-            Some(Err(e)) => send(&mut socket, ServerMessage::error(e)).await,
-            None => return,
+        let started = match parse(&msg) {
+            Some(Ok(ClientMessage::Start { request, pace })) => begin(request, pace),
+            Some(Ok(_)) => Err(ValidationError::new("type", "the first message must be `start`").into()),
+            Some(Err(e)) => Err(e),
+            None => continue,
+        };
+        match started {
+            Ok(v) => break v,
+            Err(e) => send(&mut socket, ServerMessage::error(e)).await,
         }
     };
     let Ok(_slot) = state.live_runs.clone().try_acquire_owned() else {
         let e = ApiError::TooManyLiveRuns { max: state.config.max_live_runs };
         send(&mut socket, ServerMessage::error(e)).await;
         return;
-    };
-    let (scenario, sim) = match request.resolved_scenario().and_then(|sc| Ok((sc, request.start()?))) {
-        Ok(v) => v,
-        Err(e) => return send(&mut socket, ServerMessage::error(e.into())).await,
     };
 
     let cancelled = Arc::new(AtomicBool::new(false));
@@ -172,15 +166,22 @@ fn parse(msg: &Message) -> Option<Result<ClientMessage, ApiError>> {
     }))
 }
 
-fn validate(request: serde_json::Value, pace: Option<f64>) -> Result<(SimulationRequest, Option<f64>), ApiError> {
-    let req = SimulationRequest::from_json(&request.to_string())
-        .map_err(|e| ValidationError::new(format!("request.{}", e.field), e.message))?;
+/// Validates a start message into the scenario it runs and the run set up.
+fn begin(request: serde_json::Value, pace: Option<f64>) -> Result<(CustomScenario, Simulation, Option<f64>), ApiError> {
     if let Some(p) = pace {
         if !(p.is_finite() && p > 0.0 && p <= 1000.0) {
             return Err(ValidationError::new("pace", "must be within (0, 1000] simulated s per wall s, or null").into());
         }
     }
-    Ok((req, pace))
+    let req = SimulationRequest::from_json(&request.to_string()).map_err(in_request)?;
+    let scenario = req.resolved_scenario().map_err(in_request)?;
+    let sim = req.start().map_err(in_request)?;
+    Ok((scenario, sim, pace))
+}
+
+/// Field paths of the start message run from its root.
+fn in_request(e: ValidationError) -> ValidationError {
+    ValidationError::new(format!("request.{}", e.field), e.message)
 }
 
 async fn send(socket: &mut WebSocket, msg: ServerMessage) {

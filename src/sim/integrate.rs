@@ -354,7 +354,6 @@ impl Simulation {
         let seg = self.segment();
         let g = seg.guards(&seg.point(te, &y));
         let which = (0..3).min_by(|&a, &b| g[a].total_cmp(&g[b])).unwrap_or(0);
-        if std::env::var_os("GNCVT_TRACE").is_some() { eprintln!("EVENT {te} {g:?} {:?}", self.mode); }
         let mut mode = self.mode;
         let name = match (which, self.mode.ratio) {
             (0, _) => match self.mode.motion {

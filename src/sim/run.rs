@@ -90,7 +90,8 @@ impl SimulationRequest {
         let de = &mut serde_json::Deserializer::from_str(text);
         serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
-            let field = if path == "." { "request".to_string() } else { path };
+            // A body that is not an object at all fails at its root (or its first element).
+            let field = if path == "." || path.starts_with('[') { "request".to_string() } else { path };
             ValidationError::new(field, clean_serde_message(&e.inner().to_string()))
         })
     }
