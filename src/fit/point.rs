@@ -313,12 +313,14 @@ pub fn efficiency(slip: f64, r_w0: f64, r_torque: f64, torque_sec_nm: f64, torqu
 /// Maximum of a unimodal `f` on `[lo, hi]`: a log-spaced scan, then golden-section search in
 /// the bracket around the best scan point.
 fn maximise_log(f: impl Fn(f64) -> f64, lo: f64, hi: f64) -> (f64, f64) {
-    const N: usize = 64;
+    const N: usize = 32;
     let at = |k: usize| lo * (hi / lo).powf(k as f64 / N as f64);
-    let best = (0..=N).max_by(|&a, &b| f(at(a)).total_cmp(&f(at(b)))).unwrap_or(0);
+    let values: Vec<f64> = (0..=N).map(|k| f(at(k))).collect();
+    let best = (0..=N).max_by(|&a, &b| values[a].total_cmp(&values[b])).unwrap_or(0);
     let (mut a, mut b) = (at(best.saturating_sub(1)), at((best + 1).min(N)));
     let g = (5f64.sqrt() - 1.0) / 2.0;
-    for _ in 0..60 {
+    // 40 golden steps shrink the bracket by 1e-8.
+    for _ in 0..40 {
         let (c, d) = (b - g * (b - a), a + g * (b - a));
         if f(c) > f(d) { b = d } else { a = c }
     }
