@@ -136,7 +136,7 @@ pub fn fit_curve<M: CurveModel>(model: &M, x: &[f64], y: &[f64], start: &[f64]) 
     // (JᵀJ)⁻¹ = V Σ⁻² Vᵀ from the SVD of J, refusing near rank deficiency.
     let svd = jac.svd(false, true);
     let sigma_max = svd.singular_values.max();
-    if svd.singular_values.iter().any(|&s| !(s > 1e-10 * sigma_max)) {
+    if svd.singular_values.iter().any(|&s| s.is_nan() || s <= 1e-10 * sigma_max) {
         return Err(FitError::Singular);
     }
     let v_t = svd.v_t.ok_or(FitError::Singular)?;
