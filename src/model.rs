@@ -13,7 +13,7 @@ use crate::variator::hydraulics::PulleyCylinder;
 use crate::variator::loss::LossMap;
 use crate::variator::shift::ShiftModel;
 use crate::variator::traction::TractionMap;
-use crate::vehicle::Vehicle;
+use crate::vehicle::{RoadLoad, Vehicle};
 
 /// Everything the right-hand side needs, precomputed.
 #[derive(Debug, Clone)]
@@ -35,6 +35,7 @@ pub struct Model {
     pub speed_controller: SpeedController,
     pub vehicle: Vehicle,
     pub inertia_out_kg_m2: f64,
+    pub road: RoadLoad,
     pub params: Parameters,
 }
 
@@ -208,6 +209,7 @@ impl Model {
             engine,
             speed_controller,
             inertia_out_kg_m2: vehicle.inertia_out_kg_m2(),
+            road: RoadLoad::new(&vehicle),
             vehicle,
             params: params.clone(),
         })

@@ -319,6 +319,14 @@ impl Schedule {
         }
     }
 
+    /// Whether a ramp runs on from `t` (so the setpoints change before the next breakpoint).
+    pub fn ramping_at(&self, t: f64) -> bool {
+        self.channels.iter().any(|ch| {
+            let k = ch.changes.partition_point(|c| c.t_s <= t);
+            k > 0 && t < ch.changes[k - 1].t_s + ch.changes[k - 1].ramp_s
+        })
+    }
+
     /// Live change from `t_s` on (a step). Checked like a scenario step; the field is
     /// named by its channel.
     pub fn set(&mut self, t_s: f64, ch: Channel, value: f64) -> Result<(), ValidationError> {

@@ -49,17 +49,41 @@ impl Vehicle {
 
     /// Road load while moving: rolling resistance and drag oppose the motion, the grade
     /// acts downhill. Only valid for `w_out != 0` (standstill is a stiction mode).
-    #[inline]
     pub fn torque_road_moving_nm(&self, omega_out_rad_s: f64) -> f64 {
-        let v = self.speed_m_s(omega_out_rad_s);
-        let aero = self.force_to_output_nm(0.5 * self.air_density_kg_m3 * self.drag_area_m2 * v * v);
-        (self.torque_rolling_nm() + aero).copysign(omega_out_rad_s) + self.torque_grade_nm()
+        RoadLoad::new(self).torque_moving_nm(omega_out_rad_s.signum(), omega_out_rad_s)
+    }
+
+    /// Aerodynamic drag torque at the output per output speed squared,
+    /// `0.5 rho_air cdA (r_wheel / i_d)³`.
+    pub fn aero_coefficient_nm_s2(&self) -> f64 {
+        0.5 * self.air_density_kg_m3 * self.drag_area_m2 * (self.wheel_radius_m / self.final_drive_ratio).powi(3)
     }
 
     /// Brake capacity at the output shaft for a brake application in `[0, 1]`.
     #[inline]
     pub fn brake_capacity_out_nm(&self, brake: f64) -> f64 {
         brake * self.brake_torque_capacity_wheel_nm / self.final_drive_ratio
+    }
+}
+
+/// The road-load terms at the output shaft, precomputed for the right-hand side.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoadLoad {
+    pub rolling_nm: f64,
+    pub grade_nm: f64,
+    pub aero_nm_s2: f64,
+}
+
+impl RoadLoad {
+    pub fn new(v: &Vehicle) -> Self {
+        Self { rolling_nm: v.torque_rolling_nm(), grade_nm: v.torque_grade_nm(), aero_nm_s2: v.aero_coefficient_nm_s2() }
+    }
+
+    /// Road load moving in direction `dir` (`±1`): rolling resistance and drag against it,
+    /// the grade downhill.
+    #[inline]
+    pub fn torque_moving_nm(&self, dir: f64, omega_out_rad_s: f64) -> f64 {
+        dir * (self.rolling_nm + self.aero_nm_s2 * omega_out_rad_s * omega_out_rad_s) + self.grade_nm
     }
 }
 

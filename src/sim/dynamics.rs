@@ -196,8 +196,7 @@ impl Model {
         // Vehicle, road load and brake stiction.
         let veh = &self.vehicle;
         let brake_cap = veh.brake_capacity_out_nm(sp.brake);
-        let t_roll = veh.torque_rolling_nm();
-        let t_grade = veh.torque_grade_nm();
+        let (t_roll, t_grade) = (self.road.rolling_nm, self.road.grade_nm);
         let (t_road, t_brake, dw_out) = match mode.motion {
             Motion::Held => {
                 let hold = t_out - t_grade;
@@ -206,10 +205,7 @@ impl Model {
             }
             Motion::Moving(dir) => {
                 let dir = dir as f64;
-                let v = veh.speed_m_s(w_out);
-                let aero = 0.5 * veh.air_density_kg_m3 * veh.drag_area_m2 * v * v * veh.wheel_radius_m
-                    / veh.final_drive_ratio;
-                let t_road = dir * (t_roll + aero) + t_grade;
+                let t_road = self.road.torque_moving_nm(dir, w_out);
                 let t_brake = dir * brake_cap;
                 (t_road, t_brake, (t_out - t_road - t_brake) / self.inertia_out_kg_m2)
             }

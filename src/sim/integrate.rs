@@ -79,12 +79,20 @@ struct Segment<'a> {
     mode: Mode,
     /// Start of the segment: the setpoint changes up to here are in force.
     t0: f64,
+    /// The setpoints when no ramp runs in the segment (they then hold until its end).
+    fixed: Option<Setpoints>,
 }
 
-impl Segment<'_> {
+impl<'a> Segment<'a> {
+    fn new(model: &'a Model, schedule: &'a Schedule, noise: &'a Noise, mode: Mode, t0: f64) -> Self {
+        let fixed = (!schedule.ramping_at(t0)).then(|| schedule.at(t0));
+        Self { model, schedule, noise, mode, t0, fixed }
+    }
+
     #[inline]
     fn point(&self, t: f64, y: &State) -> Point {
-        self.model.point(y, &self.schedule.at_since(t, self.t0), self.mode, self.noise.at(t))
+        let sp = self.fixed.unwrap_or_else(|| self.schedule.at_since(t, self.t0));
+        self.model.point(y, &sp, self.mode, self.noise.at(t))
     }
 
     /// Guards of the current mode, each positive while the mode holds.
@@ -255,7 +263,7 @@ impl Simulation {
     }
 
     fn segment(&self) -> Segment<'_> {
-        Segment { model: &self.model, schedule: &self.schedule, noise: &self.noise, mode: self.mode, t0: self.t }
+        Segment::new(&self.model, &self.schedule, &self.noise, self.mode, self.t)
     }
 
     fn fail(&self, time_s: f64, reason: impl Into<String>) -> SimulationError {
@@ -282,7 +290,7 @@ impl Simulation {
             return self.apply_event(t0, self.x);
         }
         // Field by field, so the statistics stay writable while the segment borrows.
-        let seg = Segment { model: &self.model, schedule: &self.schedule, noise: &self.noise, mode: self.mode, t0 };
+        let seg = Segment::new(&self.model, &self.schedule, &self.noise, self.mode, t0);
         let tol = &self.model.params.solver;
         let mut solver = solver.with_tolerances(tol.rtol, tol.atol, MAX_STEPS_PER_SEGMENT);
         let evals = solver.init(&seg, t0, t_end, &self.x).map_err(|e| self.fail(t0, format!("{e:?}")))?;

@@ -1,0 +1,54 @@
+//! Simulator speed on the reference scenarios (the same named runs the tests check), and the
+//! integration methods compared on accuracy against a tight-tolerance reference.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use gncvt::params::Method;
+use gncvt::sim::{SimulationRequest, simulate};
+
+fn request(name: &str, method: Method, rtol: f64) -> SimulationRequest {
+    let mut req = SimulationRequest::named(name);
+    req.parameters.solver.method = method;
+    req.parameters.solver.rtol = rtol;
+    req.parameters.solver.atol = rtol * 1e-2;
+    req
+}
+
+fn reference_runs(c: &mut Criterion) {
+    for name in ["paper_fig8", "reverse_launch"] {
+        let req = SimulationRequest::named(name);
+        c.bench_function(&format!("simulate/{name}"), |b| b.iter(|| simulate(&req).unwrap()));
+    }
+}
+
+/// Accuracy vs time of the methods offered, on the fig-8 run: the error is the largest
+/// deviation of engine and output speed from an rtol = 1e-11 DOP853 reference over the
+/// 10 ms grid, printed once per configuration next to criterion's timing.
+fn methods(c: &mut Criterion) {
+    let reference = simulate(&request("paper_fig8", Method::Dop853, 1e-11)).unwrap();
+    let mut group = c.benchmark_group("methods/paper_fig8");
+    for method in [Method::Dopri5, Method::Dop853, Method::Rkf45] {
+        for rtol in [1e-4, 1e-6, 1e-8] {
+            let req = request("paper_fig8", method, rtol);
+            let r = simulate(&req).unwrap();
+            let err = ["engine_speed_rad_s", "output_speed_rad_s"]
+                .iter()
+                .map(|n| {
+                    let (a, b) = (r.signals.get(n).unwrap(), reference.signals.get(n).unwrap());
+                    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+                })
+                .fold(0.0, f64::max);
+            eprintln!(
+                "methods {} rtol={rtol:e}: max speed error {err:.3e} rad/s, {} steps, {} rhs, energy residual {:.2e}",
+                method.name(),
+                r.diagnostics.stats.steps,
+                r.diagnostics.stats.rhs_evaluations,
+                r.diagnostics.energy_residual_rel
+            );
+            group.bench_function(format!("{}/rtol={rtol:e}", method.name()), |b| b.iter(|| simulate(&req).unwrap()));
+        }
+    }
+    group.finish();
+}
+
+criterion_group!(benches, reference_runs, methods);
+criterion_main!(benches);
