@@ -1,0 +1,575 @@
+// gncvt dashboard: simulation view (REST and live WebSocket runs) and the fit view.
+import { ApiError, apiBase, getJson, liveUrl, postJson } from './api.js';
+import { COLORS, TimePlot } from './plots.js';
+import { initFit } from './fit.js';
+
+const $ = (sel) => document.querySelector(sel);
+const API = apiBase();
+const RPM = 60 / (2 * Math.PI);
+const KMH = 3.6;
+
+const state = {
+  defaults: null,   // GET /defaults
+  result: null,     // last finished result document {signals, summary, diagnostics, scenario, ...}
+  cols: null,       // signals being shown (live: growing)
+  tEnd: null,
+  ws: null,
+  paused: false,
+  lastRequest: null,
+  runs: 0,
+};
+
+// ---------------------------------------------------------------- debug hook for tests
+window.gncvtDebug = {
+  state,
+  plots: () => Object.fromEntries(Object.entries(plots).map(([k, p]) => [k, p.lengths()])),
+  summary: () => state.result?.summary ?? null,
+  lastRequest: () => state.lastRequest,
+  column: (name) => state.cols?.[name] ?? null,
+};
+
+// ---------------------------------------------------------------- parameters
+const PARAMS = [
+  ['parameters.vehicle.mass_kg', 'Vehicle mass', 'kg'],
+  ['parameters.vehicle.wheel_radius_m', 'Wheel radius', 'm'],
+  ['parameters.vehicle.final_drive_ratio', 'Final drive ratio', '–'],
+  ['parameters.vehicle.grade_rad', 'Road grade', 'rad'],
+  ['parameters.transmission.planetary_ratio', 'Planetary ratio', '–'],
+  ['parameters.transmission.chain_ratio', 'Chain ratio', '–'],
+  ['parameters.variator.ratio_min', 'Variator ratio min', '–'],
+  ['parameters.variator.ratio_max', 'Variator ratio max', '–'],
+  ['parameters.controller.slip_setpoint', 'Slip setpoint', '– (fraction)'],
+  ['parameters.controller.slip_gain_n', 'Slip gain', 'N'],
+  ['parameters.controller.clamp_force_min_n', 'Clamp force min', 'N'],
+  ['parameters.controller.clamp_force_max_n', 'Clamp force max', 'N'],
+  ['parameters.engine.inertia_kg_m2', 'Engine inertia', 'kg m²'],
+  ['parameters.sensor.slip_noise_std', 'Slip sensor noise σ', '–'],
+  ['sample_interval_s', 'Sample interval', 's'],
+  ['t_end_s', 'Run to (blank = scenario)', 's'],
+];
+
+const getPath = (obj, path) => path.split('.').reduce((o, k) => (o == null ? undefined : o[k]), obj);
+function setPath(obj, path, value) {
+  const keys = path.split('.');
+  let o = obj;
+  for (const k of keys.slice(0, -1)) o = (o[k] ??= {});
+  o[keys.at(-1)] = value;
+}
+
+function defaultOf(path) {
+  const d = state.defaults;
+  if (path === 't_end_s') return null;
+  if (path === 'sample_interval_s') return d.sample_interval_s;
+  return getPath(d, path);
+}
+
+function buildParamFields() {
+  const box = $('#param-fields');
+  box.textContent = '';
+  for (const [path, label, unit] of PARAMS) {
+    const id = `p-${path.replace(/[^a-z0-9]+/gi, '-')}`;
+    const div = document.createElement('div');
+    div.className = 'param';
+    const def = defaultOf(path);
+    div.innerHTML = `<label for="${id}">${label} <span class="unit">${unit}</span></label>
+      <input type="number" step="any" id="${id}" data-field="${path}" data-testid="param-${path.replace(/^parameters\./, '')}">
+      <span class="field-error" data-error-for="${path}"></span>`;
+    const input = div.querySelector('input');
+    input.value = def ?? '';
+    input.placeholder = def == null ? 'scenario' : String(def);
+    box.append(div);
+  }
+}
+
+// ---------------------------------------------------------------- custom scenario editor
+const STEP_COLS = [
+  ['t_s', 'number'], ['ramp_s', 'number'], ['engine_speed_setpoint_rad_s', 'number'],
+  ['torque_out_demand_nm', 'number'], ['brake', 'brake'], ['slip_setpoint', 'number'],
+];
+
+function brakeText(v) {
+  if (v === true) return 'on';
+  if (v === false) return 'off';
+  return v == null ? '' : String(v);
+}
+
+function addStepRow(step, index) {
+  const tr = document.createElement('tr');
+  const prefix = index === 'initial' ? 'scenario.initial' : `scenario.steps[${index}]`;
+  for (const [key] of STEP_COLS) {
+    const td = document.createElement('td');
+    if (index === 'initial' && (key === 't_s' || key === 'ramp_s')) {
+      td.innerHTML = key === 't_s' ? '<span class="hint">initial</span>' : '';
+      tr.append(td);
+      continue;
+    }
+    const input = document.createElement('input');
+    input.type = key === 'brake' ? 'text' : 'number';
+    input.step = 'any';
+    input.dataset.key = key;
+    input.dataset.field = `${prefix}.${key}`;
+    input.setAttribute('aria-label', `${index === 'initial' ? 'initial' : `step ${index + 1}`} ${key}`);
+    const v = step[key];
+    input.value = key === 'brake' ? brakeText(v) : (v ?? '');
+    td.append(input);
+    if (key === 'engine_speed_setpoint_rad_s') {
+      const rpm = document.createElement('span');
+      rpm.className = 'rpm';
+      const show = () => { rpm.textContent = input.value === '' ? '' : `${Math.round(+input.value * RPM)} rpm`; };
+      input.addEventListener('input', show); show();
+      td.append(rpm);
+    }
+    const err = document.createElement('span');
+    err.className = 'field-error';
+    err.dataset.errorFor = `${prefix}.${key}`;
+    td.append(err);
+    tr.append(td);
+  }
+  const td = document.createElement('td');
+  if (index !== 'initial') {
+    const rm = document.createElement('button');
+    rm.type = 'button'; rm.textContent = '×'; rm.setAttribute('aria-label', `remove step ${index + 1}`);
+    rm.addEventListener('click', () => { const sc = readCustom(); sc.steps.splice(index, 1); fillCustom(sc); });
+    td.append(rm);
+  }
+  tr.append(td);
+  tr.dataset.row = String(index);
+  $('#steps-body').append(tr);
+}
+
+function fillCustom(sc) {
+  $('#custom-t-end').value = sc.t_end_s;
+  $('#steps-body').textContent = '';
+  addStepRow(sc.initial || {}, 'initial');
+  (sc.steps || []).forEach((s, i) => addStepRow(s, i));
+}
+
+function readCell(input) {
+  const raw = input.value.trim();
+  if (raw === '') return undefined;
+  if (input.dataset.key === 'brake') {
+    if (/^(on|true|yes)$/i.test(raw)) return true;
+    if (/^(off|false|no)$/i.test(raw)) return false;
+  }
+  const n = Number(raw);
+  return Number.isFinite(n) ? n : raw; // the server names the bad field
+}
+
+function readCustom() {
+  const sc = { name: 'custom', t_end_s: Number($('#custom-t-end').value), initial: {}, steps: [] };
+  for (const tr of $('#steps-body').children) {
+    const row = tr.dataset.row;
+    const obj = {};
+    for (const input of tr.querySelectorAll('input')) {
+      const v = readCell(input);
+      if (v !== undefined) obj[input.dataset.key] = v;
+    }
+    if (row === 'initial') sc.initial = obj;
+    else sc.steps.push({ t_s: obj.t_s ?? 0, ...obj });
+  }
+  return sc;
+}
+
+// ---------------------------------------------------------------- request
+function buildRequest() {
+  const sel = $('#scenario').value;
+  const req = { scenario: sel === 'custom' ? readCustom() : sel };
+  for (const [path] of PARAMS) {
+    const input = document.querySelector(`[data-field="${path}"]`);
+    const raw = input.value.trim();
+    if (raw === '') continue;
+    const v = Number(raw);
+    if (v === defaultOf(path)) continue;
+    setPath(req, path, Number.isFinite(v) ? v : raw);
+  }
+  return req;
+}
+
+// ---------------------------------------------------------------- errors beside fields
+function clearErrors() {
+  for (const el of document.querySelectorAll('#view-sim [data-error-for]')) el.textContent = '';
+  for (const el of document.querySelectorAll('#view-sim [aria-invalid]')) el.removeAttribute('aria-invalid');
+  $('#sim-errors').hidden = true;
+  $('#sim-errors').textContent = '';
+}
+
+function showError(err) {
+  let field = err.field || null;
+  if (field?.startsWith('request.')) field = field.slice('request.'.length);
+  const input = field && document.querySelector(`#view-sim [data-field="${CSS.escape(field)}"]`);
+  const slot = field && document.querySelector(`#view-sim [data-error-for="${CSS.escape(field)}"]`);
+  if (input && slot) {
+    input.setAttribute('aria-invalid', 'true');
+    slot.textContent = err.message;
+    input.focus();
+  }
+  const box = $('#sim-errors');
+  const p = document.createElement('p');
+  p.textContent = field ? `${field} ${err.message}` : err.message;
+  box.append(p);
+  box.hidden = false;
+  setStatus(`error: ${field ? `${field} ` : ''}${err.message}`, true);
+}
+
+function setStatus(text, bad = false) {
+  const el = $('#status');
+  el.textContent = text;
+  el.classList.toggle('bad', bad);
+}
+
+// ---------------------------------------------------------------- plots
+const speedK = () => ($('#unit-rpm').checked ? RPM : 1);
+const vehK = () => ($('#unit-kmh').checked ? KMH : 1);
+
+function plotSpecs() {
+  const rpm = $('#unit-rpm').checked; const kmh = $('#unit-kmh').checked;
+  return {
+    speeds: {
+      title: 'Speeds', yLabel: rpm ? 'rpm' : 'rad/s', y2Label: kmh ? 'km/h' : 'm/s',
+      series: [
+        { label: `engine ω_e [${rpm ? 'rpm' : 'rad/s'}]`, sig: 'engine_speed_rad_s', color: COLORS[0], k: speedK },
+        { label: 'engine setpoint', sig: 'engine_speed_setpoint_rad_s', color: COLORS[0], dash: [6, 4], k: speedK },
+        { label: 'output ω_out', sig: 'output_speed_rad_s', color: COLORS[1], k: speedK },
+        { label: `vehicle v [${kmh ? 'km/h' : 'm/s'}]`, sig: 'vehicle_speed_m_s', color: COLORS[2], scale: 'y2', k: vehK },
+      ],
+    },
+    slip: {
+      title: 'Slip', yLabel: 'slip [%]', y2Label: 'μ_eff',
+      series: [
+        { label: 'slip [%]', sig: 'slip', color: COLORS[1], k: 100 },
+        { label: 'setpoint [%]', sig: 'slip_setpoint', color: COLORS[5], dash: [6, 4], k: 100 },
+        { label: 'μ_eff', sig: 'mu_eff', color: COLORS[4], scale: 'y2' },
+      ],
+    },
+    torques: {
+      title: 'Torques', yLabel: 'N m',
+      series: [
+        { label: 'T_out', sig: 'torque_out_nm', color: COLORS[0], width: 2 },
+        { label: 'T_out demand', sig: 'torque_out_demand_nm', color: COLORS[0], dash: [6, 4] },
+        { label: 'T_engine', sig: 'torque_engine_nm', color: COLORS[3] },
+        { label: 'T_sec', sig: 'torque_secondary_nm', color: COLORS[1] },
+        { label: 'T_pri', sig: 'torque_primary_nm', color: COLORS[2] },
+      ],
+    },
+    accel: {
+      title: 'Vehicle acceleration', yLabel: 'm/s²',
+      series: [{ label: 'a [m/s²]', sig: 'vehicle_accel_m_s2', color: COLORS[2] }],
+    },
+    ratio: {
+      title: 'Variator ratios', yLabel: '–',
+      series: [
+        { label: 'r_w (speed)', sig: 'ratio_speed', color: COLORS[0] },
+        { label: 'r_G (geometric)', sig: 'ratio_geometric', color: COLORS[1], dash: [6, 4] },
+      ],
+    },
+    powers: {
+      title: 'Powers', yLabel: 'kW',
+      series: [
+        { label: 'P_engine [kW]', sig: 'power_engine_w', color: COLORS[3], k: 1e-3 },
+        { label: 'P_primary (variator)', sig: 'power_primary_w', color: COLORS[1], k: 1e-3 },
+        { label: 'P_chain', sig: 'power_chain_w', color: COLORS[4], k: 1e-3 },
+      ],
+    },
+  };
+}
+
+const plots = {};
+function buildPlots() {
+  const specs = plotSpecs();
+  for (const [name, spec] of Object.entries(specs)) {
+    if (plots[name]) plots[name].respec(spec);
+    else plots[name] = new TimePlot($(`#plot-${name}`), spec, 'gncvt-sim');
+    if (state.cols) plots[name].set(state.cols, state.tEnd);
+  }
+}
+
+let drawQueued = false;
+function scheduleDraw() {
+  if (drawQueued) return;
+  drawQueued = true;
+  requestAnimationFrame(() => {
+    drawQueued = false;
+    for (const p of Object.values(plots)) p.set(state.cols, state.tEnd);
+  });
+}
+
+function drawNow() {
+  for (const p of Object.values(plots)) p.set(state.cols, state.tEnd);
+}
+
+// ---------------------------------------------------------------- summary
+const UNITS = [['_nm', 'N m'], ['_w', 'W'], ['_j', 'J'], ['_m_s2', 'm/s²'], ['_m_s', 'm/s'], ['_kmh_s', 's'], ['_s', 's'], ['_rad_s', 'rad/s']];
+function unitOf(key) {
+  for (const [suf, u] of UNITS) if (key.endsWith(suf)) return u;
+  return '';
+}
+function fmtNum(v) {
+  if (typeof v !== 'number') return String(v);
+  if (v === 0) return '0';
+  const a = Math.abs(v);
+  return a >= 1e5 || a < 1e-3 ? v.toExponential(3) : (+v.toPrecision(4)).toLocaleString('en-US', { maximumFractionDigits: 6 });
+}
+function display(key, v) {
+  const u = unitOf(key);
+  if (u === 'W' && Math.abs(v) >= 1000) return `${fmtNum(v / 1000)} kW`;
+  if (u === 'J' && Math.abs(v) >= 1000) return `${fmtNum(v / 1000)} kJ`;
+  if (key.includes('slip') && u === '') return `${fmtNum(v * 100)} %`;
+  return `${fmtNum(v)}${u ? ` ${u}` : ''}`;
+}
+
+function renderSummary(summary, diagnostics) {
+  const box = $('#summary');
+  box.textContent = '';
+  const dl = document.createElement('dl');
+  for (const [k, v] of Object.entries(summary || {})) {
+    const div = document.createElement('div');
+    div.className = 'fig';
+    div.dataset.key = k;
+    div.dataset.value = String(v);
+    div.innerHTML = `<dt></dt><dd></dd>`;
+    div.querySelector('dt').textContent = k;
+    div.querySelector('dd').textContent = typeof v === 'number' ? display(k, v) : String(v);
+    dl.append(div);
+  }
+  box.append(dl);
+  if (diagnostics) {
+    const d = document.createElement('div');
+    d.className = 'diag';
+    const inv = diagnostics.invariants;
+    const events = (diagnostics.mode_events || []).map((e) => `${e.event} at ${fmtNum(e.time_s)} s`).join('; ');
+    d.innerHTML = `<dl>
+      <div class="fig" data-key="energy_residual_rel" data-value="${diagnostics.energy_residual_rel}"><dt>energy residual (relative)</dt><dd>${fmtNum(diagnostics.energy_residual_rel)}</dd></div>
+      <div class="fig"><dt>invariants</dt><dd class="${inv?.ok ? 'okflag' : 'badflag'}">${inv ? (inv.ok ? 'ok' : 'VIOLATED') : '–'}</dd></div>
+      <div class="fig"><dt>solver steps / rejected</dt><dd>${diagnostics.steps ?? '–'} / ${diagnostics.rejected_steps ?? '–'}</dd></div>
+      <div class="fig"><dt>samples</dt><dd>${diagnostics.samples ?? '–'}</dd></div>
+    </dl><p class="hint">${diagnostics.solver ?? ''}${events ? ` — events: ${events}` : ''}</p>`;
+    box.append(d);
+  }
+}
+
+// ---------------------------------------------------------------- runs
+function busy(on, live = false) {
+  $('#run-rest').disabled = on;
+  $('#run-live').disabled = on;
+  $('#live-stop').disabled = !(on && live);
+  $('#live-pause').disabled = !(on && live);
+  for (const s of document.querySelectorAll('#live-controls input')) s.disabled = !(on && live);
+  $('#download-csv').disabled = on || !state.result;
+  $('#download-json').disabled = on || !state.result;
+}
+
+function tEndOf(req) {
+  if (req.t_end_s != null) return req.t_end_s;
+  if (typeof req.scenario === 'object') return req.scenario.t_end_s;
+  return state.defaults?.scenarios?.[req.scenario]?.t_end_s ?? null;
+}
+
+async function runRest() {
+  clearErrors();
+  const req = buildRequest();
+  state.lastRequest = req;
+  busy(true);
+  setStatus('running (REST)…');
+  try {
+    const res = await postJson(`${API}/simulations`, req);
+    state.result = res;
+    state.cols = res.signals;
+    state.tEnd = tEndOf(req) ?? res.signals.time_s.at(-1);
+    drawNow();
+    renderSummary(res.summary, res.diagnostics);
+    state.runs += 1;
+    setStatus(`done: REST run, ${res.signals.time_s.length} samples to ${fmtNum(res.signals.time_s.at(-1))} s`);
+  } catch (e) {
+    showError(e instanceof ApiError ? e : { message: String(e) });
+  } finally {
+    busy(false);
+  }
+}
+
+function initialSetpoints(req) {
+  const sc = typeof req.scenario === 'object' ? req.scenario : state.defaults.scenarios[req.scenario];
+  const i = sc?.initial || {};
+  const brake = i.brake === true ? 1 : i.brake === false ? 0 : (i.brake ?? 0);
+  const slip = i.slip_setpoint ?? getPath(req, 'parameters.controller.slip_setpoint') ?? state.defaults.parameters.controller.slip_setpoint;
+  return { engine: (i.engine_speed_setpoint_rad_s ?? state.defaults.parameters.engine.idle_speed_rad_s) * RPM, demand: i.torque_out_demand_nm ?? 0, brake, slip };
+}
+
+function setSliders(v) {
+  $('#live-engine').value = v.engine; $('#live-demand').value = v.demand;
+  $('#live-brake').value = v.brake; $('#live-slip').value = v.slip;
+  updateSliderOutputs();
+}
+
+function updateSliderOutputs() {
+  $('#live-engine-out').textContent = `${Math.round($('#live-engine').value)} rpm`;
+  $('#live-demand-out').textContent = `${Math.round($('#live-demand').value)} N m`;
+  $('#live-brake-out').textContent = (+$('#live-brake').value).toFixed(2);
+  $('#live-slip-out').textContent = `${(+$('#live-slip').value * 100).toFixed(2)} %`;
+}
+
+function runLive() {
+  clearErrors();
+  const req = buildRequest();
+  const paceRaw = $('#pace').value.trim();
+  const pace = paceRaw === '' ? null : Number(paceRaw);
+  state.lastRequest = req;
+  state.tEnd = tEndOf(req);
+  state.cols = null;
+  state.paused = false;
+  $('#live-pause').textContent = 'Pause';
+  setSliders(initialSetpoints(req));
+  busy(true, true);
+  setStatus('live: connecting…');
+  let started = false; let finished = false;
+  const ws = new WebSocket(liveUrl());
+  state.ws = ws;
+  ws.addEventListener('open', () => {
+    ws.send(JSON.stringify({ type: 'start', request: req, pace: Number.isFinite(pace) ? pace : (paceRaw === '' ? null : paceRaw) }));
+    setStatus('live: started');
+  });
+  ws.addEventListener('message', (ev) => {
+    let m;
+    try { m = JSON.parse(ev.data); } catch { return; }
+    if (m.type === 'frame') {
+      started = true;
+      if (!state.cols) state.cols = Object.fromEntries(Object.keys(m.signals).map((k) => [k, []]));
+      for (const [k, vals] of Object.entries(m.signals)) {
+        const col = (state.cols[k] ??= []);
+        for (const v of vals) col.push(v);
+      }
+      scheduleDraw();
+    } else if (m.type === 'progress') {
+      if (!state.paused) setStatus(`live: ${fmtNum(m.simulated_s)} / ${fmtNum(m.t_end_s)} s`);
+      state.tEnd = m.t_end_s;
+    } else if (m.type === 'done') {
+      finished = true;
+      state.result = { signals: state.cols || {}, summary: m.summary, diagnostics: m.diagnostics, scenario: m.scenario, request: req };
+      drawNow();
+      renderSummary(m.summary, m.diagnostics);
+      state.runs += 1;
+      const t = state.cols?.time_s?.at(-1) ?? 0;
+      const stopped = state.tEnd != null && t < state.tEnd - 1e-9;
+      setStatus(`done: live run, ${state.cols?.time_s?.length ?? 0} samples to ${fmtNum(t)} s${stopped ? ' (stopped)' : ''}`);
+      busy(false);
+      ws.close();
+    } else if (m.type === 'error') {
+      showError(m.error || { message: 'live run failed' });
+      if (!started) { finished = true; busy(false); ws.close(); }
+    }
+  });
+  ws.addEventListener('close', () => {
+    if (state.ws === ws) state.ws = null;
+    if (!finished) { setStatus('live: connection closed before the run finished', true); busy(false); }
+  });
+  ws.addEventListener('error', () => { /* close follows */ });
+}
+
+function sendLive(msg) {
+  if (state.ws && state.ws.readyState === WebSocket.OPEN) state.ws.send(JSON.stringify(msg));
+}
+
+// Sliders send `set`, at most every 50 ms while dragging and always on release.
+const pendingSet = {};
+let setTimer = null;
+function queueSet(key, value, now = false) {
+  pendingSet[key] = value;
+  const flush = () => { setTimer = null; if (Object.keys(pendingSet).length) { sendLive({ type: 'set', ...pendingSet }); for (const k of Object.keys(pendingSet)) delete pendingSet[k]; } };
+  if (now) { clearTimeout(setTimer); flush(); } else if (!setTimer) setTimer = setTimeout(flush, 50);
+}
+
+function sliderValue(id) {
+  const v = +$(id).value;
+  switch (id) {
+    case '#live-engine': return ['engine_speed_setpoint_rad_s', v / RPM];
+    case '#live-demand': return ['torque_out_demand_nm', v];
+    case '#live-brake': return ['brake', v];
+    default: return ['slip_setpoint', v];
+  }
+}
+
+// ---------------------------------------------------------------- downloads
+function download(name, text, type) {
+  const url = URL.createObjectURL(new Blob([text], { type }));
+  const a = document.createElement('a');
+  a.href = url; a.download = name;
+  document.body.append(a); a.click(); a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 1000);
+}
+
+function resultCsv(signals) {
+  const names = Object.keys(signals);
+  const n = signals.time_s?.length ?? 0;
+  const lines = [names.join(',')];
+  for (let i = 0; i < n; i++) lines.push(names.map((k) => { const v = signals[k][i]; return typeof v === 'boolean' ? (v ? 1 : 0) : v; }).join(','));
+  return `${lines.join('\n')}\n`;
+}
+
+function scenarioName() {
+  const r = state.lastRequest;
+  return typeof r?.scenario === 'string' ? r.scenario : 'custom';
+}
+
+// ---------------------------------------------------------------- tabs
+function selectTab(which) {
+  for (const [tab, view] of [['#tab-sim', '#view-sim'], ['#tab-fit', '#view-fit']]) {
+    const on = tab === which;
+    $(tab).setAttribute('aria-selected', String(on));
+    $(tab).tabIndex = on ? 0 : -1;
+    $(view).hidden = !on;
+  }
+  window.dispatchEvent(new Event('resize'));
+}
+
+// ---------------------------------------------------------------- wiring
+async function main() {
+  for (const t of ['#tab-sim', '#tab-fit']) {
+    $(t).addEventListener('click', () => selectTab(t));
+    $(t).addEventListener('keydown', (e) => {
+      if (e.key === 'ArrowRight' || e.key === 'ArrowLeft') {
+        const other = t === '#tab-sim' ? '#tab-fit' : '#tab-sim';
+        selectTab(other); $(other).focus();
+      }
+    });
+  }
+  buildPlots();
+  $('#unit-rpm').addEventListener('change', buildPlots);
+  $('#unit-kmh').addEventListener('change', buildPlots);
+  busy(true);
+  try {
+    state.defaults = await getJson(`${API}/defaults`);
+  } catch (e) {
+    setStatus(`error: cannot load defaults: ${e.message}`, true);
+    return;
+  }
+  buildParamFields();
+  fillCustom(state.defaults.scenarios.paper_fig8);
+  $('#scenario').addEventListener('change', () => { $('#custom-editor').hidden = $('#scenario').value !== 'custom'; });
+  $('#add-step').addEventListener('click', () => {
+    const sc = readCustom();
+    const last = sc.steps.at(-1)?.t_s ?? 0;
+    sc.steps.push({ t_s: Math.min(sc.t_end_s, last + 1), ramp_s: 0 });
+    fillCustom(sc);
+  });
+  $('#reset-params').addEventListener('click', () => { buildParamFields(); clearErrors(); });
+  $('#run-rest').addEventListener('click', runRest);
+  $('#run-live').addEventListener('click', runLive);
+  $('#sim-form').addEventListener('submit', (e) => { e.preventDefault(); runRest(); });
+  $('#live-stop').addEventListener('click', () => { sendLive({ type: 'stop' }); setStatus('live: stopping…'); });
+  $('#live-pause').addEventListener('click', () => {
+    state.paused = !state.paused;
+    sendLive({ type: state.paused ? 'pause' : 'resume' });
+    $('#live-pause').textContent = state.paused ? 'Resume' : 'Pause';
+    if (state.paused) setStatus('live: paused');
+  });
+  for (const id of ['#live-engine', '#live-demand', '#live-brake', '#live-slip']) {
+    $(id).addEventListener('input', () => { updateSliderOutputs(); queueSet(...sliderValue(id)); });
+    $(id).addEventListener('change', () => { updateSliderOutputs(); queueSet(...sliderValue(id), true); });
+  }
+  $('#download-csv').addEventListener('click', () => state.result && download(`gncvt-${scenarioName()}.csv`, resultCsv(state.result.signals), 'text/csv'));
+  $('#download-json').addEventListener('click', () => state.result && download(`gncvt-${scenarioName()}.json`, JSON.stringify(state.result, null, 1), 'application/json'));
+  busy(false);
+  setStatus('ready');
+  initFit({ api: API, defaults: state.defaults });
+}
+
+main();

@@ -1,0 +1,133 @@
+// uPlot wrappers: time plots with a shared cursor, and x/y scatter-with-curve plots.
+import uPlot from '../vendor/uPlot.esm.js';
+
+export const COLORS = ['#1f5fbf', '#d1495b', '#2a9d8f', '#e9a23b', '#6a4c93', '#3d3d3d', '#8ab17d', '#c05299'];
+
+const fmt = (v) => (v == null || Number.isNaN(v) ? '–' : Math.abs(v) >= 1000 || Math.abs(v) < 0.01 && v !== 0 ? v.toPrecision(4) : (+v.toPrecision(4)).toString());
+
+function widthOf(el) {
+  return Math.max(240, Math.floor(el.clientWidth - 10));
+}
+
+/**
+ * A plot of signals against time_s.
+ * spec: {title, height?, yLabel, y2Label?, series: [{label, sig, color, dash?, scale? ('y'|'y2'), k? (display factor), width?}]}
+ */
+export class TimePlot {
+  constructor(el, spec, syncKey) {
+    this.el = el; this.spec = spec; this.syncKey = syncKey; this.tEnd = null; this.cols = null;
+    this.build();
+  }
+
+  build() {
+    const s = this.spec;
+    const series = [{ label: 't [s]', value: (u, v) => fmt(v) }];
+    for (const [i, d] of s.series.entries()) {
+      series.push({
+        label: d.label, stroke: d.color || COLORS[i % COLORS.length], width: d.width || 1.5,
+        dash: d.dash, scale: d.scale || 'y', value: (u, v) => fmt(v), spanGaps: false, points: { show: false },
+      });
+    }
+    const axes = [
+      { label: 't [s]', size: 34, labelSize: 16 },
+      { scale: 'y', label: s.yLabel, size: 56, labelSize: 16 },
+    ];
+    const scales = {
+      x: { time: false, range: (u, lo, hi) => [0, Math.max(this.tEnd ?? 0, hi ?? 1, 1e-6)] },
+      y: s.yRange ? { range: s.yRange } : { auto: true },
+    };
+    if (s.series.some((d) => d.scale === 'y2')) {
+      axes.push({ scale: 'y2', side: 1, label: s.y2Label, grid: { show: false }, size: 56, labelSize: 16 });
+      scales.y2 = { auto: true };
+    }
+    const opts = {
+      title: s.title, width: widthOf(this.el), height: s.height || 230, series, axes, scales,
+      cursor: { sync: { key: this.syncKey, setSeries: false }, drag: { x: true, y: false } },
+      legend: { live: true },
+    };
+    this.el.textContent = '';
+    this.u = new uPlot(opts, this.data(), this.el);
+    this.u.root.setAttribute('aria-label', s.title);
+    if (!this.ro) {
+      this.ro = new ResizeObserver(() => {
+        const w = widthOf(this.el);
+        if (this.u && Math.abs(w - this.u.width) > 2) this.u.setSize({ width: w, height: this.u.height });
+      });
+      this.ro.observe(this.el);
+    }
+  }
+
+  data() {
+    const c = this.cols;
+    const t = c?.time_s || [];
+    const out = [t];
+    for (const d of this.spec.series) {
+      const col = c?.[d.sig] || [];
+      const k = typeof d.k === 'function' ? d.k() : (d.k ?? 1);
+      out.push(k === 1 ? col : col.map((v) => (v == null ? null : v * k)));
+    }
+    return out;
+  }
+
+  /** Sets the columns (signals by name) and redraws. */
+  set(cols, tEnd) {
+    this.cols = cols; if (tEnd != null) this.tEnd = tEnd;
+    this.u.setData(this.data());
+  }
+
+  respec(spec) { this.spec = spec; this.u?.destroy(); this.build(); }
+
+  /** Points drawn per series (for tests). */
+  lengths() {
+    const d = this.u.data;
+    return Object.fromEntries(this.spec.series.map((s, i) => [s.label, d[i + 1].filter((v) => v != null && Number.isFinite(v)).length]));
+  }
+}
+
+/**
+ * A plot of several (x, y) sets on one x axis, each drawn as points or as a line.
+ * sets: [{label, x: [...], y: [...], color, points: bool, dash?}]
+ */
+export class XYPlot {
+  constructor(el, { title, xLabel, yLabel, height, legend }) {
+    this.el = el; this.title = title; this.xLabel = xLabel; this.yLabel = yLabel; this.height = height || 240;
+    this.legend = legend ?? true; this.sets = [];
+  }
+
+  set(sets) {
+    this.sets = sets;
+    const tables = sets.map((s) => {
+      const idx = s.x.map((_, i) => i).sort((a, b) => s.x[a] - s.x[b]);
+      return [idx.map((i) => s.x[i]), idx.map((i) => s.y[i])];
+    });
+    const data = tables.length ? uPlot.join(tables) : [[]];
+    const series = [{ label: this.xLabel, value: (u, v) => fmt(v) }];
+    for (const s of sets) {
+      series.push(s.points
+        ? { label: s.label, stroke: s.color, fill: s.color, width: 0, paths: () => null, points: { show: true, size: 4, stroke: s.color, fill: s.color }, value: (u, v) => fmt(v) }
+        : { label: s.label, stroke: s.color, width: 1.5, dash: s.dash, spanGaps: true, points: { show: false }, value: (u, v) => fmt(v) });
+    }
+    this.u?.destroy();
+    this.el.textContent = '';
+    this.u = new uPlot({
+      title: this.title, width: widthOf(this.el), height: this.height, series,
+      axes: [{ label: this.xLabel, size: 34, labelSize: 16 }, { label: this.yLabel, size: 56, labelSize: 16 }],
+      scales: { x: { time: false } }, legend: { show: this.legend, live: this.legend },
+      cursor: { drag: { x: true, y: false } },
+    }, data, this.el);
+    this.u.root.setAttribute('aria-label', this.title);
+    if (!this.ro) {
+      this.ro = new ResizeObserver(() => {
+        const w = widthOf(this.el);
+        if (this.u && Math.abs(w - this.u.width) > 2) this.u.setSize({ width: w, height: this.u.height });
+      });
+      this.ro.observe(this.el);
+    }
+  }
+
+  lengths() {
+    if (!this.u) return {};
+    const d = this.u.data;
+    return Object.fromEntries(this.sets.map((s, i) => [s.label, d[i + 1].filter((v) => v != null && Number.isFinite(v)).length]));
+  }
+}

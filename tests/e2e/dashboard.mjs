@@ -1,0 +1,246 @@
+// End-to-end test of the gncvt dashboard in real headless Chromium (Debian's /usr/bin/chromium),
+// driven by playwright-core. Usage: node tests/e2e/dashboard.mjs http://127.0.0.1:PORT
+// Env: CHROMIUM (browser binary, default /usr/bin/chromium), E2E_SCREENSHOT_DIR (default
+// target/e2e-screenshots). Exits 0 when every check passes, 1 otherwise.
+import { mkdirSync, mkdtempSync, rmSync, readFileSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import { join, resolve } from 'node:path';
+import { chromium } from 'playwright-core';
+
+const base = (process.argv[2] || 'http://127.0.0.1:8080').replace(/\/$/, '');
+const baseUrl = new URL(base);
+const shots = resolve(process.env.E2E_SCREENSHOT_DIR || 'target/e2e-screenshots');
+const exe = process.env.CHROMIUM || '/usr/bin/chromium';
+mkdirSync(shots, { recursive: true });
+
+const started = Date.now();
+let passed = 0; let failed = 0;
+const problems = [];
+function check(name, ok, detail = '') {
+  if (ok) { passed += 1; console.log(`ok   ${name}`); } else { failed += 1; console.log(`FAIL ${name} ${detail}`); }
+}
+const elapsed = () => `${((Date.now() - started) / 1000).toFixed(1)} s`;
+
+const userDataDir = mkdtempSync(join(tmpdir(), 'gncvt-e2e-'));
+const browser = await chromium.launch({
+  executablePath: exe,
+  headless: true,
+  args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking',
+    '--disable-component-update', '--disable-sync', `--user-data-dir=${userDataDir}`],
+});
+const context = await browser.newContext({ viewport: { width: 1280, height: 900 }, acceptDownloads: true });
+const page = await context.newPage();
+
+// Every console error, page error, failed request and request to another host fails the test.
+page.on('console', (m) => { if (m.type() === 'error') problems.push(`console error: ${m.text()}`); });
+page.on('pageerror', (e) => problems.push(`page error: ${e.message}`));
+page.on('requestfailed', (r) => { if (!r.url().startsWith('blob:')) problems.push(`request failed: ${r.url()} ${r.failure()?.errorText}`); });
+page.on('request', (r) => {
+  const u = new URL(r.url());
+  if (['blob:', 'data:'].includes(u.protocol)) return;
+  if (u.host !== baseUrl.host) problems.push(`request to another host: ${r.url()}`);
+});
+page.on('websocket', (ws) => { const u = new URL(ws.url()); if (u.host !== baseUrl.host) problems.push(`websocket to another host: ${ws.url()}`); });
+// Anything leaving for another host is refused outright too.
+await context.route((url) => url.host !== baseUrl.host && !['blob:', 'data:'].includes(url.protocol), (route) => route.abort());
+
+const tid = (id) => page.getByTestId(id);
+const debug = (expr) => page.evaluate(expr);
+
+async function restRun(request) {
+  const res = await fetch(`${base}/api/v1/simulations`, { method: 'POST', headers: { 'content-type': 'application/json' }, body: JSON.stringify(request) });
+  if (!res.ok) throw new Error(`REST ${res.status}: ${await res.text()}`);
+  return res.json();
+}
+
+function sameSummary(a, b) {
+  const bad = [];
+  for (const k of Object.keys(b)) {
+    const x = a?.[k]; const y = b[k];
+    if (typeof y === 'number' ? !(Math.abs(x - y) <= 1e-9 * Math.max(1, Math.abs(y))) : x !== y) bad.push(`${k}: ${x} vs ${y}`);
+  }
+  if (Object.keys(a || {}).length !== Object.keys(b).length) bad.push('different keys');
+  return bad;
+}
+
+try {
+  // ------------------------------------------------------------ load
+  await page.goto(`${base}/`);
+  await page.waitForFunction(() => document.querySelector('[data-testid="status"]')?.textContent.includes('ready'), null, { timeout: 10000 });
+  const testids = ['scenario-select', 'run-rest', 'run-live', 'live-stop', 'pace', 'status', 'summary', 'plot-speeds', 'plot-torques',
+    'plot-accel', 'plot-ratio', 'plot-powers', 'plot-slip', 'fit-upload', 'fit-use-default', 'fit-run', 'fit-table', 'plot-traction',
+    'fit-simulate', 'download-csv'];
+  const missing = [];
+  for (const id of testids) if ((await page.locator(`[data-testid="${id}"]`).count()) === 0) missing.push(id);
+  check('every CONTRACT.md data-testid is present', missing.length === 0, missing.join(', '));
+
+  // ------------------------------------------------------------ validation message beside the field
+  await tid('param-vehicle.mass_kg').fill('-5');
+  await tid('run-rest').click();
+  await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.startsWith('error'), null, { timeout: 10000 });
+  const massErr = await page.locator('[data-error-for="parameters.vehicle.mass_kg"]').textContent();
+  check('server validation message shown beside the mass field', /> 0/.test(massErr), massErr);
+  check('the field is marked invalid', (await tid('param-vehicle.mass_kg').getAttribute('aria-invalid')) === 'true');
+  await page.screenshot({ path: join(shots, '01-validation-1280.png'), fullPage: false });
+  await tid('param-vehicle.mass_kg').fill('1500');
+
+  // ------------------------------------------------------------ live run of paper_fig8 to done
+  await tid('scenario-select').selectOption('paper_fig8');
+  await tid('pace').fill('15');
+  await tid('run-live').click();
+  // It draws while the frames arrive.
+  await page.waitForFunction(() => {
+    const n = window.gncvtDebug.column('time_s')?.length ?? 0;
+    return n > 20 && !document.querySelector('[data-testid="status"]').textContent.includes('done');
+  }, null, { timeout: 10000 });
+  const midLengths = await debug(() => window.gncvtDebug.plots().torques['T_out']);
+  check('the live run draws before it is done', midLengths > 0 && midLengths < 1501, String(midLengths));
+  await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.includes('done'), null, { timeout: 20000 });
+  const status = await tid('status').textContent();
+  check('live paper_fig8 run reaches done', status.includes('done') && !status.includes('stopped'), status);
+
+  const lengths = await debug(() => window.gncvtDebug.plots());
+  const empty = [];
+  for (const [plot, series] of Object.entries(lengths)) for (const [s, n] of Object.entries(series)) if (!(n >= 1500)) empty.push(`${plot}/${s}=${n}`);
+  check('every plot series has drawn the whole run (1501 samples)', empty.length === 0 && Object.keys(lengths).length === 6, empty.join(' '));
+  const canvases = await page.evaluate(() => ['speeds', 'slip', 'torques', 'accel', 'ratio', 'powers'].map((p) => {
+    const c = document.querySelector(`[data-testid="plot-${p}"] canvas`);
+    if (!c) return 0;
+    const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    let ink = 0; for (let i = 3; i < d.length; i += 16) if (d[i] > 0) ink += 1;
+    return ink;
+  }));
+  check('every plot canvas has ink on it', canvases.every((n) => n > 500), canvases.join(','));
+
+  const request = await debug(() => window.gncvtDebug.lastRequest());
+  const rest = await restRun(request);
+  const liveSummary = await debug(() => window.gncvtDebug.summary());
+  const diff = sameSummary(liveSummary, rest.summary);
+  check('live summary equals the REST result for the same request', diff.length === 0, diff.join('; '));
+  const shown = await page.locator('[data-testid="summary"] [data-key="stall_torque_out_nm"]').getAttribute('data-value');
+  check('summary panel shows the REST stall torque', Math.abs(+shown - rest.summary.stall_torque_out_nm) < 1e-9, shown);
+  const summaryText = await tid('summary').textContent();
+  check('summary shows the energy residual', summaryText.includes('energy residual'));
+  const liveT = await debug(() => window.gncvtDebug.column('time_s'));
+  check('live samples equal the REST time grid', liveT.length === rest.signals.time_s.length && liveT.every((t, i) => t === rest.signals.time_s[i]));
+  await page.screenshot({ path: join(shots, '02-live-done-1280.png'), fullPage: true });
+
+  // ------------------------------------------------------------ CSV download
+  const [dl] = await Promise.all([page.waitForEvent('download'), tid('download-csv').click()]);
+  const csv = readFileSync(await dl.path(), 'utf8');
+  const header = csv.split('\n')[0].split(',');
+  check('CSV download has the signal header and one row per sample', header[0] === 'time_s' && header.includes('torque_out_demand_nm') && csv.trim().split('\n').length === 1502, `${header.slice(0, 3)} ${csv.trim().split('\n').length}`);
+
+  // ------------------------------------------------------------ REST run, unit toggles
+  await tid('run-rest').click();
+  await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.includes('done: REST'), null, { timeout: 10000 });
+  const restShown = await page.locator('[data-testid="summary"] [data-key="peak_power_engine_w"]').getAttribute('data-value');
+  check('REST run summary shown', Math.abs(+restShown - rest.summary.peak_power_engine_w) < 1e-6, restShown);
+  await tid('unit-rpm').uncheck();
+  const radLabel = await page.locator('[data-testid="plot-speeds"] .u-legend').textContent();
+  check('rpm toggle switches the speed display to rad/s', radLabel.includes('rad/s'), radLabel.slice(0, 80));
+  await tid('unit-rpm').check();
+
+  // ------------------------------------------------------------ live slider changes the demand
+  await tid('pace').fill('4');
+  await tid('run-live').click();
+  await page.waitForFunction(() => (window.gncvtDebug.column('time_s')?.at(-1) ?? 0) > 6, null, { timeout: 15000 });
+  const slider = tid('live-torque-demand');
+  check('live sliders are enabled during a live run', await slider.isEnabled());
+  await slider.focus();
+  await slider.fill('250');
+  await page.waitForFunction(() => (window.gncvtDebug.column('torque_out_demand_nm') || []).includes(250), null, { timeout: 10000 });
+  check('moving the demand slider puts 250 N m into the plotted demand', true);
+  // Keyboard: arrow keys move it too.
+  await page.keyboard.press('ArrowUp');
+  await page.waitForFunction(() => (window.gncvtDebug.column('torque_out_demand_nm') || []).includes(260), null, { timeout: 10000 });
+  check('the keyboard moves the demand slider (260 N m)', true);
+  const plotted = await page.evaluate(() => {
+    const u = document.querySelector('[data-testid="plot-torques"]');
+    return u ? window.gncvtDebug.plots().torques['T_out demand'] : 0;
+  });
+  check('the demand series is plotted', plotted > 0, String(plotted));
+  await tid('live-pause').click();
+  await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.includes('paused'));
+  await tid('live-pause').click();
+  await tid('live-stop').click();
+  await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.includes('done'), null, { timeout: 10000 });
+  const stopped = await tid('status').textContent();
+  check('stop ends the live run early', stopped.includes('stopped'), stopped);
+  await page.screenshot({ path: join(shots, '03-live-slider-1280.png'), fullPage: true });
+
+  // ------------------------------------------------------------ custom scenario editor
+  await tid('scenario-select').selectOption('custom');
+  check('custom editor appears', await tid('custom-editor').isVisible());
+  await page.locator('[data-field="scenario.steps[0].t_s"]').fill('99');
+  await tid('run-rest').click();
+  await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.startsWith('error'), null, { timeout: 10000 });
+  const stepErr = await page.locator('[data-error-for="scenario.steps[0].t_s"]').textContent();
+  check('a bad step time is reported beside its cell', stepErr.length > 0, stepErr);
+  await page.locator('[data-field="scenario.steps[0].t_s"]').fill('2');
+  await tid('run-rest').click();
+  await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.includes('done'), null, { timeout: 10000 });
+  check('custom scenario runs', true);
+  await tid('scenario-select').selectOption('paper_fig8');
+
+  // ------------------------------------------------------------ narrow screen
+  await page.setViewportSize({ width: 400, height: 900 });
+  await page.waitForTimeout(300);
+  const overflow = await page.evaluate(() => document.documentElement.scrollWidth - window.innerWidth);
+  check('no horizontal page overflow at 400 px', overflow <= 1, String(overflow));
+  await page.screenshot({ path: join(shots, '04-sim-400.png'), fullPage: true });
+  await page.setViewportSize({ width: 1280, height: 900 });
+
+  // ------------------------------------------------------------ fit
+  await page.getByTestId('tab-fit').click();
+  await tid('fit-use-default').click();
+  await page.waitForFunction(() => !document.querySelector('[data-testid="fit-run"]').disabled);
+  await tid('fit-run').click();
+  await page.waitForFunction(() => document.querySelector('[data-testid="fit-status"]').textContent.includes('done'), null, { timeout: 20000 });
+  const rows = await page.locator('[data-testid="fit-table"] tbody tr').count();
+  check('fit table has one row per operating point (27)', rows === 27, String(rows));
+  const tableText = await tid('fit-table').textContent();
+  check('fit table shows ± standard errors and R²', tableText.includes('±') && tableText.includes('R²'));
+  const fitLengths = await debug(() => window.gncvtDebug.fitPlots());
+  const tractionPlots = Object.keys(fitLengths).filter((k) => k.startsWith('traction'));
+  check('one traction plot per ratio (3)', tractionPlots.length === 3, tractionPlots.join(','));
+  const emptyFit = Object.entries(fitLengths).flatMap(([p, s]) => Object.entries(s).filter(([, n]) => !(n > 0)).map(([k]) => `${p}/${k}`));
+  check('every fit plot series has data', emptyFit.length === 0, emptyFit.slice(0, 5).join(' '));
+  const lossPoints = Object.entries(fitLengths.loss || {}).filter(([k]) => k.includes('measured')).reduce((a, [, n]) => a + n, 0);
+  check('torque loss vs slip has measured points', lossPoints > 1000, String(lossPoints));
+  await page.screenshot({ path: join(shots, '05-fit-1280.png'), fullPage: true });
+
+  await tid('fit-simulate').click();
+  await page.waitForFunction(() => document.querySelector('[data-testid="fit-status"]').textContent.includes('done: paper_fig8'), null, { timeout: 20000 });
+  const cmp = await debug(() => window.gncvtDebug.fit.compare);
+  check('fitted simulation ran and compares with the default', cmp && cmp.fitted.stall_torque_out_nm > 300 && cmp.default.stall_torque_out_nm > 300,
+    JSON.stringify(cmp?.fitted?.stall_torque_out_nm));
+  const cmpRows = await page.locator('[data-testid="fit-compare"] tbody tr').count();
+  check('comparison table shown', cmpRows > 5, String(cmpRows));
+  await page.screenshot({ path: join(shots, '06-fit-simulate-1280.png'), fullPage: true });
+
+  // ------------------------------------------------------------ fitter validation in plain words
+  await page.setInputFiles('[data-testid="fit-upload"]', { name: 'bad.csv', mimeType: 'text/csv', buffer: Buffer.from('ratio_geometric,omega_pri_rad_s\n1,2\n') });
+  await page.waitForFunction(() => document.querySelector('[data-testid="fit-dataset"]').textContent.includes('bad.csv'));
+  await tid('fit-run').click();
+  await page.waitForFunction(() => !document.querySelector('[data-testid="fit-errors"]').hidden, null, { timeout: 10000 });
+  const fitErr = await tid('fit-errors').textContent();
+  check('fitter refusal shown in plain words', fitErr.startsWith('The CSV columns') && fitErr.includes('missing'), fitErr);
+
+  await page.setViewportSize({ width: 400, height: 900 });
+  await page.waitForTimeout(300);
+  const overflowFit = await page.evaluate(() => document.documentElement.scrollWidth - window.innerWidth);
+  check('no horizontal page overflow at 400 px (fit view)', overflowFit <= 1, String(overflowFit));
+  await page.screenshot({ path: join(shots, '07-fit-400.png'), fullPage: true });
+} catch (e) {
+  failed += 1;
+  console.log(`FAIL unexpected: ${e.stack || e}`);
+  try { await page.screenshot({ path: join(shots, 'failure.png'), fullPage: true }); } catch { /* ignore */ }
+} finally {
+  check('no console errors, failed requests or requests to other hosts', problems.length === 0, problems.join('\n  '));
+  await browser.close();
+  rmSync(userDataDir, { recursive: true, force: true });
+}
+console.log(`screenshots in ${shots}; ${elapsed()}`);
+console.log(`${passed} passed, ${failed} failed`);
+process.exit(failed === 0 ? 0 : 1);
