@@ -20,13 +20,13 @@ const state = {
 };
 
 // ---------------------------------------------------------------- debug hook for tests
-window.gncvtDebug = {
+window.gncvtDebug = Object.assign(window.gncvtDebug || {}, {
   state,
   plots: () => Object.fromEntries(Object.entries(plots).map(([k, p]) => [k, p.lengths()])),
   summary: () => state.result?.summary ?? null,
   lastRequest: () => state.lastRequest,
   column: (name) => state.cols?.[name] ?? null,
-};
+});
 
 // ---------------------------------------------------------------- parameters
 const PARAMS = [
@@ -238,6 +238,7 @@ function plotSpecs() {
       series: [
         { label: 'slip [%]', sig: 'slip', color: COLORS[1], k: 100 },
         { label: 'setpoint [%]', sig: 'slip_setpoint', color: COLORS[5], dash: [6, 4], k: 100 },
+        { label: '−setpoint [%]', sig: 'slip_setpoint', color: COLORS[5], dash: [2, 4], k: -100 },
         { label: 'μ_eff', sig: 'mu_eff', color: COLORS[4], scale: 'y2' },
       ],
     },

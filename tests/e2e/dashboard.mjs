@@ -22,17 +22,27 @@ function check(name, ok, detail = '') {
 const elapsed = () => `${((Date.now() - started) / 1000).toFixed(1)} s`;
 
 const userDataDir = mkdtempSync(join(tmpdir(), 'gncvt-e2e-'));
-const browser = await chromium.launch({
+// A fresh --user-data-dir (playwright passes it for a persistent context).
+const context = await chromium.launchPersistentContext(userDataDir, {
   executablePath: exe,
   headless: true,
   args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run', '--disable-background-networking',
-    '--disable-component-update', '--disable-sync', `--user-data-dir=${userDataDir}`],
+    '--disable-component-update', '--disable-sync'],
+  viewport: { width: 1280, height: 900 },
+  acceptDownloads: true,
 });
-const context = await browser.newContext({ viewport: { width: 1280, height: 900 }, acceptDownloads: true });
-const page = await context.newPage();
+const page = context.pages()[0] || await context.newPage();
 
 // Every console error, page error, failed request and request to another host fails the test.
-page.on('console', (m) => { if (m.type() === 'error') problems.push(`console error: ${m.text()}`); });
+// Chromium logs every 4xx response as a console error; only the deliberate bad inputs below
+// may cause one, and only a 422 naming the API.
+let expect422 = false;
+page.on('console', (m) => {
+  if (m.type() !== 'error') return;
+  const api = (m.location()?.url || '').startsWith(`${base}/api/v1/`);
+  if (expect422 && api && m.text().includes('status of 422')) return;
+  problems.push(`console error: ${m.text()} at ${m.location()?.url}`);
+});
 page.on('pageerror', (e) => problems.push(`page error: ${e.message}`));
 page.on('requestfailed', (r) => { if (!r.url().startsWith('blob:')) problems.push(`request failed: ${r.url()} ${r.failure()?.errorText}`); });
 page.on('request', (r) => {
@@ -53,11 +63,11 @@ async function restRun(request) {
   return res.json();
 }
 
-function sameSummary(a, b) {
+function sameSummary(a, b, rel = 1e-9) {
   const bad = [];
   for (const k of Object.keys(b)) {
     const x = a?.[k]; const y = b[k];
-    if (typeof y === 'number' ? !(Math.abs(x - y) <= 1e-9 * Math.max(1, Math.abs(y))) : x !== y) bad.push(`${k}: ${x} vs ${y}`);
+    if (typeof y === 'number' ? !(Math.abs(x - y) <= rel * Math.max(1, Math.abs(y))) : x !== y) bad.push(`${k}: ${x} vs ${y}`);
   }
   if (Object.keys(a || {}).length !== Object.keys(b).length) bad.push('different keys');
   return bad;
@@ -75,6 +85,7 @@ try {
   check('every CONTRACT.md data-testid is present', missing.length === 0, missing.join(', '));
 
   // ------------------------------------------------------------ validation message beside the field
+  expect422 = true;
   await tid('param-vehicle.mass_kg').fill('-5');
   await tid('run-rest').click();
   await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.startsWith('error'), null, { timeout: 10000 });
@@ -83,6 +94,7 @@ try {
   check('the field is marked invalid', (await tid('param-vehicle.mass_kg').getAttribute('aria-invalid')) === 'true');
   await page.screenshot({ path: join(shots, '01-validation-1280.png'), fullPage: false });
   await tid('param-vehicle.mass_kg').fill('1500');
+  expect422 = false;
 
   // ------------------------------------------------------------ live run of paper_fig8 to done
   await tid('scenario-select').selectOption('paper_fig8');
@@ -115,10 +127,13 @@ try {
   const request = await debug(() => window.gncvtDebug.lastRequest());
   const rest = await restRun(request);
   const liveSummary = await debug(() => window.gncvtDebug.summary());
-  const diff = sameSummary(liveSummary, rest.summary);
-  check('live summary equals the REST result for the same request', diff.length === 0, diff.join('; '));
-  const shown = await page.locator('[data-testid="summary"] [data-key="stall_torque_out_nm"]').getAttribute('data-value');
-  check('summary panel shows the REST stall torque', Math.abs(+shown - rest.summary.stall_torque_out_nm) < 1e-9, shown);
+  // The live run integrates in paced chunks, so it agrees with the one-shot REST run to the
+  // solver tolerance (rtol 1e-6), not bit for bit.
+  const diff = sameSummary(liveSummary, rest.summary, 1e-4);
+  check('live summary matches the REST result for the same request (rel 1e-4)', diff.length === 0, diff.join('; '));
+  const shownAll = await page.locator('[data-testid="summary"] .fig[data-key]').evaluateAll((els) => Object.fromEntries(els.map((e) => [e.dataset.key, +e.dataset.value])));
+  const shownDiff = sameSummary(Object.fromEntries(Object.keys(rest.summary).map((k) => [k, shownAll[k]])), rest.summary, 1e-4);
+  check('summary panel shows the REST figures', shownDiff.length === 0, shownDiff.join('; '));
   const summaryText = await tid('summary').textContent();
   check('summary shows the energy residual', summaryText.includes('energy residual'));
   const liveT = await debug(() => window.gncvtDebug.column('time_s'));
@@ -172,11 +187,13 @@ try {
   // ------------------------------------------------------------ custom scenario editor
   await tid('scenario-select').selectOption('custom');
   check('custom editor appears', await tid('custom-editor').isVisible());
+  expect422 = true;
   await page.locator('[data-field="scenario.steps[0].t_s"]').fill('99');
   await tid('run-rest').click();
   await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.startsWith('error'), null, { timeout: 10000 });
   const stepErr = await page.locator('[data-error-for="scenario.steps[0].t_s"]').textContent();
   check('a bad step time is reported beside its cell', stepErr.length > 0, stepErr);
+  expect422 = false;
   await page.locator('[data-field="scenario.steps[0].t_s"]').fill('2');
   await tid('run-rest').click();
   await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.includes('done'), null, { timeout: 10000 });
@@ -220,11 +237,13 @@ try {
   await page.screenshot({ path: join(shots, '06-fit-simulate-1280.png'), fullPage: true });
 
   // ------------------------------------------------------------ fitter validation in plain words
+  expect422 = true;
   await page.setInputFiles('[data-testid="fit-upload"]', { name: 'bad.csv', mimeType: 'text/csv', buffer: Buffer.from('ratio_geometric,omega_pri_rad_s\n1,2\n') });
   await page.waitForFunction(() => document.querySelector('[data-testid="fit-dataset"]').textContent.includes('bad.csv'));
   await tid('fit-run').click();
   await page.waitForFunction(() => !document.querySelector('[data-testid="fit-errors"]').hidden, null, { timeout: 10000 });
   const fitErr = await tid('fit-errors').textContent();
+  expect422 = false;
   check('fitter refusal shown in plain words', fitErr.startsWith('The CSV columns') && fitErr.includes('missing'), fitErr);
 
   await page.setViewportSize({ width: 400, height: 900 });
@@ -238,7 +257,7 @@ try {
   try { await page.screenshot({ path: join(shots, 'failure.png'), fullPage: true }); } catch { /* ignore */ }
 } finally {
   check('no console errors, failed requests or requests to other hosts', problems.length === 0, problems.join('\n  '));
-  await browser.close();
+  await context.close();
   rmSync(userDataDir, { recursive: true, force: true });
 }
 console.log(`screenshots in ${shots}; ${elapsed()}`);
