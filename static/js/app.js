@@ -205,7 +205,8 @@ function showError(err) {
   }
   const box = $('#sim-errors');
   const p = document.createElement('p');
-  p.textContent = field ? `${field} ${err.message}` : err.message;
+  const label = input?.closest('.param')?.querySelector('label')?.firstChild?.textContent?.trim();
+  p.textContent = field ? `${label ? `${label} (${field})` : field} ${err.message}` : err.message;
   box.append(p);
   box.hidden = false;
   setStatus(`error: ${field ? `${field} ` : ''}${err.message}`, true);
