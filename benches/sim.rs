@@ -16,7 +16,9 @@ fn request(name: &str, method: Method, rtol: f64) -> SimulationRequest {
 fn reference_runs(c: &mut Criterion) {
     for name in ["paper_fig8", "reverse_launch"] {
         let req = SimulationRequest::named(name);
-        c.bench_function(&format!("simulate/{name}"), |b| b.iter(|| simulate(&req).unwrap()));
+        c.bench_function(&format!("simulate/{name}"), |b| {
+            b.iter(|| simulate(&req).unwrap())
+        });
     }
 }
 
@@ -26,15 +28,22 @@ fn reference_runs(c: &mut Criterion) {
 fn methods(c: &mut Criterion) {
     let reference = simulate(&request("paper_fig8", Method::Dop853, 1e-11)).unwrap();
     let mut group = c.benchmark_group("methods/paper_fig8");
-    for method in [Method::Dopri5, Method::Dop853, Method::Rkf45] {
-        for rtol in [1e-4, 1e-6, 1e-8] {
+    let configs = [Method::Rkf45, Method::Dopri5, Method::Dop853]
+        .into_iter()
+        .flat_map(|m| [1e-4, 1e-6, 1e-8].map(|rtol| (m, rtol)))
+        .chain([(Method::Radau5, 1e-6)]);
+    for (method, rtol) in configs {
+        {
             let req = request("paper_fig8", method, rtol);
             let r = simulate(&req).unwrap();
             let err = ["engine_speed_rad_s", "output_speed_rad_s"]
                 .iter()
                 .map(|n| {
                     let (a, b) = (r.signals.get(n).unwrap(), reference.signals.get(n).unwrap());
-                    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+                    a.iter()
+                        .zip(b)
+                        .map(|(x, y)| (x - y).abs())
+                        .fold(0.0, f64::max)
                 })
                 .fold(0.0, f64::max);
             eprintln!(
@@ -44,7 +53,9 @@ fn methods(c: &mut Criterion) {
                 r.diagnostics.stats.rhs_evaluations,
                 r.diagnostics.energy_residual_rel
             );
-            group.bench_function(format!("{}/rtol={rtol:e}", method.name()), |b| b.iter(|| simulate(&req).unwrap()));
+            group.bench_function(format!("{}/rtol={rtol:e}", method.name()), |b| {
+                b.iter(|| simulate(&req).unwrap())
+            });
         }
     }
     group.finish();

@@ -16,7 +16,8 @@ pub fn clamp_force_feedforward_n(
     force_max_n: f64,
 ) -> f64 {
     let torque_sec_demand = torque_out_demand_nm / planetary_ratio;
-    (torque_sec_demand.abs() * cos_beta / (2.0 * mu_max * radius_sec_m)).clamp(force_min_n, force_max_n)
+    (torque_sec_demand.abs() * cos_beta / (2.0 * mu_max * radius_sec_m))
+        .clamp(force_min_n, force_max_n)
 }
 
 /// Sign of the slip to hold. A forward demand (`T_out,d > 0`) needs the secondary to drive
@@ -54,7 +55,10 @@ pub fn interchange_forces_n(force_clamp_n: f64, kappa: f64, shift_thrust_n: f64)
     if shift_thrust_n >= 0.0 {
         (kappa * force_clamp_n + shift_thrust_n, force_clamp_n)
     } else {
-        (kappa * force_clamp_n, force_clamp_n - shift_thrust_n / kappa)
+        (
+            kappa * force_clamp_n,
+            force_clamp_n - shift_thrust_n / kappa,
+        )
     }
 }
 
@@ -69,8 +73,14 @@ mod tests {
         let f = clamp_force_feedforward_n(400.0, 2.5, cb, mu, r, 2000.0, 45_000.0);
         let t_sec = 2.0 * f * mu * r / cb;
         assert!((t_sec - 160.0).abs() < 1e-9);
-        assert_eq!(clamp_force_feedforward_n(0.0, 2.5, cb, mu, r, 2000.0, 45_000.0), 2000.0);
-        assert_eq!(clamp_force_feedforward_n(-1e6, 2.5, cb, mu, r, 2000.0, 45_000.0), 45_000.0);
+        assert_eq!(
+            clamp_force_feedforward_n(0.0, 2.5, cb, mu, r, 2000.0, 45_000.0),
+            2000.0
+        );
+        assert_eq!(
+            clamp_force_feedforward_n(-1e6, 2.5, cb, mu, r, 2000.0, 45_000.0),
+            45_000.0
+        );
     }
 
     #[test]

@@ -60,12 +60,21 @@ impl SpeedController {
     /// on/off switch makes the integrator slide along the saturation surface and forces an
     /// adaptive integrator into microsteps, this keeps the right-hand side continuous.
     #[inline]
-    pub fn control(&self, error_rad_s: f64, integrator_nm: f64, t_min_nm: f64, t_max_nm: f64) -> SpeedControlOutput {
+    pub fn control(
+        &self,
+        error_rad_s: f64,
+        integrator_nm: f64,
+        t_min_nm: f64,
+        t_max_nm: f64,
+    ) -> SpeedControlOutput {
         let raw = self.kp_nm_s_per_rad * error_rad_s + integrator_nm;
         let torque_cmd_nm = raw.clamp(t_min_nm, t_max_nm);
-        let integrator_rate_nm_s =
-            self.ki_nm_per_rad * error_rad_s + (torque_cmd_nm - raw) / self.tracking_time_constant_s;
-        SpeedControlOutput { torque_cmd_nm, integrator_rate_nm_s }
+        let integrator_rate_nm_s = self.ki_nm_per_rad * error_rad_s
+            + (torque_cmd_nm - raw) / self.tracking_time_constant_s;
+        SpeedControlOutput {
+            torque_cmd_nm,
+            integrator_rate_nm_s,
+        }
     }
 }
 
@@ -93,7 +102,11 @@ mod tests {
 
     #[test]
     fn anti_windup_tracks_the_limit() {
-        let c = SpeedController { kp_nm_s_per_rad: 2.0, ki_nm_per_rad: 4.0, tracking_time_constant_s: 0.1 };
+        let c = SpeedController {
+            kp_nm_s_per_rad: 2.0,
+            ki_nm_per_rad: 4.0,
+            tracking_time_constant_s: 0.1,
+        };
         // Saturated high: the integrator is pulled back by the excess over the limit.
         let out = c.control(100.0, 0.0, -10.0, 150.0);
         assert_eq!(out.torque_cmd_nm, 150.0);

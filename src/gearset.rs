@@ -67,7 +67,12 @@ impl GearSet {
 
     /// Eq. 5: loss power in the GN state from slip, `P_loss = T_out (r_GN - r_G) w_in / rho`
     /// (add `T_loss w_in` for the torque loss).
-    pub fn power_loss_gn(&self, torque_out_nm: f64, ratio_geometric: f64, omega_in_rad_s: f64) -> f64 {
+    pub fn power_loss_gn(
+        &self,
+        torque_out_nm: f64,
+        ratio_geometric: f64,
+        omega_in_rad_s: f64,
+    ) -> f64 {
         self.torque_in_lossless(torque_out_nm, ratio_geometric) * omega_in_rad_s
     }
 
@@ -96,7 +101,10 @@ impl GearSet {
 mod tests {
     use super::*;
 
-    const GS: GearSet = GearSet { planetary_ratio: 2.5, chain_ratio: 0.4 };
+    const GS: GearSet = GearSet {
+        planetary_ratio: 2.5,
+        chain_ratio: 0.4,
+    };
 
     #[test]
     fn eq2_geared_neutral_ratio() {

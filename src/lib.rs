@@ -1,9 +1,9 @@
 //! gncvt: simulator and traction-curve fitter for a vehicle with a V-belt (push-belt)
 //! geared-neutral CVT under variator slip control. The module tree follows MODEL.md.
 
+pub mod api;
 pub mod control;
 pub mod engine;
-pub mod api;
 pub mod error;
 pub mod fit;
 pub mod gearset;
@@ -20,7 +20,9 @@ pub mod vehicle;
 pub fn defaults_document() -> serde_json::Value {
     let scenarios: serde_json::Map<String, serde_json::Value> = scenario::NAMED_SCENARIOS
         .iter()
-        .filter_map(|n| scenario::named(n).map(|s| (n.to_string(), serde_json::to_value(s).unwrap_or_default())))
+        .filter_map(|n| {
+            scenario::named(n).map(|s| (n.to_string(), serde_json::to_value(s).unwrap_or_default()))
+        })
         .collect();
     serde_json::json!({
         "parameters": params::Parameters::default(),

@@ -36,7 +36,10 @@ pub struct TransmissionParams {
 
 impl Default for TransmissionParams {
     fn default() -> Self {
-        Self { planetary_ratio: 2.5, chain_ratio: 0.4 }
+        Self {
+            planetary_ratio: 2.5,
+            chain_ratio: 0.4,
+        }
     }
 }
 
@@ -181,7 +184,12 @@ pub struct ControllerParams {
 
 impl Default for ControllerParams {
     fn default() -> Self {
-        Self { slip_setpoint: 0.035, slip_gain_n: 4.0e5, clamp_force_min_n: 2_000.0, clamp_force_max_n: 45_000.0 }
+        Self {
+            slip_setpoint: 0.035,
+            slip_gain_n: 4.0e5,
+            clamp_force_min_n: 2_000.0,
+            clamp_force_max_n: 45_000.0,
+        }
     }
 }
 
@@ -200,7 +208,12 @@ pub struct SensorParams {
 
 impl Default for SensorParams {
     fn default() -> Self {
-        Self { slip_offset: 0.0, slip_noise_std: 0.0, slip_noise_interval_s: 0.005, seed: 1 }
+        Self {
+            slip_offset: 0.0,
+            slip_noise_std: 0.0,
+            slip_noise_interval_s: 0.005,
+            seed: 1,
+        }
     }
 }
 
@@ -208,13 +221,18 @@ impl Default for SensorParams {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
-    /// Dormand–Prince 5(4): the default.
-    #[default]
+    /// Dormand–Prince 5(4).
     Dopri5,
     /// Dormand–Prince 8(5,3).
     Dop853,
-    /// Runge–Kutta–Fehlberg 4(5).
+    /// Runge–Kutta–Fehlberg 4(5): the default, chosen by measurement (BENCHMARKS.md): on the
+    /// fig-8 run it is both faster and closer to the reference than Dormand–Prince at equal
+    /// tolerance, because half the run is stability-limited (micro-slip at the Low stop) and
+    /// it spends fewer evaluations per step there.
+    #[default]
     Rkf45,
+    /// Radau IIA 5 (implicit, L-stable; finite-difference Jacobian).
+    Radau5,
 }
 
 impl Method {
@@ -223,6 +241,7 @@ impl Method {
             Method::Dopri5 => "dopri5",
             Method::Dop853 => "dop853",
             Method::Rkf45 => "rkf45",
+            Method::Radau5 => "radau5",
         }
     }
 }
@@ -238,7 +257,11 @@ pub struct SolverParams {
 
 impl Default for SolverParams {
     fn default() -> Self {
-        Self { rtol: 1e-6, atol: 1e-8, method: Method::Dopri5 }
+        Self {
+            rtol: 1e-6,
+            atol: 1e-8,
+            method: Method::Rkf45,
+        }
     }
 }
 

@@ -131,16 +131,22 @@ pub fn named(name: &str) -> Option<CustomScenario> {
             slip_setpoint: None,
         },
         steps: vec![
-            step(3.0, SetpointValues {
-                torque_out_demand_nm: Some(demand),
-                engine_speed_setpoint_rad_s: Some(2200.0 * RPM),
-                ..Default::default()
-            }),
-            step(5.0, SetpointValues {
-                engine_speed_setpoint_rad_s: Some(4500.0 * RPM),
-                brake: Some(BrakeValue::On(false)),
-                ..Default::default()
-            }),
+            step(
+                3.0,
+                SetpointValues {
+                    torque_out_demand_nm: Some(demand),
+                    engine_speed_setpoint_rad_s: Some(2200.0 * RPM),
+                    ..Default::default()
+                },
+            ),
+            step(
+                5.0,
+                SetpointValues {
+                    engine_speed_setpoint_rad_s: Some(4500.0 * RPM),
+                    brake: Some(BrakeValue::On(false)),
+                    ..Default::default()
+                },
+            ),
         ],
     })
 }
@@ -155,7 +161,12 @@ pub enum Channel {
 }
 
 impl Channel {
-    const ALL: [Channel; 4] = [Channel::EngineSpeed, Channel::TorqueDemand, Channel::Brake, Channel::Slip];
+    const ALL: [Channel; 4] = [
+        Channel::EngineSpeed,
+        Channel::TorqueDemand,
+        Channel::Brake,
+        Channel::Slip,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -215,7 +226,12 @@ impl ChannelSchedule {
     /// A change from whatever value holds at `t_s`; a later change cuts a running ramp.
     fn push(&mut self, t_s: f64, ramp_s: f64, to: f64) {
         let from = self.value(t_s);
-        self.changes.push(Change { t_s, ramp_s, from, to });
+        self.changes.push(Change {
+            t_s,
+            ramp_s,
+            from,
+            to,
+        });
     }
 }
 
@@ -252,16 +268,29 @@ impl Limits {
 impl Schedule {
     /// Validate a scenario (fields named from `prefix`, e.g. `scenario`) against the
     /// parameters and build its schedule.
-    pub fn new(sc: &CustomScenario, params: &Parameters, prefix: &str, t_end_max_s: f64) -> Result<Self, ValidationError> {
+    pub fn new(
+        sc: &CustomScenario,
+        params: &Parameters,
+        prefix: &str,
+        t_end_max_s: f64,
+    ) -> Result<Self, ValidationError> {
         let t_end_s = sc.t_end_s;
         if !(t_end_s.is_finite() && t_end_s > 0.0 && t_end_s <= t_end_max_s) {
-            return Err(ValidationError::new(format!("{prefix}.t_end_s"), format!("must be within (0, {t_end_max_s}] s")));
+            return Err(ValidationError::new(
+                format!("{prefix}.t_end_s"),
+                format!("must be within (0, {t_end_max_s}] s"),
+            ));
         }
         let limits = Limits {
             speed_min_rad_s: params.engine.idle_speed_rad_s,
             speed_max_rad_s: params.engine.speed_max_rad_s,
         };
-        let defaults = [params.engine.idle_speed_rad_s, 0.0, 1.0, params.controller.slip_setpoint];
+        let defaults = [
+            params.engine.idle_speed_rad_s,
+            0.0,
+            1.0,
+            params.controller.slip_setpoint,
+        ];
         let mut channels = Channel::ALL.map(|ch| ChannelSchedule {
             initial: ch.of(&sc.initial).unwrap_or(defaults[ch as usize]),
             changes: Vec::new(),
@@ -270,7 +299,9 @@ impl Schedule {
             if ch.of(&sc.initial).is_some() {
                 limits
                     .check(ch, channels[ch as usize].initial)
-                    .map_err(|m| ValidationError::new(format!("{prefix}.initial.{}", ch.name()), m))?;
+                    .map_err(|m| {
+                        ValidationError::new(format!("{prefix}.initial.{}", ch.name()), m)
+                    })?;
             }
         }
         let mut t_prev = 0.0;
@@ -280,7 +311,9 @@ impl Schedule {
             if !(step.t_s.is_finite() && step.t_s >= t_prev && step.t_s <= t_end_s) {
                 return Err(ValidationError::new(
                     field("t_s"),
-                    format!("must be within [{t_prev}, {t_end_s}] s (steps in time order, inside the run)"),
+                    format!(
+                        "must be within [{t_prev}, {t_end_s}] s (steps in time order, inside the run)"
+                    ),
                 ));
             }
             if !(step.ramp_s.is_finite() && step.ramp_s >= 0.0) {
@@ -289,17 +322,26 @@ impl Schedule {
             let mut any = false;
             for ch in Channel::ALL {
                 if let Some(v) = ch.of(&values) {
-                    limits.check(ch, v).map_err(|m| ValidationError::new(field(ch.name()), m))?;
+                    limits
+                        .check(ch, v)
+                        .map_err(|m| ValidationError::new(field(ch.name()), m))?;
                     channels[ch as usize].push(step.t_s, step.ramp_s, v);
                     any = true;
                 }
             }
             if !any {
-                return Err(ValidationError::new(format!("{prefix}.steps[{i}]"), "changes no setpoint"));
+                return Err(ValidationError::new(
+                    format!("{prefix}.steps[{i}]"),
+                    "changes no setpoint",
+                ));
             }
             t_prev = step.t_s;
         }
-        Ok(Self { channels, t_end_s, limits })
+        Ok(Self {
+            channels,
+            t_end_s,
+            limits,
+        })
     }
 
     /// Setpoints at `t` (right-continuous: a step at `t` is in force at `t`).
@@ -330,7 +372,9 @@ impl Schedule {
     /// Live change from `t_s` on (a step). Checked like a scenario step; the field is
     /// named by its channel.
     pub fn set(&mut self, t_s: f64, ch: Channel, value: f64) -> Result<(), ValidationError> {
-        self.limits.check(ch, value).map_err(|m| ValidationError::new(ch.name(), m))?;
+        self.limits
+            .check(ch, value)
+            .map_err(|m| ValidationError::new(ch.name(), m))?;
         self.channels[ch as usize].push(t_s, 0.0, value);
         Ok(())
     }
@@ -365,7 +409,10 @@ mod tests {
         let s = Schedule::new(&named("paper_fig8").unwrap(), &params(), "scenario", 600.0).unwrap();
         let a = s.at(1.0);
         assert!((a.engine_speed_setpoint_rad_s - 800.0 * RPM).abs() < 1e-9);
-        assert_eq!((a.torque_out_demand_nm, a.brake, a.slip_setpoint), (0.0, 1.0, 0.035));
+        assert_eq!(
+            (a.torque_out_demand_nm, a.brake, a.slip_setpoint),
+            (0.0, 1.0, 0.035)
+        );
         let b = s.at(4.0);
         assert_eq!(b.torque_out_demand_nm, 400.0);
         assert!((b.engine_speed_setpoint_rad_s - 2200.0 * RPM).abs() < 1e-9);
@@ -400,7 +447,9 @@ mod tests {
     fn bad_scenarios_name_the_field() {
         let bad = |json: &str| {
             let sc: CustomScenario = serde_json::from_str(json).unwrap();
-            Schedule::new(&sc, &params(), "scenario", 600.0).unwrap_err().field
+            Schedule::new(&sc, &params(), "scenario", 600.0)
+                .unwrap_err()
+                .field
         };
         assert_eq!(bad(r#"{"t_end_s": -1}"#), "scenario.t_end_s");
         assert_eq!(bad(r#"{"t_end_s": 1e9}"#), "scenario.t_end_s");
@@ -408,19 +457,33 @@ mod tests {
             bad(r#"{"t_end_s": 5, "steps": [{"t_s": 2, "brake": 0}, {"t_s": 1, "brake": 1}]}"#),
             "scenario.steps[1].t_s"
         );
-        assert_eq!(bad(r#"{"t_end_s": 5, "steps": [{"t_s": 2, "ramp_s": -1, "brake": 0}]}"#), "scenario.steps[0].ramp_s");
-        assert_eq!(bad(r#"{"t_end_s": 5, "steps": [{"t_s": 2, "brake": 3}]}"#), "scenario.steps[0].brake");
+        assert_eq!(
+            bad(r#"{"t_end_s": 5, "steps": [{"t_s": 2, "ramp_s": -1, "brake": 0}]}"#),
+            "scenario.steps[0].ramp_s"
+        );
+        assert_eq!(
+            bad(r#"{"t_end_s": 5, "steps": [{"t_s": 2, "brake": 3}]}"#),
+            "scenario.steps[0].brake"
+        );
         assert_eq!(
             bad(r#"{"t_end_s": 5, "steps": [{"t_s": 2, "engine_speed_setpoint_rad_s": 10}]}"#),
             "scenario.steps[0].engine_speed_setpoint_rad_s"
         );
-        assert_eq!(bad(r#"{"t_end_s": 5, "steps": [{"t_s": 2}]}"#), "scenario.steps[0]");
-        assert_eq!(bad(r#"{"t_end_s": 5, "initial": {"slip_setpoint": 0.9}}"#), "scenario.initial.slip_setpoint");
+        assert_eq!(
+            bad(r#"{"t_end_s": 5, "steps": [{"t_s": 2}]}"#),
+            "scenario.steps[0]"
+        );
+        assert_eq!(
+            bad(r#"{"t_end_s": 5, "initial": {"slip_setpoint": 0.9}}"#),
+            "scenario.initial.slip_setpoint"
+        );
     }
 
     #[test]
     fn unknown_step_fields_are_rejected() {
-        let e = serde_json::from_str::<CustomScenario>(r#"{"t_end_s": 5, "steps": [{"t_s": 1, "brakes": 1}]}"#);
+        let e = serde_json::from_str::<CustomScenario>(
+            r#"{"t_end_s": 5, "steps": [{"t_s": 1, "brakes": 1}]}"#,
+        );
         assert!(e.is_err());
     }
 }

@@ -22,7 +22,10 @@ pub enum TableError {
 
 fn check_axis(axis: &'static str, grid: &[f64]) -> Result<(), TableError> {
     if grid.len() < 2 {
-        return Err(TableError::TooShort { axis, len: grid.len() });
+        return Err(TableError::TooShort {
+            axis,
+            len: grid.len(),
+        });
     }
     for (i, w) in grid.windows(2).enumerate() {
         if !(w[0].is_finite() && w[1].is_finite() && w[1] > w[0]) {
@@ -34,7 +37,10 @@ fn check_axis(axis: &'static str, grid: &[f64]) -> Result<(), TableError> {
 
 fn check_values(values: &[f64], expected: usize) -> Result<(), TableError> {
     if values.len() != expected {
-        return Err(TableError::Shape { got: values.len(), expected });
+        return Err(TableError::Shape {
+            got: values.len(),
+            expected,
+        });
     }
     match values.iter().position(|v| !v.is_finite()) {
         Some(index) => Err(TableError::NotFinite { index }),
@@ -42,26 +48,70 @@ fn check_values(values: &[f64], expected: usize) -> Result<(), TableError> {
     }
 }
 
-/// Index of the grid cell holding `x` and the fractional position in it, clamped to the grid.
-#[inline]
-fn locate(grid: &[f64], x: f64) -> (usize, f64) {
-    let n = grid.len();
-    if x <= grid[0] {
-        return (0, 0.0);
+/// A validated grid axis with a bucket index for O(1) cell location: the span is cut into
+/// uniform buckets, each remembering the cell its left end falls in, so locating `x` is one
+/// division and at most a few predictable steps — the integrator calls this a few hundred
+/// thousand times a run, where a binary search's mispredicted branches showed up first in
+/// the profile.
+#[derive(Debug, Clone, PartialEq)]
+struct Axis {
+    grid: Vec<f64>,
+    bucket_cell: Vec<u32>,
+    inv_bucket_width: f64,
+}
+
+impl Axis {
+    fn new(name: &'static str, grid: Vec<f64>) -> Result<Self, TableError> {
+        check_axis(name, &grid)?;
+        let n = grid.len();
+        let buckets = 4 * n;
+        let (x0, span) = (grid[0], grid[n - 1] - grid[0]);
+        let inv_bucket_width = buckets as f64 / span;
+        let mut bucket_cell = Vec::with_capacity(buckets + 1);
+        let mut cell = 0usize;
+        for b in 0..=buckets {
+            let left = x0 + b as f64 / inv_bucket_width;
+            while cell + 2 < n && grid[cell + 1] <= left {
+                cell += 1;
+            }
+            bucket_cell.push(cell as u32);
+        }
+        Ok(Self {
+            grid,
+            bucket_cell,
+            inv_bucket_width,
+        })
     }
-    if x >= grid[n - 1] {
-        return (n - 2, 1.0);
+
+    /// Index of the grid cell holding `x` and the fractional position in it, clamped.
+    #[inline]
+    fn locate(&self, x: f64) -> (usize, f64) {
+        let g = &self.grid;
+        let n = g.len();
+        if x <= g[0] {
+            return (0, 0.0);
+        }
+        if x >= g[n - 1] {
+            return (n - 2, 1.0);
+        }
+        let b = (((x - g[0]) * self.inv_bucket_width) as usize).min(self.bucket_cell.len() - 1);
+        let mut i = self.bucket_cell[b] as usize;
+        // A bucket edge rounded past x can start one cell late; step back, then forward.
+        while i > 0 && g[i] > x {
+            i -= 1;
+        }
+        while i + 2 < n && g[i + 1] <= x {
+            i += 1;
+        }
+        (i, (x - g[i]) / (g[i + 1] - g[i]))
     }
-    // First index with grid[i] > x, minus one: grid[i] <= x < grid[i+1].
-    let i = grid.partition_point(|&g| g <= x) - 1;
-    (i, (x - grid[i]) / (grid[i + 1] - grid[i]))
 }
 
 /// y(x) by linear interpolation, edge values held.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(try_from = "Table1Raw", into = "Table1Raw")]
 pub struct Table1 {
-    x: Vec<f64>,
+    x: Axis,
     y: Vec<f64>,
 }
 
@@ -80,25 +130,28 @@ impl TryFrom<Table1Raw> for Table1 {
 
 impl From<Table1> for Table1Raw {
     fn from(t: Table1) -> Self {
-        Table1Raw { x: t.x, y: t.y }
+        Table1Raw {
+            x: t.x.grid,
+            y: t.y,
+        }
     }
 }
 
 impl Table1 {
     pub fn new(x: Vec<f64>, y: Vec<f64>) -> Result<Self, TableError> {
-        check_axis("x", &x)?;
-        check_values(&y, x.len())?;
+        let x = Axis::new("x", x)?;
+        check_values(&y, x.grid.len())?;
         Ok(Self { x, y })
     }
 
     #[inline]
     pub fn eval(&self, x: f64) -> f64 {
-        let (i, f) = locate(&self.x, x);
+        let (i, f) = self.x.locate(x);
         self.y[i] + f * (self.y[i + 1] - self.y[i])
     }
 
     pub fn x(&self) -> &[f64] {
-        &self.x
+        &self.x.grid
     }
 
     pub fn y(&self) -> &[f64] {
@@ -110,8 +163,8 @@ impl Table1 {
 /// `values[i][j]` belongs to `(x[i], y[j])`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Table2 {
-    x: Vec<f64>,
-    y: Vec<f64>,
+    x: Axis,
+    y: Axis,
     /// Row-major, `x.len() * y.len()`.
     z: Vec<f64>,
 }
@@ -124,15 +177,19 @@ impl Table2 {
         y: Vec<f64>,
         rows: &[Vec<f64>],
     ) -> Result<Self, TableError> {
-        check_axis(x_axis, &x)?;
-        check_axis(y_axis, &y)?;
-        if rows.len() != x.len() {
-            return Err(TableError::Shape { got: rows.len(), expected: x.len() });
+        let (x, y) = (Axis::new(x_axis, x)?, Axis::new(y_axis, y)?);
+        if rows.len() != x.grid.len() {
+            return Err(TableError::Shape {
+                got: rows.len(),
+                expected: x.grid.len(),
+            });
         }
-        let mut z = Vec::with_capacity(x.len() * y.len());
+        let mut z = Vec::with_capacity(x.grid.len() * y.grid.len());
         for row in rows {
-            check_values(row, y.len()).map_err(|e| match e {
-                TableError::NotFinite { index } => TableError::NotFinite { index: z.len() + index },
+            check_values(row, y.grid.len()).map_err(|e| match e {
+                TableError::NotFinite { index } => TableError::NotFinite {
+                    index: z.len() + index,
+                },
                 other => other,
             })?;
             z.extend_from_slice(row);
@@ -142,9 +199,9 @@ impl Table2 {
 
     #[inline]
     pub fn eval(&self, x: f64, y: f64) -> f64 {
-        let (i, fx) = locate(&self.x, x);
-        let (j, fy) = locate(&self.y, y);
-        let ny = self.y.len();
+        let (i, fx) = self.x.locate(x);
+        let (j, fy) = self.y.locate(y);
+        let ny = self.y.grid.len();
         let z00 = self.z[i * ny + j];
         let z01 = self.z[i * ny + j + 1];
         let z10 = self.z[(i + 1) * ny + j];
@@ -155,20 +212,28 @@ impl Table2 {
     }
 
     pub fn x(&self) -> &[f64] {
-        &self.x
+        &self.x.grid
     }
 
     pub fn y(&self) -> &[f64] {
-        &self.y
+        &self.y.grid
+    }
+
+    /// Cell of `x` on the row axis and the fraction in it (for quantities per row).
+    #[inline]
+    pub fn locate_x(&self, x: f64) -> (usize, f64) {
+        self.x.locate(x)
     }
 
     pub fn row(&self, i: usize) -> &[f64] {
-        let ny = self.y.len();
+        let ny = self.y.grid.len();
         &self.z[i * ny..(i + 1) * ny]
     }
 
     pub fn rows(&self) -> Vec<Vec<f64>> {
-        (0..self.x.len()).map(|i| self.row(i).to_vec()).collect()
+        (0..self.x.grid.len())
+            .map(|i| self.row(i).to_vec())
+            .collect()
     }
 }
 
@@ -188,12 +253,18 @@ mod tests {
 
     #[test]
     fn table1_rejects_bad_grids() {
-        assert!(matches!(Table1::new(vec![0.0], vec![1.0]), Err(TableError::TooShort { .. })));
+        assert!(matches!(
+            Table1::new(vec![0.0], vec![1.0]),
+            Err(TableError::TooShort { .. })
+        ));
         assert!(matches!(
             Table1::new(vec![0.0, 0.0], vec![1.0, 2.0]),
             Err(TableError::NotIncreasing { index: 1, .. })
         ));
-        assert!(matches!(Table1::new(vec![0.0, 1.0], vec![1.0]), Err(TableError::Shape { .. })));
+        assert!(matches!(
+            Table1::new(vec![0.0, 1.0], vec![1.0]),
+            Err(TableError::Shape { .. })
+        ));
         assert!(matches!(
             Table1::new(vec![0.0, 1.0], vec![1.0, f64::NAN]),
             Err(TableError::NotFinite { index: 1 })
@@ -201,11 +272,50 @@ mod tests {
     }
 
     #[test]
+    fn bucket_index_agrees_with_binary_search() {
+        let grid: Vec<f64> = vec![0.0, 0.0005, 0.001, 0.0015, 0.01, 0.011, 0.035, 0.2];
+        let axis = Axis::new("x", grid.clone()).unwrap();
+        let mut x = -0.01;
+        while x < 0.21 {
+            let (i, f) = axis.locate(x);
+            let clamped = x.clamp(grid[0], grid[grid.len() - 1]);
+            let j = (grid.partition_point(|&g| g <= clamped) - 1).min(grid.len() - 2);
+            assert_eq!(i, j, "x = {x}");
+            assert!((0.0..=1.0).contains(&f));
+            x += 1.37e-5;
+        }
+        // Exactly on every node.
+        for (k, &g) in grid.iter().enumerate() {
+            let (i, f) = axis.locate(g);
+            assert!(
+                i == k.min(grid.len() - 2) && (f == 0.0 || (f == 1.0 && k == grid.len() - 1)),
+                "node {k}"
+            );
+        }
+    }
+
+    #[test]
+    fn bucket_index_locates_every_cell() {
+        // Very uneven spacing: many nodes in one bucket, empty buckets elsewhere.
+        let x: Vec<f64> = (0..200).map(|i| (i as f64).powf(3.0)).collect();
+        let y: Vec<f64> = x.iter().map(|v| 2.0 * v + 1.0).collect();
+        let t = Table1::new(x.clone(), y).unwrap();
+        for &q in &[
+            0.0, 0.5, 1.0, 7.99, 8.0, 17.3, 1000.0, 6.5e6, x[198], x[199], 1e9,
+        ] {
+            assert!((t.eval(q) - (2.0 * q.min(x[199]) + 1.0)).abs() < 1e-9);
+        }
+    }
+
+    #[test]
     fn table2_is_exact_on_bilinear_functions() {
         let f = |x: f64, y: f64| 1.0 + 2.0 * x - 3.0 * y + 0.5 * x * y;
         let xs = vec![0.0, 0.5, 2.0];
         let ys = vec![-1.0, 0.0, 4.0, 5.0];
-        let rows: Vec<Vec<f64>> = xs.iter().map(|&x| ys.iter().map(|&y| f(x, y)).collect()).collect();
+        let rows: Vec<Vec<f64>> = xs
+            .iter()
+            .map(|&x| ys.iter().map(|&y| f(x, y)).collect())
+            .collect();
         let t = Table2::new("x", xs, "y", ys, &rows).unwrap();
         for &(x, y) in &[(0.1, -0.5), (1.7, 4.5), (0.5, 0.0), (2.0, 5.0)] {
             assert!((t.eval(x, y) - f(x, y)).abs() < 1e-12);

@@ -21,7 +21,8 @@ pub const GRAVITY_M_S2: f64 = 9.80665;
 impl Vehicle {
     /// `J_v = (m r_wheel² + J_wheel) / i_d²`.
     pub fn inertia_out_kg_m2(&self) -> f64 {
-        (self.mass_kg * self.wheel_radius_m.powi(2) + self.wheel_inertia_kg_m2) / self.final_drive_ratio.powi(2)
+        (self.mass_kg * self.wheel_radius_m.powi(2) + self.wheel_inertia_kg_m2)
+            / self.final_drive_ratio.powi(2)
     }
 
     /// Vehicle speed from output speed.
@@ -38,7 +39,12 @@ impl Vehicle {
     /// Magnitude of the rolling resistance at the output shaft, `f_r m g cos(theta) r / i_d`.
     #[inline]
     pub fn torque_rolling_nm(&self) -> f64 {
-        self.force_to_output_nm(self.rolling_resistance_coefficient * self.mass_kg * GRAVITY_M_S2 * self.grade_rad.cos())
+        self.force_to_output_nm(
+            self.rolling_resistance_coefficient
+                * self.mass_kg
+                * GRAVITY_M_S2
+                * self.grade_rad.cos(),
+        )
     }
 
     /// Grade torque at the output shaft (positive uphill: it opposes forward motion).
@@ -56,7 +62,9 @@ impl Vehicle {
     /// Aerodynamic drag torque at the output per output speed squared,
     /// `0.5 rho_air cdA (r_wheel / i_d)³`.
     pub fn aero_coefficient_nm_s2(&self) -> f64 {
-        0.5 * self.air_density_kg_m3 * self.drag_area_m2 * (self.wheel_radius_m / self.final_drive_ratio).powi(3)
+        0.5 * self.air_density_kg_m3
+            * self.drag_area_m2
+            * (self.wheel_radius_m / self.final_drive_ratio).powi(3)
     }
 
     /// Brake capacity at the output shaft for a brake application in `[0, 1]`.
@@ -76,14 +84,19 @@ pub struct RoadLoad {
 
 impl RoadLoad {
     pub fn new(v: &Vehicle) -> Self {
-        Self { rolling_nm: v.torque_rolling_nm(), grade_nm: v.torque_grade_nm(), aero_nm_s2: v.aero_coefficient_nm_s2() }
+        Self {
+            rolling_nm: v.torque_rolling_nm(),
+            grade_nm: v.torque_grade_nm(),
+            aero_nm_s2: v.aero_coefficient_nm_s2(),
+        }
     }
 
     /// Road load moving in direction `dir` (`±1`): rolling resistance and drag against it,
     /// the grade downhill.
     #[inline]
     pub fn torque_moving_nm(&self, dir: f64, omega_out_rad_s: f64) -> f64 {
-        dir * (self.rolling_nm + self.aero_nm_s2 * omega_out_rad_s * omega_out_rad_s) + self.grade_nm
+        dir * (self.rolling_nm + self.aero_nm_s2 * omega_out_rad_s * omega_out_rad_s)
+            + self.grade_nm
     }
 }
 
@@ -122,8 +135,16 @@ mod tests {
         let vel = v.speed_m_s(100.0);
         let expect = (0.012 * 1500.0 * GRAVITY_M_S2 + 0.5 * 1.2 * 0.7 * vel * vel) * 0.3 / 4.0;
         assert!((fwd - expect).abs() < 1e-9);
-        let hill = Vehicle { grade_rad: 0.1, ..v };
+        let hill = Vehicle {
+            grade_rad: 0.1,
+            ..v
+        };
         assert!(hill.torque_grade_nm() > 0.0);
-        assert!((hill.torque_road_moving_nm(-1.0) - (hill.torque_grade_nm() - hill.torque_rolling_nm()) ).abs() < 1e-3);
+        assert!(
+            (hill.torque_road_moving_nm(-1.0)
+                - (hill.torque_grade_nm() - hill.torque_rolling_nm()))
+            .abs()
+                < 1e-3
+        );
     }
 }

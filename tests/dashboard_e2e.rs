@@ -12,11 +12,17 @@ use api_support::Server;
 use gncvt::api::Config;
 
 fn chromium() -> PathBuf {
-    std::env::var_os("CHROMIUM").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("/usr/bin/chromium"))
+    std::env::var_os("CHROMIUM")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("/usr/bin/chromium"))
 }
 
 fn node_works() -> bool {
-    Command::new("node").arg("--version").output().map(|o| o.status.success()).unwrap_or(false)
+    Command::new("node")
+        .arg("--version")
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false)
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -29,19 +35,32 @@ async fn dashboard_in_headless_chromium() {
         missing.push("node (apt-get install nodejs npm)".to_string());
     }
     if !chromium().exists() {
-        missing.push(format!("{} (apt-get install chromium)", chromium().display()));
+        missing.push(format!(
+            "{} (apt-get install chromium)",
+            chromium().display()
+        ));
     }
     if !modules.exists() {
         missing.push("tests/e2e/node_modules (cd tests/e2e && npm ci)".to_string());
     }
     if !missing.is_empty() {
-        assert!(!ci, "CI=true but the browser test cannot run; missing: {}", missing.join(", "));
-        eprintln!("SKIPPED dashboard e2e test; missing: {}", missing.join(", "));
+        assert!(
+            !ci,
+            "CI=true but the browser test cannot run; missing: {}",
+            missing.join(", ")
+        );
+        eprintln!(
+            "SKIPPED dashboard e2e test; missing: {}",
+            missing.join(", ")
+        );
         return;
     }
 
     // target/ (CARGO_TARGET_TMPDIR is target/tmp).
-    let target = Path::new(env!("CARGO_TARGET_TMPDIR")).parent().unwrap_or(root).to_path_buf();
+    let target = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .parent()
+        .unwrap_or(root)
+        .to_path_buf();
     let shots = target.join("e2e-screenshots");
     let server = Server::start(Config::default()).await;
     let base = server.url("");
@@ -62,6 +81,13 @@ async fn dashboard_in_headless_chromium() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     println!("{stdout}");
     eprintln!("{stderr}");
-    assert!(out.status.success(), "dashboard e2e failed ({}):\n{stdout}\n{stderr}", out.status);
-    assert!(stdout.contains(" passed, 0 failed"), "no closing line:\n{stdout}");
+    assert!(
+        out.status.success(),
+        "dashboard e2e failed ({}):\n{stdout}\n{stderr}",
+        out.status
+    );
+    assert!(
+        stdout.contains(" passed, 0 failed"),
+        "no closing line:\n{stdout}"
+    );
 }

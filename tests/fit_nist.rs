@@ -56,7 +56,10 @@ impl CurveModel for Nist {
 
 fn assert_rel(what: &str, got: f64, certified: f64, tol: f64) {
     let rel = (got / certified - 1.0).abs();
-    assert!(rel < tol, "{what}: {got:e} vs certified {certified:e} (rel {rel:.1e})");
+    assert!(
+        rel < tol,
+        "{what}: {got:e} vs certified {certified:e} (rel {rel:.1e})"
+    );
 }
 
 #[test]
@@ -70,7 +73,12 @@ fn misra1a_exp_family_reproduces_certified_values_from_both_starts() {
         assert_rel("b2", 1.0 / s0, c.b2.value, 1e-6);
         assert_rel("se(b1)", fit.stderr(0), c.b1.std_dev, 1e-3);
         assert_rel("se(b2)", fit.stderr(1) / (s0 * s0), c.b2.std_dev, 1e-3);
-        assert_rel("RSS", fit.residual_sum_of_squares(), c.residual_sum_of_squares, 1e-6);
+        assert_rel(
+            "RSS",
+            fit.residual_sum_of_squares(),
+            c.residual_sum_of_squares,
+            1e-6,
+        );
         assert_eq!(fit.degrees_of_freedom(), c.degrees_of_freedom);
     }
 }
@@ -106,7 +114,11 @@ fn misra1a_analytic_jacobian_matches_numerical() {
             let fd = (CurveModel::eval(&Family::Exp, x, &up, &mut scratch)
                 - CurveModel::eval(&Family::Exp, x, &down, &mut scratch))
                 / (2.0 * h);
-            assert!((fd / grad[j] - 1.0).abs() < 1e-6, "x={x} p[{j}]: {} vs {fd}", grad[j]);
+            assert!(
+                (fd / grad[j] - 1.0).abs() < 1e-6,
+                "x={x} p[{j}]: {} vs {fd}",
+                grad[j]
+            );
         }
     }
 }

@@ -2,8 +2,8 @@
 //! dataset matches the run on the default tables within 3 % in stall output torque and
 //! launch acceleration, through the request form CONTRACT.md promises.
 
-use gncvt::fit::{bench, fit_csv, ModelChoice};
-use gncvt::sim::{simulate, SimulationRequest};
+use gncvt::fit::{ModelChoice, bench, fit_csv};
+use gncvt::sim::{SimulationRequest, simulate};
 
 #[test]
 fn paper_fig8_on_the_fitted_variator_matches_the_defaults() {
@@ -14,10 +14,24 @@ fn paper_fig8_on_the_fitted_variator_matches_the_defaults() {
     }))
     .unwrap();
     let fitted = simulate(&request).unwrap().summary;
-    let default = simulate(&SimulationRequest::named("paper_fig8")).unwrap().summary;
-    let stall = (fitted.stall_torque_out_nm.unwrap(), default.stall_torque_out_nm.unwrap());
-    let launch = (fitted.launch_accel_mean_m_s2.unwrap(), default.launch_accel_mean_m_s2.unwrap());
+    let default = simulate(&SimulationRequest::named("paper_fig8"))
+        .unwrap()
+        .summary;
+    let stall = (
+        fitted.stall_torque_out_nm.unwrap(),
+        default.stall_torque_out_nm.unwrap(),
+    );
+    let launch = (
+        fitted.launch_accel_mean_m_s2.unwrap(),
+        default.launch_accel_mean_m_s2.unwrap(),
+    );
     println!("stall {stall:?} launch {launch:?}");
-    assert!((stall.0 / stall.1 - 1.0).abs() < 0.03, "stall output torque {stall:?}");
-    assert!((launch.0 / launch.1 - 1.0).abs() < 0.03, "launch acceleration {launch:?}");
+    assert!(
+        (stall.0 / stall.1 - 1.0).abs() < 0.03,
+        "stall output torque {stall:?}"
+    );
+    assert!(
+        (launch.0 / launch.1 - 1.0).abs() < 0.03,
+        "launch acceleration {launch:?}"
+    );
 }

@@ -2,7 +2,7 @@
 //! and the traction plateau against the truth the data were generated from, the coverage of
 //! the reported 95 % intervals, and the assembled tables.
 
-use gncvt::fit::{bench, fit_csv, fit_operating_points, FitDocument, ModelChoice};
+use gncvt::fit::{FitDocument, ModelChoice, bench, fit_csv, fit_operating_points};
 use gncvt::variator::loss::{LossMap, LossTruth};
 use gncvt::variator::traction::{TractionMap, TractionTruth};
 
@@ -11,8 +11,16 @@ fn assert_recovers_truth(doc: &FitDocument) {
     for p in &doc.operating_points {
         let r = p.ratio_geometric;
         let at = format!("r_G={r} F={} w={}", p.force_sec_n, p.omega_pri_rad_s);
-        assert!((p.r_torque / r - 1.0).abs() < 0.01, "{at}: r_T = {}", p.r_torque);
-        assert!((p.chosen.r_speed_no_slip / r - 1.0).abs() < 0.001, "{at}: r_w0 = {}", p.chosen.r_speed_no_slip);
+        assert!(
+            (p.r_torque / r - 1.0).abs() < 0.01,
+            "{at}: r_T = {}",
+            p.r_torque
+        );
+        assert!(
+            (p.chosen.r_speed_no_slip / r - 1.0).abs() < 0.001,
+            "{at}: r_w0 = {}",
+            p.chosen.r_speed_no_slip
+        );
         let loss = LossTruth::torque_loss_nm(r, p.force_sec_n);
         assert!(
             (p.torque_loss_nm - loss).abs() < 4.0 * p.torque_loss_nm_stderr,
@@ -21,9 +29,17 @@ fn assert_recovers_truth(doc: &FitDocument) {
             p.torque_loss_nm_stderr
         );
         let mu_max = TractionTruth::mu_max(r);
-        assert!((p.chosen.mu_max / mu_max - 1.0).abs() < 0.015, "{at}: mu_max = {}", p.chosen.mu_max);
+        assert!(
+            (p.chosen.mu_max / mu_max - 1.0).abs() < 0.015,
+            "{at}: mu_max = {}",
+            p.chosen.mu_max
+        );
         let s_sat = TractionTruth::slip_saturation(r);
-        assert!((p.chosen.slip_saturation / s_sat - 1.0).abs() < 0.05, "{at}: s_sat = {}", p.chosen.slip_saturation);
+        assert!(
+            (p.chosen.slip_saturation / s_sat - 1.0).abs() < 0.05,
+            "{at}: s_sat = {}",
+            p.chosen.slip_saturation
+        );
         assert!(p.chosen.r2 > 0.999, "{at}: R² = {}", p.chosen.r2);
         // Every family is reported under auto, each with its own statistics.
         assert_eq!(p.families.len(), 3, "{at}: {:?}", p.failed);
@@ -35,11 +51,24 @@ fn default_dataset_recovers_the_truth() {
     let doc = fit_csv(&bench::dataset_csv(bench::DEFAULT_SEED), ModelChoice::Auto).unwrap();
     assert_recovers_truth(&doc);
     // The data are tanh; AICc should see that at every point.
-    assert!(doc.operating_points.iter().all(|p| p.chosen.model == gncvt::fit::Family::Tanh));
+    assert!(
+        doc.operating_points
+            .iter()
+            .all(|p| p.chosen.model == gncvt::fit::Family::Tanh)
+    );
     // MODEL.md §4: best efficiency at about 2.5 % slip in Low, 1–1.5 % in Medium and OD.
     for p in &doc.operating_points {
-        let expected = if p.ratio_geometric < 0.5 { 0.025 } else { 0.0095 };
-        assert!((p.chosen.slip_eta_max - expected).abs() < 0.003, "{}: {}", p.ratio_geometric, p.chosen.slip_eta_max);
+        let expected = if p.ratio_geometric < 0.5 {
+            0.025
+        } else {
+            0.0095
+        };
+        assert!(
+            (p.chosen.slip_eta_max - expected).abs() < 0.003,
+            "{}: {}",
+            p.ratio_geometric,
+            p.chosen.slip_eta_max
+        );
         assert!(p.chosen.eta_max > 0.8 && p.chosen.eta_max < 1.0);
     }
 }
@@ -70,7 +99,10 @@ fn ninety_five_percent_intervals_cover_the_truth() {
     for (name, hits) in [("mu_max", mu_hits), ("s0", s0_hits), ("r_w0", rw0_hits)] {
         let coverage = hits as f64 / DRAWS as f64;
         println!("{name}: {coverage}");
-        assert!((0.90..=0.98).contains(&coverage), "{name}: coverage {coverage}");
+        assert!(
+            (0.90..=0.98).contains(&coverage),
+            "{name}: coverage {coverage}"
+        );
     }
 }
 
@@ -84,14 +116,20 @@ fn tables_follow_the_truth_and_run_in_the_simulator_maps() {
         for s in [0.001f64, 0.004, 0.01, 0.02, 0.035, 0.06, 0.15] {
             let truth = TractionTruth::mu_eff(r, s.min(0.06));
             let m = traction.mu_eff(r, s);
-            assert!((m / truth - 1.0).abs() < 0.02, "r={r} s={s}: {m} vs {truth}");
+            assert!(
+                (m / truth - 1.0).abs() < 0.02,
+                "r={r} s={s}: {m} vs {truth}"
+            );
             assert_eq!(traction.mu_eff(r, -s), -m);
         }
         for f in [0.0, 5_000.0, 12_000.0, 45_000.0] {
             let truth = LossTruth::torque_loss_nm(r, f);
             // The straight line through three forces extrapolates to 0 and 45 kN.
             let got = loss.torque_loss_nm(r, f);
-            assert!((got - truth).abs() < 0.3 + 0.05 * truth, "r={r} F={f}: {got} vs {truth}");
+            assert!(
+                (got - truth).abs() < 0.3 + 0.05 * truth,
+                "r={r} F={f}: {got} vs {truth}"
+            );
         }
     }
     let row = &doc.variator.traction.mu_eff[0];
@@ -104,19 +142,38 @@ fn document_has_the_contract_fields_and_its_variator_is_a_parameter_override() {
     let json = serde_json::to_value(&doc).unwrap();
     let op = &json["operating_points"][0];
     for key in [
-        "ratio_geometric", "force_sec_n", "omega_pri_rad_s", "n", "r_torque", "torque_loss_nm", "r_speed_no_slip",
-        "model", "params", "mu_max", "slip_saturation", "slip_eta_max", "eta_max", "rmse", "r2",
+        "ratio_geometric",
+        "force_sec_n",
+        "omega_pri_rad_s",
+        "n",
+        "r_torque",
+        "torque_loss_nm",
+        "r_speed_no_slip",
+        "model",
+        "params",
+        "mu_max",
+        "slip_saturation",
+        "slip_eta_max",
+        "eta_max",
+        "rmse",
+        "r2",
     ] {
         assert!(op.get(key).is_some(), "operating point lacks {key}");
     }
     assert_eq!(op["model"], "tanh");
     assert!(op["params"]["mu_max"]["value"].is_f64() && op["params"]["s0"]["stderr"].is_f64());
-    assert_eq!(op["residuals"].as_array().unwrap().len(), op["n"].as_u64().unwrap() as usize);
+    assert_eq!(
+        op["residuals"].as_array().unwrap().len(),
+        op["n"].as_u64().unwrap() as usize
+    );
     assert_eq!(op["families"].as_array().unwrap().len(), 3);
     assert_eq!(op["correlation"]["matrix"][1][1], 1.0);
     assert!(json["tables"]["mu_eff"].is_object() && json["tables"]["torque_loss_nm"].is_object());
     let params: gncvt::params::Parameters =
         serde_json::from_value(serde_json::json!({"variator": json["variator"]})).unwrap();
     assert_eq!(params.variator.traction, doc.variator.traction);
-    assert_eq!(params.variator.sheave_half_angle_rad, gncvt::params::VariatorParams::default().sheave_half_angle_rad);
+    assert_eq!(
+        params.variator.sheave_half_angle_rad,
+        gncvt::params::VariatorParams::default().sheave_half_angle_rad
+    );
 }

@@ -2,7 +2,7 @@
 
 use gncvt::error::ValidationError;
 use gncvt::fit::input::{BenchRow, COLUMNS, MAX_ROWS};
-use gncvt::fit::{bench, fit_csv, fit_operating_points, fit_rows, FitRequest, ModelChoice};
+use gncvt::fit::{FitRequest, ModelChoice, bench, fit_csv, fit_operating_points, fit_rows};
 
 fn point(r: f64, f: f64, w: f64) -> Vec<BenchRow> {
     bench::operating_point_rows(r, f, w, 7)
@@ -10,10 +10,15 @@ fn point(r: f64, f: f64, w: f64) -> Vec<BenchRow> {
 
 /// A minimal tableable dataset: two ratios × two forces.
 fn small() -> Vec<BenchRow> {
-    [(0.4, 5_000.0), (0.4, 8_000.0), (2.3, 5_000.0), (2.3, 8_000.0)]
-        .iter()
-        .flat_map(|&(r, f)| point(r, f, 150.0))
-        .collect()
+    [
+        (0.4, 5_000.0),
+        (0.4, 8_000.0),
+        (2.3, 5_000.0),
+        (2.3, 8_000.0),
+    ]
+    .iter()
+    .flat_map(|&(r, f)| point(r, f, 150.0))
+    .collect()
 }
 
 fn csv_err(text: &str) -> ValidationError {
@@ -34,11 +39,18 @@ fn assert_err(e: &ValidationError, field: &str, words: &[&str]) {
 #[test]
 fn columns_may_come_in_any_order_with_extras() {
     let rows = small();
-    let mut text = String::from("comment,force_sec_n,torque_sec_nm,torque_pri_nm,omega_sec_rad_s,omega_pri_rad_s,ratio_geometric\n");
+    let mut text = String::from(
+        "comment,force_sec_n,torque_sec_nm,torque_pri_nm,omega_sec_rad_s,omega_pri_rad_s,ratio_geometric\n",
+    );
     for r in &rows {
         text.push_str(&format!(
             "bench A,{},{},{},{},{},{}\n",
-            r.force_sec_n, r.torque_sec_nm, r.torque_pri_nm, r.omega_sec_rad_s, r.omega_pri_rad_s, r.ratio_geometric
+            r.force_sec_n,
+            r.torque_sec_nm,
+            r.torque_pri_nm,
+            r.omega_sec_rad_s,
+            r.omega_pri_rad_s,
+            r.ratio_geometric
         ));
     }
     let doc = fit_csv(&text, ModelChoice::Tanh).unwrap();
@@ -48,9 +60,18 @@ fn columns_may_come_in_any_order_with_extras() {
 
 #[test]
 fn missing_and_misspelled_columns_are_named_with_a_suggestion() {
-    let text = bench::to_csv(&small()).replacen("torque_sec_nm", "Torque_Sec_Nm", 1).replacen(",force_sec_n", ",pressure_bar", 1);
+    let text = bench::to_csv(&small())
+        .replacen("torque_sec_nm", "Torque_Sec_Nm", 1)
+        .replacen(",force_sec_n", ",pressure_bar", 1);
     let e = csv_err(&text);
-    assert_err(&e, "columns", &["missing torque_sec_nm (found `Torque_Sec_Nm`: did you mean torque_sec_nm?)", "force_sec_n"]);
+    assert_err(
+        &e,
+        "columns",
+        &[
+            "missing torque_sec_nm (found `Torque_Sec_Nm`: did you mean torque_sec_nm?)",
+            "force_sec_n",
+        ],
+    );
     assert!(!e.message.contains("pressure_bar"), "{e}");
     assert!(e.message.contains(&COLUMNS.join(", ")));
     assert_err(&csv_err(""), "columns", &["no header row"]);
@@ -67,25 +88,65 @@ fn bad_cells_name_row_and_column() {
         l[row - 1] = cells.join(",");
         l.join("\n")
     };
-    assert_err(&csv_err(&set(&lines, 14, 4, "12,5")), "csv row 14", &["has 7 fields, the header has 6"]);
-    assert_err(&csv_err(&set(&lines, 14, 4, "n/a")), "csv row 14, column torque_sec_nm", &["is not a number: `n/a`"]);
-    assert_err(&csv_err(&set(&lines, 9, 3, "NaN")), "csv row 9, column torque_pri_nm", &["must be a finite number, got NaN"]);
-    assert_err(&csv_err(&set(&lines, 9, 2, "inf")), "csv row 9, column omega_sec_rad_s", &["finite", "inf"]);
-    assert_err(&csv_err(&set(&lines, 30, 1, "0")), "csv row 30, column omega_pri_rad_s", &["must be positive, got 0"]);
-    assert_err(&csv_err(&set(&lines, 31, 5, "-5000")), "csv row 31, column force_sec_n", &["must be positive, got -5000"]);
-    assert_err(&csv_err(&set(&lines, 32, 0, "-0.4")), "csv row 32, column ratio_geometric", &["must be positive"]);
+    assert_err(
+        &csv_err(&set(&lines, 14, 4, "12,5")),
+        "csv row 14",
+        &["has 7 fields, the header has 6"],
+    );
+    assert_err(
+        &csv_err(&set(&lines, 14, 4, "n/a")),
+        "csv row 14, column torque_sec_nm",
+        &["is not a number: `n/a`"],
+    );
+    assert_err(
+        &csv_err(&set(&lines, 9, 3, "NaN")),
+        "csv row 9, column torque_pri_nm",
+        &["must be a finite number, got NaN"],
+    );
+    assert_err(
+        &csv_err(&set(&lines, 9, 2, "inf")),
+        "csv row 9, column omega_sec_rad_s",
+        &["finite", "inf"],
+    );
+    assert_err(
+        &csv_err(&set(&lines, 30, 1, "0")),
+        "csv row 30, column omega_pri_rad_s",
+        &["must be positive, got 0"],
+    );
+    assert_err(
+        &csv_err(&set(&lines, 31, 5, "-5000")),
+        "csv row 31, column force_sec_n",
+        &["must be positive, got -5000"],
+    );
+    assert_err(
+        &csv_err(&set(&lines, 32, 0, "-0.4")),
+        "csv row 32, column ratio_geometric",
+        &["must be positive"],
+    );
     lines.truncate(1);
-    assert_err(&csv_err(&lines.join("\n")), "csv", &["holds no measurements"]);
+    assert_err(
+        &csv_err(&lines.join("\n")),
+        "csv",
+        &["holds no measurements"],
+    );
 }
 
 #[test]
 fn json_rows_are_named_by_index() {
     let mut rows = small();
     rows[12].omega_sec_rad_s = -1.0;
-    assert_err(&rows_err(&rows), "measurements[12].omega_sec_rad_s", &["must be positive, got -1"]);
+    assert_err(
+        &rows_err(&rows),
+        "measurements[12].omega_sec_rad_s",
+        &["must be positive, got -1"],
+    );
     rows[12].omega_sec_rad_s = 60.0;
     rows[12].torque_sec_nm = f64::INFINITY;
-    assert_err(&rows_err(&rows), "measurements[12].torque_sec_nm", &["finite"]);
+    assert_err(
+        &rows_err(&rows),
+        "measurements[12].torque_sec_nm",
+        &["finite"],
+    );
     assert_err(&rows_err(&[]), "measurements", &["holds no measurements"]);
 }
 
@@ -94,19 +155,40 @@ fn row_and_operating_point_counts_are_bounded() {
     let one = small()[0];
     let e = rows_err(&vec![one; MAX_ROWS + 1]);
     assert_err(&e, "measurements", &["more than 200000 rows"]);
-    let text = format!("{}\n{}", COLUMNS.join(","), "1,100,99,10,10,5000\n".repeat(MAX_ROWS + 1));
+    let text = format!(
+        "{}\n{}",
+        COLUMNS.join(","),
+        "1,100,99,10,10,5000\n".repeat(MAX_ROWS + 1)
+    );
     assert_err(&csv_err(&text), "csv", &["more than 200000 rows"]);
     // 600 distinct clamp forces of 12 samples each: too many operating points.
-    let rows: Vec<BenchRow> =
-        (0..600).flat_map(|k| vec![BenchRow { force_sec_n: 1_000.0 + 100.0 * k as f64, ..one }; 12]).collect();
-    assert_err(&rows_err(&rows), "operating_points", &["number 600, at most 500"]);
+    let rows: Vec<BenchRow> = (0..600)
+        .flat_map(|k| {
+            vec![
+                BenchRow {
+                    force_sec_n: 1_000.0 + 100.0 * k as f64,
+                    ..one
+                };
+                12
+            ]
+        })
+        .collect();
+    assert_err(
+        &rows_err(&rows),
+        "operating_points",
+        &["number 600, at most 500"],
+    );
 }
 
 #[test]
 fn too_few_points_per_operating_point() {
     let mut rows = small();
     rows.extend(point(1.0, 5_000.0, 150.0).into_iter().step_by(5));
-    assert_err(&rows_err(&rows), "operating_points[r_G=1, F_sec=5000, w_pri=150]", &["has 10 samples, at least 12"]);
+    assert_err(
+        &rows_err(&rows),
+        "operating_points[r_G=1, F_sec=5000, w_pri=150]",
+        &["has 10 samples, at least 12"],
+    );
 }
 
 #[test]
@@ -114,7 +196,11 @@ fn sweep_without_micro_slip_is_refused() {
     // Only slips above about 0.7 %: mu_eff never below half its top.
     let rows: Vec<BenchRow> = point(1.0, 8_000.0, 225.0).into_iter().skip(26).collect();
     let e = fit_operating_points(&rows, ModelChoice::Auto).unwrap_err();
-    assert_err(&e, "operating_points[r_G=1, F_sec=8000, w_pri=225]", &["in micro-slip", "extend the sweep towards zero slip"]);
+    assert_err(
+        &e,
+        "operating_points[r_G=1, F_sec=8000, w_pri=225]",
+        &["in micro-slip", "extend the sweep towards zero slip"],
+    );
 }
 
 #[test]
@@ -122,33 +208,67 @@ fn sweep_without_saturation_is_refused() {
     // Low saturates at 2.5 %; a sweep to about 1.5 % has not levelled off.
     let rows: Vec<BenchRow> = point(0.4, 8_000.0, 225.0).into_iter().take(36).collect();
     let e = fit_operating_points(&rows, ModelChoice::Auto).unwrap_err();
-    assert_err(&e, "operating_points[r_G=0.4, F_sec=8000, w_pri=225]", &["in saturation", "extend the sweep to larger slip"]);
+    assert_err(
+        &e,
+        "operating_points[r_G=0.4, F_sec=8000, w_pri=225]",
+        &["in saturation", "extend the sweep to larger slip"],
+    );
 }
 
 #[test]
 fn micro_slip_must_rise_with_slip() {
     // Secondary torque of the wrong sign for a primary-driven sweep.
-    let rows: Vec<BenchRow> =
-        point(1.0, 8_000.0, 225.0).into_iter().map(|r| BenchRow { torque_sec_nm: -r.torque_sec_nm, ..r }).collect();
+    let rows: Vec<BenchRow> = point(1.0, 8_000.0, 225.0)
+        .into_iter()
+        .map(|r| BenchRow {
+            torque_sec_nm: -r.torque_sec_nm,
+            ..r
+        })
+        .collect();
     let e = fit_operating_points(&rows, ModelChoice::Auto).unwrap_err();
-    assert_err(&e, "operating_points[r_G=1, F_sec=8000, w_pri=225]", &["does not grow with slip"]);
+    assert_err(
+        &e,
+        "operating_points[r_G=1, F_sec=8000, w_pri=225]",
+        &["does not grow with slip"],
+    );
 }
 
 #[test]
 fn ratio_outside_the_variator_range_is_refused() {
-    let rows: Vec<BenchRow> = point(1.0, 8_000.0, 225.0).into_iter().map(|r| BenchRow { ratio_geometric: 2.6, ..r }).collect();
+    let rows: Vec<BenchRow> = point(1.0, 8_000.0, 225.0)
+        .into_iter()
+        .map(|r| BenchRow {
+            ratio_geometric: 2.6,
+            ..r
+        })
+        .collect();
     let e = fit_operating_points(&rows, ModelChoice::Auto).unwrap_err();
-    assert_err(&e, "operating_points[r_G=2.6, F_sec=8000, w_pri=225].ratio_geometric", &["outside the variator's ratio range 0.4–2.3"]);
+    assert_err(
+        &e,
+        "operating_points[r_G=2.6, F_sec=8000, w_pri=225].ratio_geometric",
+        &["outside the variator's ratio range 0.4–2.3"],
+    );
 }
 
 #[test]
 fn tables_need_two_ratios_and_two_forces_per_ratio() {
-    let one_ratio: Vec<BenchRow> = [5_000.0, 8_000.0].iter().flat_map(|&f| point(1.0, f, 150.0)).collect();
-    assert_err(&rows_err(&one_ratio), "ratio_geometric", &["has one value (1)", "2 or more ratios"]);
+    let one_ratio: Vec<BenchRow> = [5_000.0, 8_000.0]
+        .iter()
+        .flat_map(|&f| point(1.0, f, 150.0))
+        .collect();
+    assert_err(
+        &rows_err(&one_ratio),
+        "ratio_geometric",
+        &["has one value (1)", "2 or more ratios"],
+    );
     let mut rows = small();
     rows.extend(point(1.0, 5_000.0, 150.0));
     rows.extend(point(1.0, 5_000.0, 300.0));
-    assert_err(&rows_err(&rows), "operating_points[r_G=1]", &["one clamping force (5000 N)", "2 or more per ratio"]);
+    assert_err(
+        &rows_err(&rows),
+        "operating_points[r_G=1]",
+        &["one clamping force (5000 N)", "2 or more per ratio"],
+    );
 }
 
 #[test]
@@ -156,9 +276,15 @@ fn model_names_parse_and_json_requests_reject_unknown_fields() {
     assert_eq!("magic".parse::<ModelChoice>().unwrap(), ModelChoice::Magic);
     let e = "spline".parse::<ModelChoice>().unwrap_err();
     assert_err(&e, "model", &["auto, tanh, exp, magic", "`spline`"]);
-    let req: FitRequest = serde_json::from_value(serde_json::json!({"measurements": small()})).unwrap();
+    let req: FitRequest =
+        serde_json::from_value(serde_json::json!({"measurements": small()})).unwrap();
     assert_eq!(req.model, ModelChoice::Auto);
-    assert!(serde_json::from_value::<FitRequest>(serde_json::json!({"measurements": [], "modle": "tanh"})).is_err());
+    assert!(
+        serde_json::from_value::<FitRequest>(
+            serde_json::json!({"measurements": [], "modle": "tanh"})
+        )
+        .is_err()
+    );
     let row = serde_json::json!({"ratio_geometric": 1.0, "omega_pri_rad_s": 1.0, "omega_sec_rad_s": 1.0,
         "torque_pri_nm": 1.0, "torque_sec_nm": 1.0, "force_sec_n": 1.0, "extra": 2});
     assert!(serde_json::from_value::<BenchRow>(row).is_err());

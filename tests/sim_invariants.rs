@@ -21,21 +21,41 @@ fn invariants_hold_on_every_sample() {
         let n = r.signals.len();
         assert_eq!(n, 1501);
         for i in 0..n {
-            let (w_in, w_out, r_w) = (sig(&r, "engine_speed_rad_s")[i], sig(&r, "output_speed_rad_s")[i], sig(&r, "ratio_speed")[i]);
-            assert!((w_out - w_in * (r_gn - r_w) / rho).abs() <= 1e-12 * w_in, "Eq. 1 at sample {i}");
+            let (w_in, w_out, r_w) = (
+                sig(&r, "engine_speed_rad_s")[i],
+                sig(&r, "output_speed_rad_s")[i],
+                sig(&r, "ratio_speed")[i],
+            );
+            assert!(
+                (w_out - w_in * (r_gn - r_w) / rho).abs() <= 1e-12 * w_in,
+                "Eq. 1 at sample {i}"
+            );
             let t_sec = sig(&r, "torque_secondary_nm")[i];
-            assert!((sig(&r, "torque_out_nm")[i] + rho * t_sec).abs() <= 1e-12 * (1.0 + t_sec.abs()));
+            assert!(
+                (sig(&r, "torque_out_nm")[i] + rho * t_sec).abs() <= 1e-12 * (1.0 + t_sec.abs())
+            );
             let t_in = sig(&r, "torque_primary_nm")[i] - r_gn * t_sec;
             assert!((sig(&r, "torque_in_nm")[i] - t_in).abs() <= 1e-12 * (1.0 + t_in.abs()));
             assert!(sig(&r, "power_loss_slip_w")[i] >= 0.0);
             assert!(sig(&r, "power_loss_torque_w")[i] >= 0.0);
-            assert!(sig(&r, "power_brake_w")[i] >= 0.0, "the brake never accelerates");
+            assert!(
+                sig(&r, "power_brake_w")[i] >= 0.0,
+                "the brake never accelerates"
+            );
             for (name, col) in r.signals.columns() {
                 assert!(col[i].is_finite(), "{name} at {i}");
             }
         }
-        assert!(r.diagnostics.invariants.ok, "{name}: {:?}", r.diagnostics.invariants);
-        assert!(r.diagnostics.energy_residual_rel < 1e-4, "{name}: {}", r.diagnostics.energy_residual_rel);
+        assert!(
+            r.diagnostics.invariants.ok,
+            "{name}: {:?}",
+            r.diagnostics.invariants
+        );
+        assert!(
+            r.diagnostics.energy_residual_rel < 1e-4,
+            "{name}: {}",
+            r.diagnostics.energy_residual_rel
+        );
         // Uniform grid.
         let t = sig(&r, "time_s");
         assert!(t.windows(2).all(|w| ((w[1] - w[0]) - 0.01).abs() < 1e-12));
@@ -53,15 +73,27 @@ fn with_solver(name: &str, rtol: f64, method: Method) -> SimulationResult {
 #[test]
 fn summary_converges_with_tolerance_and_method() {
     for name in REFERENCE {
-        let base = with_solver(name, 1e-6, Method::Dopri5);
-        for other in [with_solver(name, 1e-8, Method::Dopri5), with_solver(name, 1e-8, Method::Dop853)] {
+        let base = simulate(&SimulationRequest::named(name)).unwrap();
+        for other in [
+            with_solver(name, 1e-8, Method::Rkf45),
+            with_solver(name, 1e-8, Method::Dop853),
+        ] {
             let (a, b) = (&base.summary, &other.summary);
             let pairs = [
-                (a.stall_torque_out_nm.unwrap(), b.stall_torque_out_nm.unwrap()),
-                (a.stall_power_variator_w.unwrap(), b.stall_power_variator_w.unwrap()),
+                (
+                    a.stall_torque_out_nm.unwrap(),
+                    b.stall_torque_out_nm.unwrap(),
+                ),
+                (
+                    a.stall_power_variator_w.unwrap(),
+                    b.stall_power_variator_w.unwrap(),
+                ),
                 (a.peak_power_variator_w, b.peak_power_variator_w),
                 (a.peak_power_engine_w, b.peak_power_engine_w),
-                (a.launch_accel_mean_m_s2.unwrap(), b.launch_accel_mean_m_s2.unwrap()),
+                (
+                    a.launch_accel_mean_m_s2.unwrap(),
+                    b.launch_accel_mean_m_s2.unwrap(),
+                ),
                 (a.max_abs_slip, b.max_abs_slip),
                 (a.final_vehicle_speed_m_s, b.final_vehicle_speed_m_s),
                 (a.energy_engine_j, b.energy_engine_j),
@@ -81,8 +113,10 @@ fn custom(json: &str) -> Result<SimulationResult, gncvt::error::SimulationError>
 #[test]
 fn brake_holds_exactly_and_slides_past_its_capacity() {
     // Demand 400 N m at the output against 6000 N m at the wheels (1500 N m at the output).
-    let held = custom(r#"{"scenario": {"t_end_s": 3, "steps": [{"t_s": 0.5, "torque_out_demand_nm": 400,
-        "engine_speed_setpoint_rad_s": 230}]}}"#)
+    let held = custom(
+        r#"{"scenario": {"t_end_s": 3, "steps": [{"t_s": 0.5, "torque_out_demand_nm": 400,
+        "engine_speed_setpoint_rad_s": 230}]}}"#,
+    )
     .unwrap();
     assert!(sig(&held, "output_speed_rad_s").iter().all(|&w| w == 0.0));
     // A weak brake (200 N m at the wheels = 50 N m at the output) cannot hold it: it slides,
@@ -93,7 +127,12 @@ fn brake_holds_exactly_and_slides_past_its_capacity() {
     let w = sig(&slid, "output_speed_rad_s");
     assert!(*w.last().unwrap() > 1.0);
     assert!(sig(&slid, "power_brake_w").iter().all(|&p| p >= 0.0));
-    assert!(slid.diagnostics.mode_events.iter().any(|e| e.event == "standstill released"));
+    assert!(
+        slid.diagnostics
+            .mode_events
+            .iter()
+            .any(|e| e.event == "standstill released")
+    );
     // Parked on a 10 % grade with the brake: held; released with no demand: rolls back.
     let hill = r#"{"scenario": {"t_end_s": 4, "steps": [{"t_s": 1, "brake": false}]},
         "parameters": {"vehicle": {"grade_rad": 0.0997}}}"#;
@@ -111,7 +150,10 @@ fn slip_sensor_noise_and_offset_barely_change_the_stall_torque() {
     req.parameters.sensor.slip_noise_std = 0.002;
     req.parameters.sensor.slip_offset = 0.003;
     let noisy = simulate(&req).unwrap();
-    let (a, b) = (base.summary.stall_torque_out_nm.unwrap(), noisy.summary.stall_torque_out_nm.unwrap());
+    let (a, b) = (
+        base.summary.stall_torque_out_nm.unwrap(),
+        noisy.summary.stall_torque_out_nm.unwrap(),
+    );
     assert!(((b - a) / a).abs() < 0.03, "{a} vs {b}");
     assert!(noisy.summary.stall_slip_abs.unwrap() != base.summary.stall_slip_abs.unwrap());
     // Reproducible by seed.
@@ -141,9 +183,16 @@ fn incremental_run_matches_and_live_sets_change_the_trajectory() {
     let applied = sim.set(Channel::TorqueDemand, 200.0).unwrap();
     assert!((applied - sim.next_sample_time_s()).abs() < 1e-12);
     sim.advance_to(f64::INFINITY).unwrap();
-    let live = finish(&sim, req.resolved_scenario().unwrap(), std::time::Instant::now());
+    let live = finish(
+        &sim,
+        req.resolved_scenario().unwrap(),
+        std::time::Instant::now(),
+    );
     let i = 750; // t = 7.5 s
-    let (t_live, t_whole) = (sig(&live, "torque_out_nm")[i], sig(&whole, "torque_out_nm")[i]);
+    let (t_live, t_whole) = (
+        sig(&live, "torque_out_nm")[i],
+        sig(&whole, "torque_out_nm")[i],
+    );
     assert!(t_live < 0.6 * t_whole, "{t_live} vs {t_whole}");
     assert!(sim.set(Channel::Brake, 3.0).is_err());
 }
@@ -157,16 +206,34 @@ fn bad_requests_name_the_field() {
             other => panic!("{json}: {:?}", other.map(|_| ())),
         },
     };
-    assert_eq!(field(r#"{"parameters": {"vehicle": {"mass_kg": -1}}}"#), "parameters.vehicle.mass_kg");
-    assert_eq!(field(r#"{"parameters": {"vehicle": {"masss_kg": 1}}}"#), "parameters.vehicle.masss_kg");
+    assert_eq!(
+        field(r#"{"parameters": {"vehicle": {"mass_kg": -1}}}"#),
+        "parameters.vehicle.mass_kg"
+    );
+    assert_eq!(
+        field(r#"{"parameters": {"vehicle": {"masss_kg": 1}}}"#),
+        "parameters.vehicle.masss_kg"
+    );
     assert_eq!(field(r#"{"scenario": "nope"}"#), "scenario");
     assert_eq!(field(r#"{"sample_interval_s": 0}"#), "sample_interval_s");
-    assert_eq!(field(r#"{"sample_interval_s": 0.0001, "t_end_s": 600}"#), "sample_interval_s");
+    assert_eq!(
+        field(r#"{"sample_interval_s": 0.0001, "t_end_s": 600}"#),
+        "sample_interval_s"
+    );
     assert_eq!(field(r#"{"t_end_s": 1e9}"#), "t_end_s");
-    assert_eq!(field(r#"{"scenario": {"t_end_s": 5, "steps": [{"t_s": 9, "brake": 0}]}}"#), "scenario.steps[0].t_s");
+    assert_eq!(
+        field(r#"{"scenario": {"t_end_s": 5, "steps": [{"t_s": 9, "brake": 0}]}}"#),
+        "scenario.steps[0].t_s"
+    );
     assert_eq!(field(r#"{"bogus": 1}"#), "bogus");
     assert_eq!(field("[1, 2"), "request");
-    assert_eq!(field(r#"{"parameters": {"variator": {"ratio_min": 1.5}}}"#), "parameters.variator.ratio_min");
+    assert_eq!(
+        field(r#"{"parameters": {"variator": {"ratio_min": 1.5}}}"#),
+        "parameters.variator.ratio_min"
+    );
     // Defaults are what they say.
-    assert_eq!(SimulationRequest::from_json("{}").unwrap().parameters, Parameters::default());
+    assert_eq!(
+        SimulationRequest::from_json("{}").unwrap().parameters,
+        Parameters::default()
+    );
 }

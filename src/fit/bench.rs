@@ -24,8 +24,8 @@ use rand_distr::StandardNormal;
 
 use super::input::{BenchRow, COLUMNS};
 use super::point::BenchVariator;
-use crate::variator::loss::{torque_pri_nm, LossTruth};
-use crate::variator::traction::{torque_sec_nm, TractionTruth};
+use crate::variator::loss::{LossTruth, torque_pri_nm};
+use crate::variator::traction::{TractionTruth, torque_sec_nm};
 
 /// Seed of the embedded default dataset.
 pub const DEFAULT_SEED: u64 = 19_970_501;
@@ -48,9 +48,17 @@ fn encoder_rad_s(omega_rad_s: f64, rng: &mut ChaCha8Rng) -> f64 {
 }
 
 /// One slip sweep at `(r_G, F_sec, w_pri)` with the noise of the module docs.
-fn sweep(ratio_geometric: f64, force_sec_n: f64, omega_pri_rad_s: f64, rng: &mut ChaCha8Rng) -> Vec<BenchRow> {
+fn sweep(
+    ratio_geometric: f64,
+    force_sec_n: f64,
+    omega_pri_rad_s: f64,
+    rng: &mut ChaCha8Rng,
+) -> Vec<BenchRow> {
     let bench = BenchVariator::default();
-    let (radius_sec_m, _) = bench.geometry.radius_sec(ratio_geometric).expect("bench ratios fit the default belt");
+    let (radius_sec_m, _) = bench
+        .geometry
+        .radius_sec(ratio_geometric)
+        .expect("bench ratios fit the default belt");
     let torque_loss_nm = LossTruth::torque_loss_nm(ratio_geometric, force_sec_n);
     (0..SWEEP_POINTS)
         .map(|k| {
@@ -59,7 +67,8 @@ fn sweep(ratio_geometric: f64, force_sec_n: f64, omega_pri_rad_s: f64, rng: &mut
             let t_sec = torque_sec_nm(force_sec_n, mu, radius_sec_m, bench.cos_beta);
             let t_pri = torque_pri_nm(ratio_geometric, t_sec, torque_loss_nm, omega_pri_rad_s);
             let omega_sec_rad_s = (1.0 - slip) * ratio_geometric * omega_pri_rad_s;
-            let noise = |rng: &mut ChaCha8Rng| TORQUE_NOISE_NM * rng.sample::<f64, _>(StandardNormal);
+            let noise =
+                |rng: &mut ChaCha8Rng| TORQUE_NOISE_NM * rng.sample::<f64, _>(StandardNormal);
             BenchRow {
                 ratio_geometric,
                 omega_pri_rad_s: encoder_rad_s(omega_pri_rad_s, rng),
@@ -73,14 +82,26 @@ fn sweep(ratio_geometric: f64, force_sec_n: f64, omega_pri_rad_s: f64, rng: &mut
 }
 
 /// One operating point's sweep for `seed` (the Monte-Carlo tests draw these).
-pub fn operating_point_rows(ratio_geometric: f64, force_sec_n: f64, omega_pri_rad_s: f64, seed: u64) -> Vec<BenchRow> {
-    sweep(ratio_geometric, force_sec_n, omega_pri_rad_s, &mut ChaCha8Rng::seed_from_u64(seed))
+pub fn operating_point_rows(
+    ratio_geometric: f64,
+    force_sec_n: f64,
+    omega_pri_rad_s: f64,
+    seed: u64,
+) -> Vec<BenchRow> {
+    sweep(
+        ratio_geometric,
+        force_sec_n,
+        omega_pri_rad_s,
+        &mut ChaCha8Rng::seed_from_u64(seed),
+    )
 }
 
 /// The whole 27-point design for `seed`, in ratio, force, speed order.
 pub fn dataset_rows(seed: u64) -> Vec<BenchRow> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut rows = Vec::with_capacity(RATIOS.len() * FORCES_SEC_N.len() * OMEGAS_PRI_RAD_S.len() * SWEEP_POINTS);
+    let mut rows = Vec::with_capacity(
+        RATIOS.len() * FORCES_SEC_N.len() * OMEGAS_PRI_RAD_S.len() * SWEEP_POINTS,
+    );
     for &r in &RATIOS {
         for &f in &FORCES_SEC_N {
             for &w in &OMEGAS_PRI_RAD_S {
@@ -98,7 +119,12 @@ pub fn to_csv(rows: &[BenchRow]) -> String {
     for r in rows {
         out.push_str(&format!(
             "{},{:.6},{:.6},{:.4},{:.4},{}\n",
-            r.ratio_geometric, r.omega_pri_rad_s, r.omega_sec_rad_s, r.torque_pri_nm, r.torque_sec_nm, r.force_sec_n
+            r.ratio_geometric,
+            r.omega_pri_rad_s,
+            r.omega_sec_rad_s,
+            r.torque_pri_nm,
+            r.torque_sec_nm,
+            r.force_sec_n
         ));
     }
     out

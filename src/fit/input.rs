@@ -21,8 +21,14 @@ pub struct BenchRow {
 }
 
 /// The bench CSV columns, in the order the dataset writer uses.
-pub const COLUMNS: [&str; 6] =
-    ["ratio_geometric", "omega_pri_rad_s", "omega_sec_rad_s", "torque_pri_nm", "torque_sec_nm", "force_sec_n"];
+pub const COLUMNS: [&str; 6] = [
+    "ratio_geometric",
+    "omega_pri_rad_s",
+    "omega_sec_rad_s",
+    "torque_pri_nm",
+    "torque_sec_nm",
+    "force_sec_n",
+];
 
 /// Most rows one fit accepts (the work grows linearly with them).
 pub const MAX_ROWS: usize = 200_000;
@@ -84,10 +90,21 @@ impl Origin<'_> {
 
 /// Reads bench CSV text into rows and the spreadsheet row number of each.
 pub(crate) fn parse_csv(text: &str) -> Result<(Vec<BenchRow>, Vec<u64>), ValidationError> {
-    let mut reader = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(text.as_bytes());
-    let header = reader.headers().map_err(|e| ValidationError::new("columns", format!("cannot be read: {e}")))?.clone();
+    let mut reader = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let header = reader
+        .headers()
+        .map_err(|e| ValidationError::new("columns", format!("cannot be read: {e}")))?
+        .clone();
     if header.iter().all(str::is_empty) {
-        return Err(ValidationError::new("columns", format!("are missing: the CSV has no header row; expected {}", COLUMNS.join(", "))));
+        return Err(ValidationError::new(
+            "columns",
+            format!(
+                "are missing: the CSV has no header row; expected {}",
+                COLUMNS.join(", ")
+            ),
+        ));
     }
     let index = column_indices(&header)?;
     let (mut rows, mut lines) = (Vec::new(), Vec::new());
@@ -101,7 +118,10 @@ pub(crate) fn parse_csv(text: &str) -> Result<(Vec<BenchRow>, Vec<u64>), Validat
         for (k, (&col, name)) in index.iter().zip(COLUMNS).enumerate() {
             let cell = &record[col];
             values[k] = cell.parse().map_err(|_| {
-                ValidationError::new(format!("csv row {line}, column {name}"), format!("is not a number: `{cell}`"))
+                ValidationError::new(
+                    format!("csv row {line}, column {name}"),
+                    format!("is not a number: `{cell}`"),
+                )
             })?;
         }
         rows.push(BenchRow::from_values(values));
@@ -112,7 +132,11 @@ pub(crate) fn parse_csv(text: &str) -> Result<(Vec<BenchRow>, Vec<u64>), Validat
 
 fn csv_error(e: &csv::Error) -> ValidationError {
     match e.kind() {
-        csv::ErrorKind::UnequalLengths { pos, expected_len, len } => ValidationError::new(
+        csv::ErrorKind::UnequalLengths {
+            pos,
+            expected_len,
+            len,
+        } => ValidationError::new(
             format!("csv row {}", pos.as_ref().map_or(0, |p| p.line())),
             format!("has {len} fields, the header has {expected_len}"),
         ),
@@ -121,14 +145,21 @@ fn csv_error(e: &csv::Error) -> ValidationError {
 }
 
 fn too_many_rows(field: &str) -> ValidationError {
-    ValidationError::new(field, format!("has more than {MAX_ROWS} rows; thin the sweeps or split the file"))
+    ValidationError::new(
+        field,
+        format!("has more than {MAX_ROWS} rows; thin the sweeps or split the file"),
+    )
 }
 
 /// Position of each expected column in the header; missing ones are named together, with
 /// the closest unused header as a suggestion for misspellings.
 fn column_indices(header: &csv::StringRecord) -> Result<[usize; 6], ValidationError> {
     let position = |name: &str| header.iter().position(|h| h == name);
-    let missing: Vec<&str> = COLUMNS.iter().copied().filter(|c| position(c).is_none()).collect();
+    let missing: Vec<&str> = COLUMNS
+        .iter()
+        .copied()
+        .filter(|c| position(c).is_none())
+        .collect();
     if missing.is_empty() {
         return Ok(COLUMNS.map(|c| position(c).unwrap_or_default()));
     }
@@ -142,7 +173,11 @@ fn column_indices(header: &csv::StringRecord) -> Result<[usize; 6], ValidationEr
         .collect();
     Err(ValidationError::new(
         "columns",
-        format!("are incomplete: missing {}; the bench CSV needs {}", described.join(", "), COLUMNS.join(", ")),
+        format!(
+            "are incomplete: missing {}; the bench CSV needs {}",
+            described.join(", "),
+            COLUMNS.join(", ")
+        ),
     ))
 }
 
@@ -164,7 +199,9 @@ fn edit_distance(a: &str, b: &str) -> usize {
     for (i, ca) in a.chars().enumerate() {
         let mut cur = vec![i + 1; b.len() + 1];
         for (j, &cb) in b.iter().enumerate() {
-            cur[j + 1] = (prev[j] + usize::from(ca != cb)).min(prev[j + 1] + 1).min(cur[j] + 1);
+            cur[j + 1] = (prev[j] + usize::from(ca != cb))
+                .min(prev[j + 1] + 1)
+                .min(cur[j] + 1);
         }
         prev = cur;
     }
@@ -175,7 +212,10 @@ fn edit_distance(a: &str, b: &str) -> usize {
 /// runs the primary forwards and the secondary is braked, never driven backwards).
 pub(crate) fn check_rows(rows: &[BenchRow], origin: Origin) -> Result<(), ValidationError> {
     if rows.is_empty() {
-        return Err(ValidationError::new(origin.whole(), "holds no measurements"));
+        return Err(ValidationError::new(
+            origin.whole(),
+            "holds no measurements",
+        ));
     }
     if rows.len() > MAX_ROWS {
         return Err(too_many_rows(origin.whole()));
@@ -183,11 +223,17 @@ pub(crate) fn check_rows(rows: &[BenchRow], origin: Origin) -> Result<(), Valida
     for (i, row) in rows.iter().enumerate() {
         for (k, (v, name)) in row.values().into_iter().zip(COLUMNS).enumerate() {
             if !v.is_finite() {
-                return Err(ValidationError::new(origin.cell(i, name), format!("must be a finite number, got {v}")));
+                return Err(ValidationError::new(
+                    origin.cell(i, name),
+                    format!("must be a finite number, got {v}"),
+                ));
             }
             let must_be_positive = !matches!(k, 3 | 4);
             if must_be_positive && v <= 0.0 {
-                return Err(ValidationError::new(origin.cell(i, name), format!("must be positive, got {v}")));
+                return Err(ValidationError::new(
+                    origin.cell(i, name),
+                    format!("must be positive, got {v}"),
+                ));
             }
         }
     }
@@ -230,7 +276,10 @@ pub(crate) fn group(rows: &[BenchRow]) -> Result<Vec<PointRows>, ValidationError
     if groups.len() > MAX_OPERATING_POINTS {
         return Err(ValidationError::new(
             "operating_points",
-            format!("number {}, at most {MAX_OPERATING_POINTS} are accepted", groups.len()),
+            format!(
+                "number {}, at most {MAX_OPERATING_POINTS} are accepted",
+                groups.len()
+            ),
         ));
     }
     let points: Vec<PointRows> = groups
@@ -246,7 +295,10 @@ pub(crate) fn group(rows: &[BenchRow]) -> Result<Vec<PointRows>, ValidationError
         if p.rows.len() < MIN_POINTS {
             return Err(ValidationError::new(
                 p.field(),
-                format!("has {} samples, at least {MIN_POINTS} are needed for a traction curve", p.rows.len()),
+                format!(
+                    "has {} samples, at least {MIN_POINTS} are needed for a traction curve",
+                    p.rows.len()
+                ),
             ));
         }
     }
@@ -261,7 +313,10 @@ mod tests {
     fn edit_distance_and_suggestion() {
         assert_eq!(edit_distance("torque_sec_nm", "torque_sec_nm"), 0);
         assert_eq!(edit_distance("kitten", "sitting"), 3);
-        assert_eq!(closest("torque_sec_nm", &["torq_sec_nm", "comment"]), Some("torq_sec_nm"));
+        assert_eq!(
+            closest("torque_sec_nm", &["torq_sec_nm", "comment"]),
+            Some("torq_sec_nm")
+        );
         assert_eq!(closest("force_sec_n", &["comment"]), None);
     }
 }

@@ -44,7 +44,10 @@ impl<M: CurveModel> LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_, M> {
         let p = self.p.as_slice();
         let r = DVector::from_iterator(
             self.x.len(),
-            self.x.iter().zip(self.y).map(|(&x, &y)| self.model.eval(x, p, &mut grad) - y),
+            self.x
+                .iter()
+                .zip(self.y)
+                .map(|(&x, &y)| self.model.eval(x, p, &mut grad) - y),
         );
         r.iter().all(|v| v.is_finite()).then_some(r)
     }
@@ -93,7 +96,11 @@ impl CurveFit {
     pub fn correlation(&self) -> Vec<Vec<f64>> {
         let n = self.params.len();
         (0..n)
-            .map(|i| (0..n).map(|j| self.covariance[(i, j)] / (self.stderr(i) * self.stderr(j))).collect())
+            .map(|i| {
+                (0..n)
+                    .map(|j| self.covariance[(i, j)] / (self.stderr(i) * self.stderr(j)))
+                    .collect()
+            })
             .collect()
     }
 
@@ -110,7 +117,9 @@ impl CurveFit {
     pub fn aicc(&self) -> f64 {
         let n = self.residuals.len() as f64;
         let k = self.params.len() as f64 + 1.0;
-        n * (self.residual_sum_of_squares() / n).ln() + 2.0 * k + 2.0 * k * (k + 1.0) / (n - k - 1.0)
+        n * (self.residual_sum_of_squares() / n).ln()
+            + 2.0 * k
+            + 2.0 * k * (k + 1.0) / (n - k - 1.0)
     }
 
     /// Half-width of the two-sided 95 % confidence interval of parameter `i` (Student t).
@@ -120,23 +129,47 @@ impl CurveFit {
 }
 
 /// Fits `model` to `(x, y)` from `start` with the MINPACK Levenberg–Marquardt defaults.
-pub fn fit_curve<M: CurveModel>(model: &M, x: &[f64], y: &[f64], start: &[f64]) -> Result<CurveFit, FitError> {
+pub fn fit_curve<M: CurveModel>(
+    model: &M,
+    x: &[f64],
+    y: &[f64],
+    start: &[f64],
+) -> Result<CurveFit, FitError> {
     let n = start.len();
     // One more point than parameters leaves a residual variance to scale the covariance by.
     if x.len() <= n {
-        return Err(FitError::TooFewPoints { points: x.len(), params: n });
+        return Err(FitError::TooFewPoints {
+            points: x.len(),
+            params: n,
+        });
     }
-    let problem = Problem { model, x, y, p: DVector::from_column_slice(start) };
+    let problem = Problem {
+        model,
+        x,
+        y,
+        p: DVector::from_column_slice(start),
+    };
     let (problem, report) = LevenbergMarquardt::new().minimize(problem);
     if !report.termination.was_successful() {
-        return Err(FitError::NotConverged { reason: format!("{:?}", report.termination) });
+        return Err(FitError::NotConverged {
+            reason: format!("{:?}", report.termination),
+        });
     }
-    let residuals: Vec<f64> = problem.residuals().ok_or(FitError::Singular)?.iter().map(|r| -r).collect();
+    let residuals: Vec<f64> = problem
+        .residuals()
+        .ok_or(FitError::Singular)?
+        .iter()
+        .map(|r| -r)
+        .collect();
     let jac = problem.jacobian().ok_or(FitError::Singular)?;
     // (JᵀJ)⁻¹ = V Σ⁻² Vᵀ from the SVD of J, refusing near rank deficiency.
     let svd = jac.svd(false, true);
     let sigma_max = svd.singular_values.max();
-    if svd.singular_values.iter().any(|&s| s.is_nan() || s <= 1e-10 * sigma_max) {
+    if svd
+        .singular_values
+        .iter()
+        .any(|&s| s.is_nan() || s <= 1e-10 * sigma_max)
+    {
         return Err(FitError::Singular);
     }
     let v_t = svd.v_t.ok_or(FitError::Singular)?;
@@ -175,8 +208,17 @@ mod tests {
     #[test]
     fn t_quantile_matches_tables() {
         // Reference values: t_{0.975} for 5, 10, 30, 100 dof.
-        for (dof, t) in [(5, 2.570_582), (10, 2.228_139), (30, 2.042_272), (100, 1.983_972)] {
-            assert!((student_t_975(dof) / t - 1.0).abs() < 2e-4, "{dof}: {}", student_t_975(dof));
+        for (dof, t) in [
+            (5, 2.570_582),
+            (10, 2.228_139),
+            (30, 2.042_272),
+            (100, 1.983_972),
+        ] {
+            assert!(
+                (student_t_975(dof) / t - 1.0).abs() < 2e-4,
+                "{dof}: {}",
+                student_t_975(dof)
+            );
         }
     }
 
@@ -198,8 +240,14 @@ mod tests {
     fn too_few_points_and_singular_problems_are_errors() {
         assert_eq!(
             fit_curve(&Line, &[1.0, 2.0], &[1.0, 2.0], &[0.0, 0.0]).unwrap_err(),
-            FitError::TooFewPoints { points: 2, params: 2 }
+            FitError::TooFewPoints {
+                points: 2,
+                params: 2
+            }
         );
-        assert_eq!(fit_curve(&Line, &[1.0; 4], &[1.0, 2.0, 3.0, 4.0], &[0.0, 0.0]).unwrap_err(), FitError::Singular);
+        assert_eq!(
+            fit_curve(&Line, &[1.0; 4], &[1.0, 2.0, 3.0, 4.0], &[0.0, 0.0]).unwrap_err(),
+            FitError::Singular
+        );
     }
 }

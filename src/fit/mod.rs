@@ -56,7 +56,10 @@ impl FromStr for ModelChoice {
             "tanh" => Ok(ModelChoice::Tanh),
             "exp" => Ok(ModelChoice::Exp),
             "magic" => Ok(ModelChoice::Magic),
-            other => Err(ValidationError::new("model", format!("must be one of auto, tanh, exp, magic, got `{other}`"))),
+            other => Err(ValidationError::new(
+                "model",
+                format!("must be one of auto, tanh, exp, magic, got `{other}`"),
+            )),
         }
     }
 }
@@ -105,26 +108,42 @@ pub fn fit_rows(rows: &[BenchRow], model: ModelChoice) -> Result<FitDocument, Va
 }
 
 /// The per-operating-point fits alone, without tables (one operating point is enough).
-pub fn fit_operating_points(rows: &[BenchRow], model: ModelChoice) -> Result<Vec<OperatingPointFit>, ValidationError> {
+pub fn fit_operating_points(
+    rows: &[BenchRow],
+    model: ModelChoice,
+) -> Result<Vec<OperatingPointFit>, ValidationError> {
     fit_located(rows, Origin::Json, model)
 }
 
-fn fit_located(rows: &[BenchRow], origin: Origin, model: ModelChoice) -> Result<Vec<OperatingPointFit>, ValidationError> {
+fn fit_located(
+    rows: &[BenchRow],
+    origin: Origin,
+    model: ModelChoice,
+) -> Result<Vec<OperatingPointFit>, ValidationError> {
     input::check_rows(rows, origin)?;
     let bench = BenchVariator::default();
     let prepared = input::group(rows)?
         .into_iter()
         .map(|p| PreparedPoint::new(p, &bench))
         .collect::<Result<Vec<_>, _>>()?;
-    prepared.into_iter().map(|p| p.fit(model.families(), &bench)).collect()
+    prepared
+        .into_iter()
+        .map(|p| p.fit(model.families(), &bench))
+        .collect()
 }
 
 fn document(operating_points: Vec<OperatingPointFit>) -> Result<FitDocument, ValidationError> {
     let mu_eff = tables::traction_table(&operating_points)?;
     let torque_loss_nm = tables::loss_table(&operating_points)?;
     Ok(FitDocument {
-        variator: VariatorOverride { traction: mu_eff.clone(), torque_loss: torque_loss_nm.clone() },
-        tables: FitTables { mu_eff, torque_loss_nm },
+        variator: VariatorOverride {
+            traction: mu_eff.clone(),
+            torque_loss: torque_loss_nm.clone(),
+        },
+        tables: FitTables {
+            mu_eff,
+            torque_loss_nm,
+        },
         operating_points,
     })
 }

@@ -114,12 +114,18 @@ impl Family {
                 let slip_at = |k: usize| 1e-5 * 1e5f64.powf(k as f64 / N as f64);
                 let (k_peak, mu_max) = (0..=N)
                     .map(|k| (k, self.value(slip_at(k), p)))
-                    .fold((0, f64::NEG_INFINITY), |best, cur| if cur.1 > best.1 { cur } else { best });
+                    .fold((0, f64::NEG_INFINITY), |best, cur| {
+                        if cur.1 > best.1 { cur } else { best }
+                    });
                 let target = SATURATION_FRACTION * mu_max;
                 let (mut lo, mut hi) = (0.0, slip_at(k_peak));
                 for _ in 0..50 {
                     let mid = 0.5 * (lo + hi);
-                    if self.value(mid, p) < target { lo = mid } else { hi = mid }
+                    if self.value(mid, p) < target {
+                        lo = mid
+                    } else {
+                        hi = mid
+                    }
                 }
                 (mu_max, hi)
             }
@@ -148,7 +154,9 @@ pub const NO_SLIP_RATIO: &str = "r_speed_no_slip";
 
 impl CurveModel for NoSlipJoint {
     fn param_names(&self) -> Vec<&'static str> {
-        std::iter::once(NO_SLIP_RATIO).chain(self.0.names().iter().copied()).collect()
+        std::iter::once(NO_SLIP_RATIO)
+            .chain(self.0.names().iter().copied())
+            .collect()
     }
 
     fn eval(&self, ratio_speed: f64, p: &[f64], grad: &mut [f64]) -> f64 {
@@ -193,9 +201,15 @@ mod tests {
                 let mut down = p.to_vec();
                 up[j] += h;
                 down[j] -= h;
-                let fd = (model.eval(x, &up, &mut scratch) - model.eval(x, &down, &mut scratch)) / (2.0 * h);
+                let fd = (model.eval(x, &up, &mut scratch) - model.eval(x, &down, &mut scratch))
+                    / (2.0 * h);
                 let tol = 1e-6 * (fd.abs() + grad[j].abs()) + 1e-9;
-                assert!((fd - grad[j]).abs() < tol, "{:?} x={x} p[{j}]: analytic {} vs numeric {fd}", model.param_names(), grad[j]);
+                assert!(
+                    (fd - grad[j]).abs() < tol,
+                    "{:?} x={x} p[{j}]: analytic {} vs numeric {fd}",
+                    model.param_names(),
+                    grad[j]
+                );
             }
         }
     }
@@ -254,6 +268,9 @@ mod tests {
         let p = [150.0, 0.8, 0.1, 0.0];
         // (on s <= 1 the asymptote is approached to within 0.2 %)
         let (mu, _) = Family::Magic.plateau(&p);
-        assert!((mu / (0.1 * (0.8 * std::f64::consts::FRAC_PI_2).sin()) - 1.0).abs() < 3e-3, "{mu}");
+        assert!(
+            (mu / (0.1 * (0.8 * std::f64::consts::FRAC_PI_2).sin()) - 1.0).abs() < 3e-3,
+            "{mu}"
+        );
     }
 }

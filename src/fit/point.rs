@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use super::input::PointRows;
-use super::lsq::{fit_curve, CurveFit};
+use super::lsq::{CurveFit, fit_curve};
 use super::models::{Family, Line, NoSlipJoint};
 use crate::error::ValidationError;
 use crate::params::VariatorParams;
@@ -34,7 +34,10 @@ impl Default for BenchVariator {
     fn default() -> Self {
         let v = VariatorParams::default();
         Self {
-            geometry: BeltGeometry { center_distance_m: v.center_distance_m, belt_length_m: v.belt_length_m },
+            geometry: BeltGeometry {
+                center_distance_m: v.center_distance_m,
+                belt_length_m: v.belt_length_m,
+            },
             cos_beta: v.sheave_half_angle_rad.cos(),
             ratio_range: (v.ratio_min, v.ratio_max),
         }
@@ -52,7 +55,11 @@ pub struct ParamEstimate {
 impl ParamEstimate {
     fn of(fit: &CurveFit, i: usize) -> Self {
         let (value, half) = (fit.params[i], fit.half_width_95(i));
-        Self { value, stderr: fit.stderr(i), ci95: [value - half, value + half] }
+        Self {
+            value,
+            stderr: fit.stderr(i),
+            ci95: [value - half, value + half],
+        }
     }
 }
 
@@ -168,19 +175,33 @@ impl PreparedPoint {
         let (radius_sec_m, _) = bench
             .geometry
             .radius_sec(key.ratio_geometric)
-            .map_err(|e| ValidationError::new(format!("{field}.ratio_geometric"), format!("is not reachable: {e}")))?;
-        let ratio_speed: Vec<f64> = key.rows.iter().map(|r| r.omega_sec_rad_s / r.omega_pri_rad_s).collect();
+            .map_err(|e| {
+                ValidationError::new(
+                    format!("{field}.ratio_geometric"),
+                    format!("is not reachable: {e}"),
+                )
+            })?;
+        let ratio_speed: Vec<f64> = key
+            .rows
+            .iter()
+            .map(|r| r.omega_sec_rad_s / r.omega_pri_rad_s)
+            .collect();
         let mu_eff: Vec<f64> = key
             .rows
             .iter()
-            .map(|r| mu_eff_from_torque(r.torque_sec_nm, r.force_sec_n, radius_sec_m, bench.cos_beta))
+            .map(|r| {
+                mu_eff_from_torque(r.torque_sec_nm, r.force_sec_n, radius_sec_m, bench.cos_beta)
+            })
             .collect();
-        let force_sec_n = key.rows.iter().map(|r| r.force_sec_n).sum::<f64>() / key.rows.len() as f64;
+        let force_sec_n =
+            key.rows.iter().map(|r| r.force_sec_n).sum::<f64>() / key.rows.len() as f64;
 
         let mut top: Vec<f64> = mu_eff.iter().map(|m| m.abs()).collect();
         top.sort_by(|a, b| b.total_cmp(a));
         let mu_top = top[1]; // median of the three largest: one outlier cannot set the scale
-        let micro: Vec<usize> = (0..mu_eff.len()).filter(|&i| mu_eff[i].abs() <= MICRO_FRACTION * mu_top).collect();
+        let micro: Vec<usize> = (0..mu_eff.len())
+            .filter(|&i| mu_eff[i].abs() <= MICRO_FRACTION * mu_top)
+            .collect();
         if micro.len() < MIN_MICRO_SLIP {
             return Err(ValidationError::new(
                 field,
@@ -195,8 +216,12 @@ impl PreparedPoint {
         // Micro-slip is nearly linear: r_w = r_w0 - (r_w0/k) mu with k = dmu/ds.
         let xs: Vec<f64> = micro.iter().map(|&i| mu_eff[i]).collect();
         let ys: Vec<f64> = micro.iter().map(|&i| ratio_speed[i]).collect();
-        let line = fit_curve(&Line, &xs, &ys, &[ys[0], 0.0])
-            .map_err(|e| ValidationError::new(field.clone(), format!("micro-slip samples do not fix the no-slip ratio: {e}")))?;
+        let line = fit_curve(&Line, &xs, &ys, &[ys[0], 0.0]).map_err(|e| {
+            ValidationError::new(
+                field.clone(),
+                format!("micro-slip samples do not fix the no-slip ratio: {e}"),
+            )
+        })?;
         let (r_w0_start, slope) = (line.params[0], -line.params[0] / line.params[1]);
         if !(slope.is_finite() && slope > 0.0) {
             return Err(ValidationError::new(
@@ -205,12 +230,18 @@ impl PreparedPoint {
                  and torque_sec_nm of the sign of the drive?)",
             ));
         }
-        let slip: Vec<f64> = ratio_speed.iter().map(|r| (1.0 - r / r_w0_start).abs()).collect();
+        let slip: Vec<f64> = ratio_speed
+            .iter()
+            .map(|r| (1.0 - r / r_w0_start).abs())
+            .collect();
         let knee = (0..slip.len())
             .filter(|&i| mu_eff[i].abs() >= KNEE_FRACTION * mu_top)
             .map(|i| slip[i])
             .fold(f64::INFINITY, f64::min);
-        let saturated = slip.iter().filter(|&&s| s >= SATURATION_SLIP_FACTOR * knee).count();
+        let saturated = slip
+            .iter()
+            .filter(|&&s| s >= SATURATION_SLIP_FACTOR * knee)
+            .count();
         if saturated < MIN_SATURATION {
             return Err(ValidationError::new(
                 field,
@@ -222,16 +253,34 @@ impl PreparedPoint {
                 ),
             ));
         }
-        Ok(Self { key, radius_sec_m, force_sec_n, ratio_speed, mu_eff, mu_top, r_w0_start, slope_start_per_slip: slope })
+        Ok(Self {
+            key,
+            radius_sec_m,
+            force_sec_n,
+            ratio_speed,
+            mu_eff,
+            mu_top,
+            r_w0_start,
+            slope_start_per_slip: slope,
+        })
     }
 
     /// Steps 1–4 of MODEL.md §7 with the given families; `auto` (several) picks the lowest AICc.
-    pub fn fit(self, families: &[Family], bench: &BenchVariator) -> Result<OperatingPointFit, ValidationError> {
+    pub fn fit(
+        self,
+        families: &[Family],
+        bench: &BenchVariator,
+    ) -> Result<OperatingPointFit, ValidationError> {
         let field = self.key.field();
         let t_sec: Vec<f64> = self.key.rows.iter().map(|r| r.torque_sec_nm).collect();
         let t_pri: Vec<f64> = self.key.rows.iter().map(|r| r.torque_pri_nm).collect();
-        let eq9 = fit_curve(&Line, &t_sec, &t_pri, &[0.0, self.key.ratio_geometric])
-            .map_err(|e| ValidationError::new(field.clone(), format!("Eq. 9 regression T_pri = r_T T_sec + T_loss failed: {e}")))?;
+        let eq9 =
+            fit_curve(&Line, &t_sec, &t_pri, &[0.0, self.key.ratio_geometric]).map_err(|e| {
+                ValidationError::new(
+                    field.clone(),
+                    format!("Eq. 9 regression T_pri = r_T T_sec + T_loss failed: {e}"),
+                )
+            })?;
         let (torque_loss_nm, r_torque) = (eq9.params[0], eq9.params[1]);
 
         let mut fitted = Vec::new();
@@ -239,23 +288,49 @@ impl PreparedPoint {
         for &family in families {
             let mut start = vec![self.r_w0_start];
             start.extend(family.start(self.mu_top, self.slope_start_per_slip));
-            match fit_curve(&NoSlipJoint(family), &self.ratio_speed, &self.mu_eff, &start) {
-                Ok(fit) => fitted.push(self.family_fit(family, &fit, r_torque, torque_loss_nm, bench)),
-                Err(e) => failed.push(FamilyFailure { model: family, reason: e.to_string() }),
+            match fit_curve(
+                &NoSlipJoint(family),
+                &self.ratio_speed,
+                &self.mu_eff,
+                &start,
+            ) {
+                Ok(fit) => {
+                    fitted.push(self.family_fit(family, &fit, r_torque, torque_loss_nm, bench))
+                }
+                Err(e) => failed.push(FamilyFailure {
+                    model: family,
+                    reason: e.to_string(),
+                }),
             }
         }
-        let Some(chosen) = fitted.iter().min_by(|a, b| a.aicc.total_cmp(&b.aicc)).cloned() else {
-            let reasons: Vec<String> = failed.iter().map(|f| format!("{}: {}", f.model.name(), f.reason)).collect();
-            return Err(ValidationError::new(field, format!("cannot be fitted ({})", reasons.join("; "))));
+        let Some(chosen) = fitted
+            .iter()
+            .min_by(|a, b| a.aicc.total_cmp(&b.aicc))
+            .cloned()
+        else {
+            let reasons: Vec<String> = failed
+                .iter()
+                .map(|f| format!("{}: {}", f.model.name(), f.reason))
+                .collect();
+            return Err(ValidationError::new(
+                field,
+                format!("cannot be fitted ({})", reasons.join("; ")),
+            ));
         };
         let samples = Samples {
-            slip: self.ratio_speed.iter().map(|r| 1.0 - r / chosen.r_speed_no_slip).collect(),
+            slip: self
+                .ratio_speed
+                .iter()
+                .map(|r| 1.0 - r / chosen.r_speed_no_slip)
+                .collect(),
             mu_eff: self.mu_eff.clone(),
             efficiency: self
                 .key
                 .rows
                 .iter()
-                .map(|r| r.torque_sec_nm * r.omega_sec_rad_s / (r.torque_pri_nm * r.omega_pri_rad_s))
+                .map(|r| {
+                    r.torque_sec_nm * r.omega_sec_rad_s / (r.torque_pri_nm * r.omega_pri_rad_s)
+                })
                 .collect(),
         };
         Ok(OperatingPointFit {
@@ -274,20 +349,36 @@ impl PreparedPoint {
         })
     }
 
-    fn family_fit(&self, family: Family, fit: &CurveFit, r_torque: f64, torque_loss_nm: f64, bench: &BenchVariator) -> FamilyFit {
+    fn family_fit(
+        &self,
+        family: Family,
+        fit: &CurveFit,
+        r_torque: f64,
+        torque_loss_nm: f64,
+        bench: &BenchVariator,
+    ) -> FamilyFit {
         let theta = &fit.params[1..];
         let (mu_max, slip_saturation) = family.plateau(theta);
         let r_w0 = fit.params[0];
         let slips = self.ratio_speed.iter().map(|r| 1.0 - r / r_w0);
-        let (s_lo, s_hi) = slips.fold((f64::INFINITY, 0.0f64), |(lo, hi), s| (lo.min(s.max(1e-6)), hi.max(s)));
+        let (s_lo, s_hi) = slips.fold((f64::INFINITY, 0.0f64), |(lo, hi), s| {
+            (lo.min(s.max(1e-6)), hi.max(s))
+        });
         let eta = |s: f64| {
-            let t_sec = torque_sec_nm(self.force_sec_n, family.value(s, theta), self.radius_sec_m, bench.cos_beta);
+            let t_sec = torque_sec_nm(
+                self.force_sec_n,
+                family.value(s, theta),
+                self.radius_sec_m,
+                bench.cos_beta,
+            );
             efficiency(s, r_w0, r_torque, t_sec, torque_loss_nm)
         };
         let (slip_eta_max, eta_max) = maximise_log(eta, s_lo, s_hi.max(s_lo));
         FamilyFit {
             model: family,
-            params: (1..fit.params.len()).map(|i| (fit.names[i], ParamEstimate::of(fit, i))).collect(),
+            params: (1..fit.params.len())
+                .map(|i| (fit.names[i], ParamEstimate::of(fit, i)))
+                .collect(),
             r_speed_no_slip: r_w0,
             r_speed_no_slip_stderr: fit.stderr(0),
             mu_max,
@@ -297,7 +388,10 @@ impl PreparedPoint {
             rmse: fit.rmse(),
             r2: fit.r2(),
             aicc: fit.aicc(),
-            correlation: Correlation { names: fit.names.clone(), matrix: fit.correlation() },
+            correlation: Correlation {
+                names: fit.names.clone(),
+                matrix: fit.correlation(),
+            },
             residuals: fit.residuals.clone(),
             theta: theta.to_vec(),
         }
@@ -306,7 +400,13 @@ impl PreparedPoint {
 
 /// `eta_var+ = T_sec w_sec / (T_pri w_pri)` (MODEL.md §4) with Eq. 9 for `T_pri` and Eq. 11
 /// for `w_sec = (1 - s) r_w0 w_pri`: `(1 - s) r_w0 T_sec / (r_T T_sec + T_loss)`.
-pub fn efficiency(slip: f64, r_w0: f64, r_torque: f64, torque_sec_nm: f64, torque_loss_nm: f64) -> f64 {
+pub fn efficiency(
+    slip: f64,
+    r_w0: f64,
+    r_torque: f64,
+    torque_sec_nm: f64,
+    torque_loss_nm: f64,
+) -> f64 {
     (1.0 - slip) * r_w0 * torque_sec_nm / (r_torque * torque_sec_nm + torque_loss_nm)
 }
 
@@ -316,7 +416,9 @@ fn maximise_log(f: impl Fn(f64) -> f64, lo: f64, hi: f64) -> (f64, f64) {
     const N: usize = 32;
     let at = |k: usize| lo * (hi / lo).powf(k as f64 / N as f64);
     let values: Vec<f64> = (0..=N).map(|k| f(at(k))).collect();
-    let best = (0..=N).max_by(|&a, &b| values[a].total_cmp(&values[b])).unwrap_or(0);
+    let best = (0..=N)
+        .max_by(|&a, &b| values[a].total_cmp(&values[b]))
+        .unwrap_or(0);
     let (mut a, mut b) = (at(best.saturating_sub(1)), at((best + 1).min(N)));
     let g = (5f64.sqrt() - 1.0) / 2.0;
     // 40 golden steps shrink the bracket by 1e-8.

@@ -17,7 +17,9 @@ pub const LOSS_FORCE_MAX_N: f64 = 45_000.0;
 const LOSS_FORCE_STEP_N: f64 = 5_000.0;
 
 /// Operating points by ratio label, in increasing ratio.
-fn by_ratio(points: &[OperatingPointFit]) -> Result<BTreeMap<u64, Vec<&OperatingPointFit>>, ValidationError> {
+fn by_ratio(
+    points: &[OperatingPointFit],
+) -> Result<BTreeMap<u64, Vec<&OperatingPointFit>>, ValidationError> {
     let mut rows: BTreeMap<u64, Vec<&OperatingPointFit>> = BTreeMap::new();
     for p in points {
         rows.entry(p.ratio_geometric.to_bits()).or_default().push(p);
@@ -26,7 +28,9 @@ fn by_ratio(points: &[OperatingPointFit]) -> Result<BTreeMap<u64, Vec<&Operating
         let r = points.first().map_or(f64::NAN, |p| p.ratio_geometric);
         return Err(ValidationError::new(
             "ratio_geometric",
-            format!("has one value ({r}); the simulator's tables need operating points at 2 or more ratios"),
+            format!(
+                "has one value ({r}); the simulator's tables need operating points at 2 or more ratios"
+            ),
         ));
     }
     Ok(rows)
@@ -37,8 +41,14 @@ fn by_ratio(points: &[OperatingPointFit]) -> Result<BTreeMap<u64, Vec<&Operating
 fn slip_grid(slip_max: f64) -> Vec<f64> {
     let fine = (0..20).map(|k| k as f64 * 0.0005);
     let medium = (10..30).map(|k| k as f64 * 0.001);
-    let coarse = (6..).map(|k| k as f64 * 0.005).take_while(|&s| s < slip_max);
-    let mut grid: Vec<f64> = fine.chain(medium).chain(coarse).filter(|&s| s < slip_max).collect();
+    let coarse = (6..)
+        .map(|k| k as f64 * 0.005)
+        .take_while(|&s| s < slip_max);
+    let mut grid: Vec<f64> = fine
+        .chain(medium)
+        .chain(coarse)
+        .filter(|&s| s < slip_max)
+        .collect();
     grid.push(slip_max);
     grid
 }
@@ -48,14 +58,20 @@ fn slip_grid(slip_max: f64) -> Vec<f64> {
 /// mean of saturating fits may wiggle by noise, and the simulator designs with the row maximum).
 pub fn traction_table(points: &[OperatingPointFit]) -> Result<TractionTableSpec, ValidationError> {
     let rows = by_ratio(points)?;
-    let slip_max = points.iter().map(OperatingPointFit::slip_max).fold(0.0, f64::max);
+    let slip_max = points
+        .iter()
+        .map(OperatingPointFit::slip_max)
+        .fold(0.0, f64::max);
     let slip = slip_grid(slip_max);
     let mut mu_eff = Vec::with_capacity(rows.len());
     for ops in rows.values() {
         let mut row: Vec<f64> = slip
             .iter()
             .map(|&s| {
-                let sum: f64 = ops.iter().map(|p| p.chosen.mu_eff(s.min(p.slip_max()))).sum();
+                let sum: f64 = ops
+                    .iter()
+                    .map(|p| p.chosen.mu_eff(s.min(p.slip_max())))
+                    .sum();
                 (sum / ops.len() as f64).max(0.0)
             })
             .collect();
@@ -65,7 +81,11 @@ pub fn traction_table(points: &[OperatingPointFit]) -> Result<TractionTableSpec,
         }
         mu_eff.push(row);
     }
-    let spec = TractionTableSpec { ratio_geometric: rows.keys().map(|&b| f64::from_bits(b)).collect(), slip, mu_eff };
+    let spec = TractionTableSpec {
+        ratio_geometric: rows.keys().map(|&b| f64::from_bits(b)).collect(),
+        slip,
+        mu_eff,
+    };
     TractionMap::new(&spec).map_err(|e| ValidationError::new("tables.mu_eff", e.to_string()))?;
     Ok(spec)
 }
@@ -75,7 +95,10 @@ pub fn traction_table(points: &[OperatingPointFit]) -> Result<TractionTableSpec,
 /// drives). Needs two clamping forces per ratio.
 pub fn loss_table(points: &[OperatingPointFit]) -> Result<LossTableSpec, ValidationError> {
     let rows = by_ratio(points)?;
-    let force_sec_n: Vec<f64> = (0..).map(|k| k as f64 * LOSS_FORCE_STEP_N).take_while(|&f| f <= LOSS_FORCE_MAX_N).collect();
+    let force_sec_n: Vec<f64> = (0..)
+        .map(|k| k as f64 * LOSS_FORCE_STEP_N)
+        .take_while(|&f| f <= LOSS_FORCE_MAX_N)
+        .collect();
     let mut torque_loss_nm = Vec::with_capacity(rows.len());
     for ops in rows.values() {
         let f: Vec<f64> = ops.iter().map(|p| p.force_sec_n).collect();
@@ -89,21 +112,35 @@ pub fn loss_table(points: &[OperatingPointFit]) -> Result<LossTableSpec, Validat
         if distinct < 2 {
             return Err(ValidationError::new(
                 field,
-                format!("have one clamping force ({} N); the loss table needs 2 or more per ratio", f[0]),
+                format!(
+                    "have one clamping force ({} N); the loss table needs 2 or more per ratio",
+                    f[0]
+                ),
             ));
         }
         // Two points at two forces give an exact line; the line fit needs one spare point.
         let line = if f.len() > 2 {
-            fit_curve(&Line, &f, &t, &[t[0], 0.0]).map_err(|e| ValidationError::new(field, e.to_string()))?.params
+            fit_curve(&Line, &f, &t, &[t[0], 0.0])
+                .map_err(|e| ValidationError::new(field, e.to_string()))?
+                .params
         } else {
             let slope = (t[1] - t[0]) / (f[1] - f[0]);
             vec![t[0] - slope * f[0], slope]
         };
-        torque_loss_nm.push(force_sec_n.iter().map(|&x| (line[0] + line[1] * x).max(0.0)).collect());
+        torque_loss_nm.push(
+            force_sec_n
+                .iter()
+                .map(|&x| (line[0] + line[1] * x).max(0.0))
+                .collect(),
+        );
     }
-    let spec =
-        LossTableSpec { ratio_geometric: rows.keys().map(|&b| f64::from_bits(b)).collect(), force_sec_n, torque_loss_nm };
-    LossMap::new(&spec).map_err(|e| ValidationError::new("tables.torque_loss_nm", e.to_string()))?;
+    let spec = LossTableSpec {
+        ratio_geometric: rows.keys().map(|&b| f64::from_bits(b)).collect(),
+        force_sec_n,
+        torque_loss_nm,
+    };
+    LossMap::new(&spec)
+        .map_err(|e| ValidationError::new("tables.torque_loss_nm", e.to_string()))?;
     Ok(spec)
 }
 

@@ -126,10 +126,15 @@ pub fn clamping_effective_n(force_pri_n: f64, force_sec_n: f64, kappa: f64) -> f
 impl Model {
     /// Evaluate the model at time `t`, state `x`, setpoints `sp` and `mode`, with slip
     /// sensor noise `noise` (already sampled for `t`).
+    #[inline(always)]
     pub fn point(&self, x: &State, sp: &Setpoints, mode: Mode, noise: f64) -> Point {
         let gear = &self.gear;
         let w_in = x[W_IN];
-        let w_out = if mode.motion == Motion::Held { 0.0 } else { x[W_OUT] };
+        let w_out = if mode.motion == Motion::Held {
+            0.0
+        } else {
+            x[W_OUT]
+        };
         let r_g = x[R_G];
         let (p_pri, p_sec) = (x[P_PRI] * PA_PER_STATE, x[P_SEC] * PA_PER_STATE);
 
@@ -144,7 +149,12 @@ impl Model {
         let radius_sec = self.radius.radius_sec_m(r_g);
         let mu = self.traction.mu_eff(r_g, s);
         let kappa = self.shift.kappa(r_g);
-        let t_sec = torque_sec_nm(clamping_effective_n(f_pri, f_sec, kappa), mu, radius_sec, self.cos_beta);
+        let t_sec = torque_sec_nm(
+            clamping_effective_n(f_pri, f_sec, kappa),
+            mu,
+            radius_sec,
+            self.cos_beta,
+        );
         let t_loss = self.loss.torque_loss_nm(r_g, f_sec);
         let t_pri = torque_pri_nm(r_g, t_sec, t_loss, w_in);
         let t_chain = gear.torque_chain(t_sec);
@@ -174,13 +184,23 @@ impl Model {
         };
         let (f_pri_ref, f_sec_ref) = control::interchange_forces_n(f_clamp, kappa, thrust);
         let (p_lo, p_hi) = (self.pressure_min_pa, self.pressure_max_pa);
-        let p_pri_ref = self.cylinder_pri.pressure_for_pa(f_pri_ref, w_in).clamp(p_lo, p_hi);
-        let p_sec_ref = self.cylinder_sec.pressure_for_pa(f_sec_ref, w_sec).clamp(p_lo, p_hi);
+        let p_pri_ref = self
+            .cylinder_pri
+            .pressure_for_pa(f_pri_ref, w_in)
+            .clamp(p_lo, p_hi);
+        let p_sec_ref = self
+            .cylinder_sec
+            .pressure_for_pa(f_sec_ref, w_sec)
+            .clamp(p_lo, p_hi);
 
         // Shift dynamics with the ratio stops.
         let rate_free = self.shift.ratio_rate_per_s(r_g, w_in, f_pri, f_sec);
         // On a stop the ratio rests until the forces move it away (an event).
-        let rate = if mode.ratio == RatioStop::Free { rate_free } else { 0.0 };
+        let rate = if mode.ratio == RatioStop::Free {
+            rate_free
+        } else {
+            0.0
+        };
 
         // Engine with its speed controller.
         let e = &self.engine;
@@ -207,7 +227,11 @@ impl Model {
                 let dir = dir as f64;
                 let t_road = self.road.torque_moving_nm(dir, w_out);
                 let t_brake = dir * brake_cap;
-                (t_road, t_brake, (t_out - t_road - t_brake) / self.inertia_out_kg_m2)
+                (
+                    t_road,
+                    t_brake,
+                    (t_out - t_road - t_brake) / self.inertia_out_kg_m2,
+                )
             }
         };
         let event_unhold = (t_out - t_grade).abs() - (t_roll + brake_cap);
@@ -223,8 +247,10 @@ impl Model {
         d[W_IN] = dw_in;
         d[W_OUT] = dw_out;
         d[R_G] = rate;
-        d[P_PRI] = pressure_rate_pa_s(p_pri, p_pri_ref, self.hydraulic_time_constant_s) / PA_PER_STATE;
-        d[P_SEC] = pressure_rate_pa_s(p_sec, p_sec_ref, self.hydraulic_time_constant_s) / PA_PER_STATE;
+        d[P_PRI] =
+            pressure_rate_pa_s(p_pri, p_pri_ref, self.hydraulic_time_constant_s) / PA_PER_STATE;
+        d[P_SEC] =
+            pressure_rate_pa_s(p_sec, p_sec_ref, self.hydraulic_time_constant_s) / PA_PER_STATE;
         d[T_ENG] = e.torque_rate_nm_s(t_eng, ctl.torque_cmd_nm);
         d[I_ENG] = ctl.integrator_rate_nm_s;
         d[E_ENG] = p_eng / J_PER_STATE;
@@ -305,8 +331,16 @@ impl Model {
         let mut x = [0.0; N_STATES];
         x[W_IN] = w_in;
         x[R_G] = r_g;
-        x[P_PRI] = self.cylinder_pri.pressure_for_pa(f_pri, w_in).clamp(p_lo, p_hi) / PA_PER_STATE;
-        x[P_SEC] = self.cylinder_sec.pressure_for_pa(f_sec, w_sec).clamp(p_lo, p_hi) / PA_PER_STATE;
+        x[P_PRI] = self
+            .cylinder_pri
+            .pressure_for_pa(f_pri, w_in)
+            .clamp(p_lo, p_hi)
+            / PA_PER_STATE;
+        x[P_SEC] = self
+            .cylinder_sec
+            .pressure_for_pa(f_sec, w_sec)
+            .clamp(p_lo, p_hi)
+            / PA_PER_STATE;
         let ratio = if r_g <= self.ratio_min {
             RatioStop::AtMin
         } else if r_g >= self.ratio_max {
@@ -314,12 +348,29 @@ impl Model {
         } else {
             RatioStop::Free
         };
-        let probe = self.point(&x, sp, Mode { motion: Motion::Held, ratio }, 0.0);
-        let t_eng = probe.torque_in_nm.clamp(self.engine.torque_min_nm(w_in), self.engine.torque_max_nm(w_in));
+        let probe = self.point(
+            &x,
+            sp,
+            Mode {
+                motion: Motion::Held,
+                ratio,
+            },
+            0.0,
+        );
+        let t_eng = probe.torque_in_nm.clamp(
+            self.engine.torque_min_nm(w_in),
+            self.engine.torque_max_nm(w_in),
+        );
         x[T_ENG] = t_eng;
         x[I_ENG] = t_eng;
         let motion = if probe.event_unhold > 0.0 {
-            Motion::Moving(if probe.torque_out_nm - self.vehicle.torque_grade_nm() >= 0.0 { 1 } else { -1 })
+            Motion::Moving(
+                if probe.torque_out_nm - self.vehicle.torque_grade_nm() >= 0.0 {
+                    1
+                } else {
+                    -1
+                },
+            )
         } else {
             Motion::Held
         };

@@ -16,7 +16,7 @@ use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::Serialize;
 
-use super::dynamics::{Mode, Motion, Point, RatioStop, State, R_G, W_IN, W_OUT};
+use super::dynamics::{Mode, Motion, N_STATES, Point, R_G, RatioStop, State, W_IN, W_OUT};
 use super::signals::Signals;
 use crate::error::SimulationError;
 use crate::model::Model;
@@ -34,11 +34,16 @@ struct Noise {
 impl Noise {
     fn new(std: f64, interval_s: f64, seed: u64, t_end_s: f64) -> Self {
         if std == 0.0 {
-            return Self { interval_s, values: Vec::new() };
+            return Self {
+                interval_s,
+                values: Vec::new(),
+            };
         }
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let n = (t_end_s / interval_s).ceil() as usize + 2;
-        let values = (0..n).map(|_| std * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, &mut rng)).collect();
+        let values = (0..n)
+            .map(|_| std * <StandardNormal as Distribution<f64>>::sample(&StandardNormal, &mut rng))
+            .collect();
         Self { interval_s, values }
     }
 
@@ -81,17 +86,36 @@ struct Segment<'a> {
     t0: f64,
     /// The setpoints when no ramp runs in the segment (they then hold until its end).
     fixed: Option<Setpoints>,
+    /// Event function at the last right-hand-side evaluation. Dormand–Prince evaluates its
+    /// last stage at the accepted point (FSAL), so the event check after a step is free.
+    last_event: std::cell::Cell<(f64, State, f64)>,
 }
 
 impl<'a> Segment<'a> {
-    fn new(model: &'a Model, schedule: &'a Schedule, noise: &'a Noise, mode: Mode, t0: f64) -> Self {
+    fn new(
+        model: &'a Model,
+        schedule: &'a Schedule,
+        noise: &'a Noise,
+        mode: Mode,
+        t0: f64,
+    ) -> Self {
         let fixed = (!schedule.ramping_at(t0)).then(|| schedule.at(t0));
-        Self { model, schedule, noise, mode, t0, fixed }
+        Self {
+            model,
+            schedule,
+            noise,
+            mode,
+            t0,
+            fixed,
+            last_event: std::cell::Cell::new((f64::NAN, [0.0; N_STATES], 0.0)),
+        }
     }
 
     #[inline]
     fn point(&self, t: f64, y: &State) -> Point {
-        let sp = self.fixed.unwrap_or_else(|| self.schedule.at_since(t, self.t0));
+        let sp = self
+            .fixed
+            .unwrap_or_else(|| self.schedule.at_since(t, self.t0));
         self.model.point(y, &sp, self.mode, self.noise.at(t))
     }
 
@@ -103,12 +127,21 @@ impl<'a> Segment<'a> {
             Motion::Moving(dir) => dir as f64 * p.output_speed_rad_s + 0.0,
         };
         let (lo, hi) = match self.mode.ratio {
-            RatioStop::Free => (p.ratio_geometric - self.model.ratio_min, self.model.ratio_max - p.ratio_geometric),
+            RatioStop::Free => (
+                p.ratio_geometric - self.model.ratio_min,
+                self.model.ratio_max - p.ratio_geometric,
+            ),
             // The ratio leaves a stop once the forces shift it away at a real rate: with
             // the thrust into the stop dropped, the forces settle on equilibrium and the
             // free rate creeps to zero, and a zero threshold would chatter on it.
-            RatioStop::AtMin => (RATIO_RATE_LEAVE_STOP_PER_S - p.ratio_rate_free_per_s, f64::INFINITY),
-            RatioStop::AtMax => (f64::INFINITY, RATIO_RATE_LEAVE_STOP_PER_S + p.ratio_rate_free_per_s),
+            RatioStop::AtMin => (
+                RATIO_RATE_LEAVE_STOP_PER_S - p.ratio_rate_free_per_s,
+                f64::INFINITY,
+            ),
+            RatioStop::AtMax => (
+                f64::INFINITY,
+                RATIO_RATE_LEAVE_STOP_PER_S + p.ratio_rate_free_per_s,
+            ),
         };
         [motion, lo, hi]
     }
@@ -116,13 +149,20 @@ impl<'a> Segment<'a> {
 
 impl ODE<f64, State> for Segment<'_> {
     fn diff(&self, t: f64, y: &State, dydt: &mut State) {
-        *dydt = self.point(t, y).derivative;
+        let p = self.point(t, y);
+        *dydt = p.derivative;
+        let g = self.guards(&p);
+        self.last_event.set((t, *y, g[0].min(g[1]).min(g[2])));
     }
 }
 
 impl Segment<'_> {
     /// The earliest guard to reach zero ends the mode: their minimum is continuous.
     fn event(&self, t: f64, y: &State) -> f64 {
+        let (tc, yc, gc) = self.last_event.get();
+        if tc == t && yc == *y {
+            return gc;
+        }
         let g = self.guards(&self.point(t, y));
         g[0].min(g[1]).min(g[2])
     }
@@ -159,7 +199,12 @@ impl Simulation {
     /// and schedule are assumed validated against [`MAX_SAMPLES`] by the caller.
     pub fn new(model: Model, schedule: Schedule, sample_interval_s: f64, method: Method) -> Self {
         let sensor = &model.params.sensor;
-        let noise = Noise::new(sensor.slip_noise_std, sensor.slip_noise_interval_s, sensor.seed, schedule.t_end_s);
+        let noise = Noise::new(
+            sensor.slip_noise_std,
+            sensor.slip_noise_interval_s,
+            sensor.seed,
+            schedule.t_end_s,
+        );
         let (x, mode) = model.initial_state(&schedule.at(0.0));
         let n_samples = (schedule.t_end_s / sample_interval_s + 1e-9).floor() as usize + 1;
         let mut sim = Self {
@@ -197,6 +242,10 @@ impl Simulation {
         &self.signals
     }
 
+    pub fn into_signals(self) -> Signals {
+        self.signals
+    }
+
     pub fn model(&self) -> &Model {
         &self.model
     }
@@ -227,7 +276,11 @@ impl Simulation {
     }
 
     /// Change a setpoint from the next output sample on (live mode).
-    pub fn set(&mut self, channel: Channel, value: f64) -> Result<f64, crate::error::ValidationError> {
+    pub fn set(
+        &mut self,
+        channel: Channel,
+        value: f64,
+    ) -> Result<f64, crate::error::ValidationError> {
         let t = self.next_sample_time_s().max(self.t);
         self.schedule.set(t, channel, value)?;
         Ok(t)
@@ -258,7 +311,12 @@ impl Simulation {
 
     /// Record the sample at `t` of the segment that started at `t0`.
     fn emit_sample(&mut self, t: f64, y: &State, t0: f64) {
-        let p = self.model.point(y, &self.schedule.at_since(t, t0), self.mode, self.noise.at(t));
+        let p = self.model.point(
+            y,
+            &self.schedule.at_since(t, t0),
+            self.mode,
+            self.noise.at(t),
+        );
         self.signals.push(t, &p);
     }
 
@@ -267,33 +325,69 @@ impl Simulation {
     }
 
     fn fail(&self, time_s: f64, reason: impl Into<String>) -> SimulationError {
-        SimulationError::Numerical { time_s, reason: reason.into() }
+        SimulationError::Numerical {
+            time_s,
+            reason: reason.into(),
+        }
     }
 
     /// One segment with fixed setpoint structure, ending at `t_end` or at an event.
     fn integrate_segment(&mut self, t_end: f64) -> Result<(), SimulationError> {
+        let (rtol, atol) = (self.model.params.solver.rtol, self.model.params.solver.atol);
+        let n = MAX_STEPS_PER_SEGMENT;
         match self.method {
-            Method::Dopri5 => self.integrate_with(ExplicitRungeKutta::dopri5(), t_end),
-            Method::Dop853 => self.integrate_with(ExplicitRungeKutta::dop853(), t_end),
-            Method::Rkf45 => self.integrate_with(ExplicitRungeKutta::rkf45(), t_end),
+            Method::Dopri5 => self.integrate_with(
+                ExplicitRungeKutta::dopri5()
+                    .rtol(rtol)
+                    .atol(atol)
+                    .max_steps(n),
+                t_end,
+            ),
+            Method::Dop853 => self.integrate_with(
+                ExplicitRungeKutta::dop853()
+                    .rtol(rtol)
+                    .atol(atol)
+                    .max_steps(n),
+                t_end,
+            ),
+            Method::Rkf45 => self.integrate_with(
+                ExplicitRungeKutta::rkf45()
+                    .rtol(rtol)
+                    .atol(atol)
+                    .max_steps(n),
+                t_end,
+            ),
+            Method::Radau5 => self.integrate_with(
+                ImplicitRungeKutta::radau5()
+                    .rtol(rtol)
+                    .atol(atol)
+                    .max_steps(n),
+                t_end,
+            ),
         }
     }
 
     fn integrate_with<S>(&mut self, solver: S, t_end: f64) -> Result<(), SimulationError>
     where
-        S: OrdinaryNumericalMethod<f64, State> + Interpolation<f64, State> + Tolerances,
+        S: OrdinaryNumericalMethod<f64, State> + Interpolation<f64, State>,
     {
         // A setpoint change at the segment start may end the mode at once (brake released
         // against a drive torque): switch before integrating, as the crossing has no width.
         let t0 = self.t;
-        if self.segment().guards(&self.segment().point(t0, &self.x)).iter().any(|&g| g < 0.0) {
+        if self
+            .segment()
+            .guards(&self.segment().point(t0, &self.x))
+            .iter()
+            .any(|&g| g < 0.0)
+        {
             return self.apply_event(t0, self.x);
         }
         // Field by field, so the statistics stay writable while the segment borrows.
         let seg = Segment::new(&self.model, &self.schedule, &self.noise, self.mode, t0);
-        let tol = &self.model.params.solver;
-        let mut solver = solver.with_tolerances(tol.rtol, tol.atol, MAX_STEPS_PER_SEGMENT);
-        let evals = solver.init(&seg, t0, t_end, &self.x).map_err(|e| self.fail(t0, format!("{e:?}")))?;
+        let mut solver = solver;
+        let evals = solver
+            .init(&seg, t0, t_end, &self.x)
+            .map_err(|e| self.fail(t0, format!("{e:?}")))?;
         self.stats.rhs_evaluations += evals.function;
         self.stats.restarts += 1;
         let mut g_prev = seg.event(t0, &self.x);
@@ -305,7 +399,9 @@ impl Simulation {
                 solver.set_h(t_end - solver.t());
             }
             let t_before = solver.t();
-            let evals = solver.step(&seg).map_err(|e| self.fail(t_before, format!("{e:?}")))?;
+            let evals = solver
+                .step(&seg)
+                .map_err(|e| self.fail(t_before, format!("{e:?}")))?;
             self.stats.rhs_evaluations += evals.function;
             if let Status::RejectedStep = solver.status() {
                 self.stats.rejected_steps += 1;
@@ -318,7 +414,9 @@ impl Simulation {
             let g = seg.event(t, &y);
             let t_stop = if g_prev > 0.0 && g <= 0.0 {
                 let te = locate_event(&seg, &mut solver, t_prev, t).map_err(|r| self.fail(t, r))?;
-                let ye = solver.interpolate(te).map_err(|e| self.fail(te, format!("{e:?}")))?;
+                let ye = solver
+                    .interpolate(te)
+                    .map_err(|e| self.fail(te, format!("{e:?}")))?;
                 event = Some((te, ye));
                 te
             } else {
@@ -332,7 +430,9 @@ impl Simulation {
                 if tk > t_stop + 1e-9 * self.dt {
                     break;
                 }
-                let yk = solver.interpolate(tk.min(t_stop)).map_err(|e| self.fail(tk, format!("{e:?}")))?;
+                let yk = solver
+                    .interpolate(tk.min(t_stop))
+                    .map_err(|e| self.fail(tk, format!("{e:?}")))?;
                 pending.push((tk, yk));
                 k += 1;
             }
@@ -371,8 +471,16 @@ impl Simulation {
                 }
                 Motion::Moving(_) => {
                     y[W_OUT] = 0.0;
-                    let held = Mode { motion: Motion::Held, ..self.mode };
-                    let p = self.model.point(&y, &self.schedule.at_since(te, self.t), held, self.noise.at(te));
+                    let held = Mode {
+                        motion: Motion::Held,
+                        ..self.mode
+                    };
+                    let p = self.model.point(
+                        &y,
+                        &self.schedule.at_since(te, self.t),
+                        held,
+                        self.noise.at(te),
+                    );
                     if p.event_unhold <= 0.0 {
                         mode.motion = Motion::Held;
                         "standstill"
@@ -397,7 +505,10 @@ impl Simulation {
                 "ratio leaves limit"
             }
         };
-        self.events.push(ModeEvent { time_s: te, event: name });
+        self.events.push(ModeEvent {
+            time_s: te,
+            event: name,
+        });
         self.mode = mode;
         self.t = te;
         self.x = y;
@@ -406,9 +517,21 @@ impl Simulation {
 
     /// Direction the net torque on a standing vehicle pushes it.
     fn departure_direction(&self, t: f64, y: &State) -> i8 {
-        let held = Mode { motion: Motion::Held, ..self.mode };
-        let p = self.model.point(y, &self.schedule.at_since(t, self.t), held, self.noise.at(t));
-        if p.torque_out_nm - self.model.vehicle.torque_grade_nm() >= 0.0 { 1 } else { -1 }
+        let held = Mode {
+            motion: Motion::Held,
+            ..self.mode
+        };
+        let p = self.model.point(
+            y,
+            &self.schedule.at_since(t, self.t),
+            held,
+            self.noise.at(t),
+        );
+        if p.torque_out_nm - self.model.vehicle.torque_grade_nm() >= 0.0 {
+            1
+        } else {
+            -1
+        }
     }
 }
 
@@ -423,8 +546,12 @@ where
         Ok(y) => seg.event(tau, &y),
         Err(_) => f64::NAN,
     };
-    let mut conv = roots::SimpleConvergency { eps: 1e-13 * t.abs().max(1.0), max_iter: 100 };
-    let root = roots::find_root_brent(t_prev, t, &mut g, &mut conv).map_err(|e| format!("event location failed: {e:?}"))?;
+    let mut conv = roots::SimpleConvergency {
+        eps: 1e-13 * t.abs().max(1.0),
+        max_iter: 100,
+    };
+    let root = roots::find_root_brent(t_prev, t, &mut g, &mut conv)
+        .map_err(|e| format!("event location failed: {e:?}"))?;
     // Step just past the crossing when the root landed on its positive side.
     let mut te = root;
     let mut dt = 1e-12 * t.abs().max(1.0);
@@ -442,20 +569,10 @@ fn check_state(model: &Model, t: f64, y: &State) -> Result<(), String> {
     }
     let w_min = 0.25 * model.params.engine.idle_speed_rad_s;
     if y[W_IN] < w_min {
-        return Err(format!("engine stalled: speed {:.1} rad/s below {:.1} rad/s", y[W_IN], w_min));
+        return Err(format!(
+            "engine stalled: speed {:.1} rad/s below {:.1} rad/s",
+            y[W_IN], w_min
+        ));
     }
     Ok(())
-}
-
-/// Tolerance and step-limit setters shared by the explicit methods offered.
-pub trait Tolerances: Sized {
-    fn with_tolerances(self, rtol: f64, atol: f64, max_steps: usize) -> Self;
-}
-
-impl<E, F, const O: usize, const S: usize, const I: usize> Tolerances
-    for differential_equations::methods::ExplicitRungeKutta<E, F, f64, State, O, S, I>
-{
-    fn with_tolerances(self, rtol: f64, atol: f64, max_steps: usize) -> Self {
-        self.rtol(rtol).atol(atol).max_steps(max_steps)
-    }
 }

@@ -1,9 +1,9 @@
 //! Running the model: hybrid integration, output sampling, invariants and results.
 
 pub mod dynamics;
-pub mod signals;
 pub mod integrate;
 pub mod run;
+pub mod signals;
 
 pub use integrate::Simulation;
-pub use run::{simulate, ScenarioSpec, SimulationRequest, SimulationResult};
+pub use run::{ScenarioSpec, SimulationRequest, SimulationResult, simulate};

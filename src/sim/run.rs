@@ -35,13 +35,21 @@ impl<'de> Deserialize<'de> for ScenarioSpec {
         impl<'de> serde::de::Visitor<'de> for V {
             type Value = ScenarioSpec;
             fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                write!(f, "a scenario name ({}) or a custom scenario object", scenario::NAMED_SCENARIOS.join(", "))
+                write!(
+                    f,
+                    "a scenario name ({}) or a custom scenario object",
+                    scenario::NAMED_SCENARIOS.join(", ")
+                )
             }
             fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<ScenarioSpec, E> {
                 Ok(ScenarioSpec::Named(v.to_string()))
             }
-            fn visit_map<A: serde::de::MapAccess<'de>>(self, map: A) -> Result<ScenarioSpec, A::Error> {
-                CustomScenario::deserialize(serde::de::value::MapAccessDeserializer::new(map)).map(ScenarioSpec::Custom)
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                map: A,
+            ) -> Result<ScenarioSpec, A::Error> {
+                CustomScenario::deserialize(serde::de::value::MapAccessDeserializer::new(map))
+                    .map(ScenarioSpec::Custom)
             }
         }
         d.deserialize_any(V)
@@ -82,7 +90,10 @@ impl Default for SimulationRequest {
 
 impl SimulationRequest {
     pub fn named(name: &str) -> Self {
-        Self { scenario: ScenarioSpec::Named(name.into()), ..Self::default() }
+        Self {
+            scenario: ScenarioSpec::Named(name.into()),
+            ..Self::default()
+        }
     }
 
     /// Parse a JSON request, naming the field of any error (`parameters.vehicle.mass_kg`).
@@ -91,7 +102,11 @@ impl SimulationRequest {
         serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
             // A body that is not an object at all fails at its root (or its first element).
-            let field = if path == "." || path.starts_with('[') { "request".to_string() } else { path };
+            let field = if path == "." || path.starts_with('[') {
+                "request".to_string()
+            } else {
+                path
+            };
             ValidationError::new(field, clean_serde_message(&e.inner().to_string()))
         })
     }
@@ -102,14 +117,20 @@ impl SimulationRequest {
             ScenarioSpec::Named(name) => scenario::named(name).ok_or_else(|| {
                 ValidationError::new(
                     "scenario",
-                    format!("unknown scenario `{name}`; named scenarios are {}", scenario::NAMED_SCENARIOS.join(", ")),
+                    format!(
+                        "unknown scenario `{name}`; named scenarios are {}",
+                        scenario::NAMED_SCENARIOS.join(", ")
+                    ),
                 )
             })?,
             ScenarioSpec::Custom(c) => c.clone(),
         };
         if let Some(t) = self.t_end_s {
             if !(t.is_finite() && t > 0.0 && t <= MAX_DURATION_S) {
-                return Err(ValidationError::new("t_end_s", format!("must be within (0, {MAX_DURATION_S}] s")));
+                return Err(ValidationError::new(
+                    "t_end_s",
+                    format!("must be within (0, {MAX_DURATION_S}] s"),
+                ));
             }
             sc.t_end_s = t;
             // A named scenario cut short loses its later steps; a custom one keeps them and
@@ -127,17 +148,28 @@ impl SimulationRequest {
         let sc = self.resolved_scenario()?;
         let dt = self.sample_interval_s;
         if !(dt.is_finite() && (1e-4..=1.0).contains(&dt)) {
-            return Err(ValidationError::new("sample_interval_s", "must be within [0.0001, 1] s"));
+            return Err(ValidationError::new(
+                "sample_interval_s",
+                "must be within [0.0001, 1] s",
+            ));
         }
         let schedule = Schedule::new(&sc, &self.parameters, "scenario", MAX_DURATION_S)?;
         let samples = (schedule.t_end_s / dt).floor() as usize + 1;
         if samples > MAX_SAMPLES {
             return Err(ValidationError::new(
                 "sample_interval_s",
-                format!("gives {samples} samples over {} s; at most {MAX_SAMPLES} are allowed", schedule.t_end_s),
+                format!(
+                    "gives {samples} samples over {} s; at most {MAX_SAMPLES} are allowed",
+                    schedule.t_end_s
+                ),
             ));
         }
-        Ok(Simulation::new(model, schedule, dt, self.parameters.solver.method))
+        Ok(Simulation::new(
+            model,
+            schedule,
+            dt,
+            self.parameters.solver.method,
+        ))
     }
 }
 
@@ -225,56 +257,108 @@ pub fn simulate(req: &SimulationRequest) -> Result<SimulationResult, SimulationE
     let scenario = req.resolved_scenario()?;
     let mut sim = req.start()?;
     sim.advance_to(f64::INFINITY)?;
-    Ok(finish(&sim, scenario, started))
+    Ok(finish_owned(sim, scenario, started))
 }
 
-/// Summary, diagnostics and invariants of a finished (or stopped) run.
+/// Summary, diagnostics and invariants of a finished (or stopped) run, keeping the run.
 pub fn finish(sim: &Simulation, scenario: CustomScenario, started: Instant) -> SimulationResult {
+    let (summary, diagnostics) = report(sim, started);
+    let parameters = sim.model().params.clone();
+    SimulationResult {
+        signals: sim.signals().clone(),
+        summary,
+        diagnostics,
+        parameters,
+        scenario,
+    }
+}
+
+/// As [`finish`], consuming the run so its signals move instead of being copied.
+pub fn finish_owned(
+    sim: Simulation,
+    scenario: CustomScenario,
+    started: Instant,
+) -> SimulationResult {
+    let (summary, diagnostics) = report(&sim, started);
+    let parameters = sim.model().params.clone();
+    SimulationResult {
+        signals: sim.into_signals(),
+        summary,
+        diagnostics,
+        parameters,
+        scenario,
+    }
+}
+
+fn report(sim: &Simulation, started: Instant) -> (Summary, Diagnostics) {
     let model = sim.model();
     let tol = &model.params.solver;
     let sig = sim.signals();
-    SimulationResult {
-        summary: summarize(sig),
-        diagnostics: Diagnostics {
-            energy_residual_rel: energy_residual(sim),
-            solver: format!("differential-equations {} (adaptive, dense output, event location)", tol.method.name()),
-            rtol: tol.rtol,
-            atol: tol.atol,
-            stats: sim.stats().clone(),
-            samples: sig.len(),
-            mode_events: sim.events().to_vec(),
-            invariants: invariants(model, sig),
-            wall_time_s: started.elapsed().as_secs_f64(),
-        },
-        parameters: model.params.clone(),
-        signals: sig.clone(),
-        scenario,
-    }
+    let diagnostics = Diagnostics {
+        energy_residual_rel: energy_residual(sim),
+        solver: format!(
+            "differential-equations {} (adaptive, dense output, event location)",
+            tol.method.name()
+        ),
+        rtol: tol.rtol,
+        atol: tol.atol,
+        stats: sim.stats().clone(),
+        samples: sig.len(),
+        mode_events: sim.events().to_vec(),
+        invariants: invariants(model, sig),
+        wall_time_s: started.elapsed().as_secs_f64(),
+    };
+    (summarize(sig), diagnostics)
 }
 
 fn energy_residual(sim: &Simulation) -> f64 {
     let m = sim.model();
     let (x0, x) = (sim.initial_state(), sim.state());
-    let kin = |x: &[f64]| 0.5 * m.engine.inertia_kg_m2 * x[W_IN].powi(2) + 0.5 * m.inertia_out_kg_m2 * x[W_OUT].powi(2);
+    let kin = |x: &[f64]| {
+        0.5 * m.engine.inertia_kg_m2 * x[W_IN].powi(2)
+            + 0.5 * m.inertia_out_kg_m2 * x[W_OUT].powi(2)
+    };
     let e = |i: usize| x[i] * J_PER_STATE;
-    let terms = [e(E_ENG), kin(x) - kin(x0), e(E_SLIP), e(E_TLOSS), e(E_ROAD), e(E_BRAKE)];
+    let terms = [
+        e(E_ENG),
+        kin(x) - kin(x0),
+        e(E_SLIP),
+        e(E_TLOSS),
+        e(E_ROAD),
+        e(E_BRAKE),
+    ];
     let residual = terms[0] - terms[1..].iter().sum::<f64>();
     let scale: f64 = terms.iter().map(|v| v.abs()).sum::<f64>() + kin(x0);
-    if scale > 0.0 { residual.abs() / scale } else { 0.0 }
+    if scale > 0.0 {
+        residual.abs() / scale
+    } else {
+        0.0
+    }
 }
 
 fn invariants(model: &Model, sig: &Signals) -> Invariants {
     let col = |n: &str| sig.get(n).unwrap_or(&[]);
-    let (w_in, w_out, r_w) = (col("engine_speed_rad_s"), col("output_speed_rad_s"), col("ratio_speed"));
-    let (t_sec, t_out, t_in, t_pri) =
-        (col("torque_secondary_nm"), col("torque_out_nm"), col("torque_in_nm"), col("torque_primary_nm"));
+    let (w_in, w_out, r_w) = (
+        col("engine_speed_rad_s"),
+        col("output_speed_rad_s"),
+        col("ratio_speed"),
+    );
+    let (t_sec, t_out, t_in, t_pri) = (
+        col("torque_secondary_nm"),
+        col("torque_out_nm"),
+        col("torque_in_nm"),
+        col("torque_primary_nm"),
+    );
     let g = &model.gear;
-    let max_abs = |f: &dyn Fn(usize) -> f64| (0..sig.len()).map(f).fold(0.0, |a: f64, b| a.max(b.abs()));
+    let max_abs =
+        |f: &dyn Fn(usize) -> f64| (0..sig.len()).map(f).fold(0.0, |a: f64, b| a.max(b.abs()));
     let min_of = |n: &str| col(n).iter().cloned().fold(f64::INFINITY, f64::min);
     let inv = Invariants {
         eq1_max_residual_rad_s: max_abs(&|i| w_out[i] - g.output_speed(w_in[i], r_w[i])),
         torque_out_max_residual_nm: max_abs(&|i| t_out[i] - g.torque_out(t_sec[i])),
-        torque_in_max_residual_nm: max_abs(&|i| t_in[i] - (t_pri[i] - g.ratio_geared_neutral() * t_sec[i])),
+        torque_in_max_residual_nm: max_abs(&|i| {
+            t_in[i] - (t_pri[i] - g.ratio_geared_neutral() * t_sec[i])
+        }),
         min_power_loss_slip_w: min_of("power_loss_slip_w"),
         min_power_loss_torque_w: min_of("power_loss_torque_w"),
         min_power_brake_w: min_of("power_brake_w"),
@@ -291,9 +375,17 @@ fn invariants(model: &Model, sig: &Signals) -> Invariants {
 
 fn summarize(sig: &Signals) -> Summary {
     let col = |n: &str| sig.get(n).unwrap_or(&[]);
-    let (t, w_out, t_out, demand) =
-        (col("time_s"), col("output_speed_rad_s"), col("torque_out_nm"), col("torque_out_demand_nm"));
-    let (slip, v, a) = (col("slip"), col("vehicle_speed_m_s"), col("vehicle_accel_m_s2"));
+    let (t, w_out, t_out, demand) = (
+        col("time_s"),
+        col("output_speed_rad_s"),
+        col("torque_out_nm"),
+        col("torque_out_demand_nm"),
+    );
+    let (slip, v, a) = (
+        col("slip"),
+        col("vehicle_speed_m_s"),
+        col("vehicle_accel_m_s2"),
+    );
     let (p_var, p_eng) = (col("power_secondary_w"), col("power_engine_w"));
     let n = sig.len();
     let dt = if n > 1 { t[1] - t[0] } else { 0.0 };
@@ -303,15 +395,25 @@ fn summarize(sig: &Signals) -> Summary {
 
     let first_demand = (0..n).find(|&i| demand[i] != 0.0);
     let stall: Vec<usize> = match first_demand {
-        Some(i0) => (i0..n).filter(|&i| w_out[i] == 0.0 && demand[i] != 0.0 && t[i] >= t[i0] + 0.5).collect(),
+        Some(i0) => (i0..n)
+            .filter(|&i| w_out[i] == 0.0 && demand[i] != 0.0 && t[i] >= t[i0] + 0.5)
+            .collect(),
         None => Vec::new(),
     };
     let time_to_90pct_torque_s = first_demand.and_then(|i0| {
-        (i0..n).find(|&i| (t_out[i] * demand[i0].signum()) >= 0.9 * demand[i0].abs()).map(|i| t[i] - t[i0])
+        (i0..n)
+            .find(|&i| (t_out[i] * demand[i0].signum()) >= 0.9 * demand[i0].abs())
+            .map(|i| t[i] - t[i0])
     });
-    let launch = (1..n).find(|&i| w_out[i] != 0.0 && w_out[i - 1] == 0.0).or((w_out.first() != Some(&0.0)).then_some(0));
+    let launch = (1..n)
+        .find(|&i| w_out[i] != 0.0 && w_out[i - 1] == 0.0)
+        .or((w_out.first() != Some(&0.0)).then_some(0));
     let time_to_speed = |kmh: f64| {
-        launch.and_then(|i0| (i0..n).find(|&i| v[i].abs() * 3.6 >= kmh).map(|i| t[i] - t[i0]))
+        launch.and_then(|i0| {
+            (i0..n)
+                .find(|&i| v[i].abs() * 3.6 >= kmh)
+                .map(|i| t[i] - t[i0])
+        })
     };
     let launch_window: Vec<usize> = match launch {
         Some(i0) => (i0..n).filter(|&i| t[i] <= t[i0] + 2.0).collect(),
@@ -332,7 +434,10 @@ fn summarize(sig: &Signals) -> Summary {
         peak_accel_m_s2: fold_max(a),
         max_abs_slip: fold_max(slip),
         time_macro_slip_s: slip.iter().filter(|s| s.abs() > 0.06).count() as f64 * dt,
-        min_ratio_geometric: col("ratio_geometric").iter().cloned().fold(f64::INFINITY, f64::min),
+        min_ratio_geometric: col("ratio_geometric")
+            .iter()
+            .cloned()
+            .fold(f64::INFINITY, f64::min),
         final_vehicle_speed_m_s: v.last().copied().unwrap_or(0.0),
         energy_engine_j: integrate(t, col("power_engine_w")),
         energy_loss_slip_j: integrate(t, col("power_loss_slip_w")),
@@ -345,5 +450,8 @@ fn summarize(sig: &Signals) -> Summary {
 /// Trapezoidal integral of sampled data (for the summary; the energy residual uses the
 /// integrator's own quadratures).
 fn integrate(t: &[f64], y: &[f64]) -> f64 {
-    t.windows(2).zip(y.windows(2)).map(|(t, y)| 0.5 * (y[0] + y[1]) * (t[1] - t[0])).sum()
+    t.windows(2)
+        .zip(y.windows(2))
+        .map(|(t, y)| 0.5 * (y[0] + y[1]) * (t[1] - t[0]))
+        .sum()
 }

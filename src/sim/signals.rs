@@ -97,7 +97,12 @@ pub struct Signals {
 
 impl Signals {
     pub fn with_capacity(samples: usize) -> Self {
-        Self { columns: SIGNAL_NAMES.iter().map(|_| Vec::with_capacity(samples)).collect() }
+        Self {
+            columns: SIGNAL_NAMES
+                .iter()
+                .map(|_| Vec::with_capacity(samples))
+                .collect(),
+        }
     }
 
     pub fn push(&mut self, t: f64, p: &Point) {
@@ -116,16 +121,28 @@ impl Signals {
 
     /// Column by name.
     pub fn get(&self, name: &str) -> Option<&[f64]> {
-        SIGNAL_NAMES.iter().position(|n| *n == name).map(|i| self.columns[i].as_slice())
+        SIGNAL_NAMES
+            .iter()
+            .position(|n| *n == name)
+            .map(|i| self.columns[i].as_slice())
     }
 
     /// Samples `from..` as a new set of columns (a live frame).
     pub fn tail(&self, from: usize) -> Signals {
-        Signals { columns: self.columns.iter().map(|c| c[from.min(c.len())..].to_vec()).collect() }
+        Signals {
+            columns: self
+                .columns
+                .iter()
+                .map(|c| c[from.min(c.len())..].to_vec())
+                .collect(),
+        }
     }
 
     pub fn columns(&self) -> impl Iterator<Item = (&'static str, &[f64])> {
-        SIGNAL_NAMES.iter().copied().zip(self.columns.iter().map(Vec::as_slice))
+        SIGNAL_NAMES
+            .iter()
+            .copied()
+            .zip(self.columns.iter().map(Vec::as_slice))
     }
 
     /// CSV: a header of the signal names, one row per sample.
@@ -159,7 +176,9 @@ impl utoipa::PartialSchema for Signals {
         use utoipa::openapi::schema::{ArrayBuilder, ObjectBuilder, Type};
         let column = || ArrayBuilder::new().items(ObjectBuilder::new().schema_type(Type::Number));
         let obj = SIGNAL_NAMES.iter().fold(
-            ObjectBuilder::new().description(Some("Columnar signals on a uniform time grid, equal lengths, SI units.")),
+            ObjectBuilder::new().description(Some(
+                "Columnar signals on a uniform time grid, equal lengths, SI units.",
+            )),
             |b, name| b.property(*name, column()).required(*name),
         );
         obj.into()

@@ -16,8 +16,14 @@ pub struct BeltGeometry {
 /// Why the belt does not fit the pulleys at some ratio.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GeometryError {
-    #[error("belt of {belt_length_m} m does not fit at ratio {ratio} with centre distance {center_distance_m} m")]
-    DoesNotFit { belt_length_m: f64, center_distance_m: f64, ratio: f64 },
+    #[error(
+        "belt of {belt_length_m} m does not fit at ratio {ratio} with centre distance {center_distance_m} m"
+    )]
+    DoesNotFit {
+        belt_length_m: f64,
+        center_distance_m: f64,
+        ratio: f64,
+    },
 }
 
 impl BeltGeometry {
@@ -36,7 +42,11 @@ impl BeltGeometry {
     /// `dL/dR_sec = pi (r_G+1) + 2 (r_G-1) asin(d/a)` and `dL/dr_G = R_sec (pi + 2 asin(d/a))`.
     pub fn radius_sec(&self, ratio_geometric: f64) -> Result<(f64, f64), GeometryError> {
         let (a, l, r) = (self.center_distance_m, self.belt_length_m, ratio_geometric);
-        let fail = || GeometryError::DoesNotFit { belt_length_m: l, center_distance_m: a, ratio: r };
+        let fail = || GeometryError::DoesNotFit {
+            belt_length_m: l,
+            center_distance_m: a,
+            ratio: r,
+        };
         // Start from the wrapped-circle estimate; L(R_sec) is increasing and convex enough
         // for Newton from there, and the feasible band is checked on every iterate.
         let mut rs = (l - 2.0 * a) / (std::f64::consts::PI * (1.0 + r));
@@ -76,7 +86,11 @@ pub struct RadiusMap {
 impl RadiusMap {
     const CELLS: usize = 64;
 
-    pub fn new(geometry: &BeltGeometry, ratio_min: f64, ratio_max: f64) -> Result<Self, GeometryError> {
+    pub fn new(
+        geometry: &BeltGeometry,
+        ratio_min: f64,
+        ratio_max: f64,
+    ) -> Result<Self, GeometryError> {
         let step = (ratio_max - ratio_min) / Self::CELLS as f64;
         let mut radius_m = Vec::with_capacity(Self::CELLS + 1);
         let mut slope_m = Vec::with_capacity(Self::CELLS + 1);
@@ -85,7 +99,12 @@ impl RadiusMap {
             radius_m.push(rs);
             slope_m.push(drs);
         }
-        Ok(Self { ratio_min, step, radius_m, slope_m })
+        Ok(Self {
+            ratio_min,
+            step,
+            radius_m,
+            slope_m,
+        })
     }
 
     /// Secondary running radius at `r_G` (clamped to the ratio range).
@@ -108,15 +127,26 @@ impl RadiusMap {
 mod tests {
     use super::*;
 
-    const G: BeltGeometry = BeltGeometry { center_distance_m: 0.155, belt_length_m: 0.661 };
+    const G: BeltGeometry = BeltGeometry {
+        center_distance_m: 0.155,
+        belt_length_m: 0.661,
+    };
 
     #[test]
     fn radii_match_model_md() {
         // MODEL.md §4: 30.7/76.7 mm at 0.4, 55.9/55.9 at 1.0, 75.3/32.7 at 2.3.
         for &(r, pri_mm, sec_mm) in &[(0.4, 30.7, 76.7), (1.0, 55.9, 55.9), (2.3, 75.3, 32.7)] {
             let (rs, _) = G.radius_sec(r).unwrap();
-            assert!((rs * 1e3 - sec_mm).abs() < 0.05, "R_sec at {r}: {}", rs * 1e3);
-            assert!((r * rs * 1e3 - pri_mm).abs() < 0.05, "R_pri at {r}: {}", r * rs * 1e3);
+            assert!(
+                (rs * 1e3 - sec_mm).abs() < 0.05,
+                "R_sec at {r}: {}",
+                rs * 1e3
+            );
+            assert!(
+                (r * rs * 1e3 - pri_mm).abs() < 0.05,
+                "R_pri at {r}: {}",
+                r * rs * 1e3
+            );
             assert!((G.belt_length(r * rs, rs) - G.belt_length_m).abs() < 1e-12);
         }
     }
@@ -144,9 +174,15 @@ mod tests {
 
     #[test]
     fn impossible_geometry_is_an_error() {
-        let short = BeltGeometry { center_distance_m: 0.155, belt_length_m: 0.30 };
+        let short = BeltGeometry {
+            center_distance_m: 0.155,
+            belt_length_m: 0.30,
+        };
         assert!(short.radius_sec(1.0).is_err());
-        let g = BeltGeometry { center_distance_m: 0.05, belt_length_m: 0.661 };
+        let g = BeltGeometry {
+            center_distance_m: 0.05,
+            belt_length_m: 0.661,
+        };
         assert!(g.radius_sec(2.3).is_err());
     }
 }

@@ -14,7 +14,9 @@ impl PulleyCylinder {
     /// Axial clamping force at pressure `p` and pulley speed `w`.
     #[inline]
     pub fn force_n(&self, pressure_pa: f64, omega_rad_s: f64) -> f64 {
-        pressure_pa * self.area_m2 + self.centrifugal_n_s2 * omega_rad_s * omega_rad_s + self.spring_n
+        pressure_pa * self.area_m2
+            + self.centrifugal_n_s2 * omega_rad_s * omega_rad_s
+            + self.spring_n
     }
 
     /// Pressure that gives `force` at speed `w` (unclamped; may be negative when the
@@ -37,7 +39,11 @@ mod tests {
 
     #[test]
     fn force_and_pressure_invert() {
-        let c = PulleyCylinder { area_m2: 0.01, centrifugal_n_s2: 0.004, spring_n: 800.0 };
+        let c = PulleyCylinder {
+            area_m2: 0.01,
+            centrifugal_n_s2: 0.004,
+            spring_n: 800.0,
+        };
         let w = 300.0;
         let f = c.force_n(20e5, w);
         assert!((f - (20e5 * 0.01 + 0.004 * 9e4 + 800.0)).abs() < 1e-9);

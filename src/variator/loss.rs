@@ -58,14 +58,25 @@ impl LossMap {
 /// Eq. 9: primary torque from secondary torque, `T_pri = r_G T_sec + T_loss sign(w_pri)`
 /// (the loss always opposes the primary's rotation).
 #[inline]
-pub fn torque_pri_nm(ratio_geometric: f64, torque_sec_nm: f64, torque_loss_nm: f64, omega_pri_rad_s: f64) -> f64 {
+pub fn torque_pri_nm(
+    ratio_geometric: f64,
+    torque_sec_nm: f64,
+    torque_loss_nm: f64,
+    omega_pri_rad_s: f64,
+) -> f64 {
     ratio_geometric * torque_sec_nm + torque_loss_nm.copysign(omega_pri_rad_s)
 }
 
 /// Efficiency for positive power flow (primary drives), MODEL.md §4:
 /// `eta_var+ = T_sec w_sec / (T_pri w_pri) = (1 - s) r_G T_sec / (r_G T_sec + T_loss)`.
-pub fn efficiency_positive(slip: f64, ratio_geometric: f64, torque_sec_nm: f64, torque_loss_nm: f64) -> f64 {
-    (1.0 - slip) * ratio_geometric * torque_sec_nm / (ratio_geometric * torque_sec_nm + torque_loss_nm)
+pub fn efficiency_positive(
+    slip: f64,
+    ratio_geometric: f64,
+    torque_sec_nm: f64,
+    torque_loss_nm: f64,
+) -> f64 {
+    (1.0 - slip) * ratio_geometric * torque_sec_nm
+        / (ratio_geometric * torque_sec_nm + torque_loss_nm)
 }
 
 /// The analytic torque-loss truth of the default variator:
@@ -85,9 +96,18 @@ impl LossTruth {
         let force_sec_n: Vec<f64> = (0..=10).map(|k| k as f64 * 5_000.0).collect();
         let torque_loss_nm = ratio_geometric
             .iter()
-            .map(|&r| force_sec_n.iter().map(|&f| Self::torque_loss_nm(r, f)).collect())
+            .map(|&r| {
+                force_sec_n
+                    .iter()
+                    .map(|&f| Self::torque_loss_nm(r, f))
+                    .collect()
+            })
             .collect();
-        LossTableSpec { ratio_geometric, force_sec_n, torque_loss_nm }
+        LossTableSpec {
+            ratio_geometric,
+            force_sec_n,
+            torque_loss_nm,
+        }
     }
 }
 
@@ -116,6 +136,9 @@ mod tests {
         assert!(rel.abs() < 0.01, "{rel}");
         let mut spec = LossTruth::table();
         spec.torque_loss_nm[0][1] = -1.0;
-        assert_eq!(LossMap::new(&spec).unwrap_err(), LossError::Negative { row: 0, col: 1 });
+        assert_eq!(
+            LossMap::new(&spec).unwrap_err(),
+            LossError::Negative { row: 0, col: 1 }
+        );
     }
 }

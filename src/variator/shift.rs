@@ -19,8 +19,16 @@ impl ShiftModel {
 
     /// Unconstrained shift rate (positive towards OD).
     #[inline]
-    pub fn ratio_rate_per_s(&self, ratio_geometric: f64, omega_pri_rad_s: f64, force_pri_n: f64, force_sec_n: f64) -> f64 {
-        self.gain_per_n_rad * omega_pri_rad_s.abs() * (force_pri_n - self.kappa(ratio_geometric) * force_sec_n)
+    pub fn ratio_rate_per_s(
+        &self,
+        ratio_geometric: f64,
+        omega_pri_rad_s: f64,
+        force_pri_n: f64,
+        force_sec_n: f64,
+    ) -> f64 {
+        self.gain_per_n_rad
+            * omega_pri_rad_s.abs()
+            * (force_pri_n - self.kappa(ratio_geometric) * force_sec_n)
     }
 }
 
@@ -30,7 +38,10 @@ mod tests {
 
     #[test]
     fn equilibrium_and_direction() {
-        let m = ShiftModel { gain_per_n_rad: 1.5e-7, kappa_log_coefficient: 0.25 };
+        let m = ShiftModel {
+            gain_per_n_rad: 1.5e-7,
+            kappa_log_coefficient: 0.25,
+        };
         assert_eq!(m.kappa(1.0), 1.0);
         assert!((m.kappa(0.4) - (1.0 + 0.25 * 0.4f64.ln())).abs() < 1e-15);
         let f_sec = 10_000.0;

@@ -18,7 +18,12 @@ pub fn torque_sec_nm(force_sec_n: f64, mu_eff: f64, radius_sec_m: f64, cos_beta:
 
 /// Eq. 12: effective friction coefficient `mu_eff = T_sec cos(beta) / (2 F_sec R_sec)`.
 #[inline]
-pub fn mu_eff_from_torque(torque_sec_nm: f64, force_sec_n: f64, radius_sec_m: f64, cos_beta: f64) -> f64 {
+pub fn mu_eff_from_torque(
+    torque_sec_nm: f64,
+    force_sec_n: f64,
+    radius_sec_m: f64,
+    cos_beta: f64,
+) -> f64 {
     torque_sec_nm * cos_beta / (2.0 * force_sec_n * radius_sec_m)
 }
 
@@ -102,16 +107,7 @@ impl TractionMap {
     /// value the clamp-force feedforward designs with.
     #[inline]
     pub fn mu_max(&self, ratio_geometric: f64) -> f64 {
-        let x = self.table.x();
-        let n = x.len();
-        if ratio_geometric <= x[0] {
-            return self.mu_max[0];
-        }
-        if ratio_geometric >= x[n - 1] {
-            return self.mu_max[n - 1];
-        }
-        let i = x.partition_point(|&g| g <= ratio_geometric) - 1;
-        let f = (ratio_geometric - x[i]) / (x[i + 1] - x[i]);
+        let (i, f) = self.table.locate_x(ratio_geometric);
         self.mu_max[i] + f * (self.mu_max[i + 1] - self.mu_max[i])
     }
 }
@@ -140,7 +136,9 @@ impl TractionTruth {
     /// Slip at which mu reaches 95 % of its plateau.
     pub fn slip_saturation(ratio_geometric: f64) -> f64 {
         let f = if ratio_geometric < 1.0 {
-            (ratio_geometric.ln() / Self::RATIO_LOW.ln()).min(1.0).powi(2)
+            (ratio_geometric.ln() / Self::RATIO_LOW.ln())
+                .min(1.0)
+                .powi(2)
         } else {
             0.0
         };
@@ -169,7 +167,11 @@ impl TractionTruth {
             .iter()
             .map(|&r| slip.iter().map(|&s| Self::mu_eff(r, s)).collect())
             .collect();
-        TractionTableSpec { ratio_geometric, slip, mu_eff }
+        TractionTableSpec {
+            ratio_geometric,
+            slip,
+            mu_eff,
+        }
     }
 }
 
@@ -209,7 +211,10 @@ mod tests {
             for &s in &[0.001, 0.0042, 0.012, 0.035, 0.07] {
                 let truth = TractionTruth::mu_eff(r, s);
                 let m = map.mu_eff(r, s);
-                assert!(((m - truth) / truth).abs() < 0.03, "r={r} s={s}: {m} vs {truth}");
+                assert!(
+                    ((m - truth) / truth).abs() < 0.03,
+                    "r={r} s={s}: {m} vs {truth}"
+                );
                 assert_eq!(map.mu_eff(r, -s), -m);
             }
             assert_eq!(map.mu_eff(r, 0.0), 0.0);
@@ -226,10 +231,16 @@ mod tests {
     fn map_rejects_unphysical_tables() {
         let mut spec = TractionTruth::table();
         spec.mu_eff[2][3] = -0.01;
-        assert_eq!(TractionMap::new(&spec).unwrap_err(), TractionError::Negative { row: 2, col: 3 });
+        assert_eq!(
+            TractionMap::new(&spec).unwrap_err(),
+            TractionError::Negative { row: 2, col: 3 }
+        );
         let mut spec = TractionTruth::table();
         spec.mu_eff[1][0] = 0.01;
-        assert_eq!(TractionMap::new(&spec).unwrap_err(), TractionError::NonZeroAtZeroSlip { row: 1 });
+        assert_eq!(
+            TractionMap::new(&spec).unwrap_err(),
+            TractionError::NonZeroAtZeroSlip { row: 1 }
+        );
         let mut spec = TractionTruth::table();
         spec.slip[0] = 0.001;
         assert!(TractionMap::new(&spec).is_err());
