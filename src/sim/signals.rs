@@ -149,11 +149,14 @@ impl Signals {
     pub fn write_csv<W: std::io::Write>(&self, out: W) -> csv::Result<()> {
         let mut w = csv::Writer::from_writer(out);
         w.write_record(SIGNAL_NAMES)?;
-        let mut rec = Vec::with_capacity(SIGNAL_NAMES.len());
+        // Shortest round-trip text by Ryū (what serde_json uses): std's Display of f64 made
+        // formatting most of the CSV path.
+        let mut buf = ryu::Buffer::new();
         for i in 0..self.len() {
-            rec.clear();
-            rec.extend(self.columns.iter().map(|c| c[i].to_string()));
-            w.write_record(&rec)?;
+            for col in &self.columns {
+                w.write_field(buf.format(col[i]))?;
+            }
+            w.write_record(None::<&[u8]>)?;
         }
         w.flush()?;
         Ok(())
