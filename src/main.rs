@@ -7,10 +7,14 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand, ValueEnum};
 
 use gncvt::error::{SimulationError, ValidationError};
-use gncvt::sim::{SimulationRequest, simulate};
+use gncvt::sim::SimulationRequest;
 
 #[derive(Parser)]
-#[command(name = "gncvt", version, about = "Geared-neutral CVT simulator and traction-curve fitter")]
+#[command(
+    name = "gncvt",
+    version,
+    about = "Geared-neutral CVT simulator and traction-curve fitter"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -88,6 +92,14 @@ enum Command {
     },
     /// Print the default parameter set and the scenario list as JSON.
     Defaults,
+    /// Exit 0 when the service at `--addr` answers `GET /api/v1/health` with 200, else 1
+    /// (the container's HEALTHCHECK: no curl in the image).
+    Health {
+        #[arg(long, default_value = "127.0.0.1:8080")]
+        addr: std::net::SocketAddr,
+        #[arg(long, default_value_t = 2.0)]
+        timeout_s: f64,
+    },
 }
 
 enum Failure {
@@ -115,7 +127,9 @@ fn read_source(path: &str) -> Result<String, Failure> {
     let res = if path == "-" {
         std::io::stdin().read_to_string(&mut text).map(|_| ())
     } else {
-        std::fs::File::open(path).and_then(|mut f| f.read_to_string(&mut text)).map(|_| ())
+        std::fs::File::open(path)
+            .and_then(|mut f| f.read_to_string(&mut text))
+            .map(|_| ())
     };
     res.map_err(|e| Failure::BadInput(format!("cannot read {path}: {e}")))?;
     Ok(text)
@@ -123,58 +137,106 @@ fn read_source(path: &str) -> Result<String, Failure> {
 
 fn write_out(bytes: &[u8]) -> Result<(), Failure> {
     let mut out = std::io::stdout().lock();
-    out.write_all(bytes).and_then(|_| out.flush()).map_err(|e| Failure::Other(e.to_string()))
+    out.write_all(bytes)
+        .and_then(|_| out.flush())
+        .map_err(|e| Failure::Other(e.to_string()))
 }
 
 fn run(cli: Cli) -> Result<(), Failure> {
     match cli.command {
         None => serve(ServeArgs::default()),
         Some(Command::Serve(args)) => serve(args),
-        Some(Command::Fit { input, model, format: FitFormat::Json }) => {
+        Some(Command::Fit {
+            input,
+            model,
+            format: FitFormat::Json,
+        }) => {
             let model: gncvt::fit::ModelChoice = model.parse()?;
             let doc = gncvt::fit::fit_csv(&read_source(&input)?, model)?;
             let mut text = serde_json::to_vec(&doc).map_err(|e| Failure::Other(e.to_string()))?;
             text.push(b'\n');
             write_out(&text)
         }
-        Some(Command::BenchData { seed }) => write_out(gncvt::fit::bench::dataset_csv(seed).as_bytes()),
-        Some(Command::Simulate { scenario, request, format }) => {
+        Some(Command::BenchData { seed }) => {
+            write_out(gncvt::fit::bench::dataset_csv(seed).as_bytes())
+        }
+        Some(Command::Simulate {
+            scenario,
+            request,
+            format,
+        }) => {
             let req = match (scenario, request) {
                 (_, Some(path)) => SimulationRequest::from_json(&read_source(&path)?)?,
                 (Some(name), None) => SimulationRequest::named(&name),
                 (None, None) => SimulationRequest::default(),
             };
-            let result = simulate(&req)?;
+            // The chunks of the REST route, so both give identical results.
+            let result = gncvt::api::simulate_chunked(&req, || false)?;
             match format {
                 Format::Json => {
-                    let mut text = serde_json::to_vec(&result).map_err(|e| Failure::Other(e.to_string()))?;
+                    let mut text =
+                        serde_json::to_vec(&result).map_err(|e| Failure::Other(e.to_string()))?;
                     text.push(b'\n');
                     write_out(&text)
                 }
                 Format::Csv => {
                     let mut buf = Vec::new();
-                    result.signals.write_csv(&mut buf).map_err(|e| Failure::Other(e.to_string()))?;
+                    result
+                        .signals
+                        .write_csv(&mut buf)
+                        .map_err(|e| Failure::Other(e.to_string()))?;
                     write_out(&buf)
                 }
             }
         }
+        Some(Command::Health { addr, timeout_s }) => health(addr, timeout_s),
         Some(Command::Defaults) => {
-            let mut text = serde_json::to_vec_pretty(&gncvt::defaults_document()).map_err(|e| Failure::Other(e.to_string()))?;
+            let mut text = serde_json::to_vec_pretty(&gncvt::defaults_document())
+                .map_err(|e| Failure::Other(e.to_string()))?;
             text.push(b'\n');
             write_out(&text)
         }
     }
 }
 
+/// A bare HTTP/1.1 GET of the health route over std's TCP stream.
+fn health(addr: std::net::SocketAddr, timeout_s: f64) -> Result<(), Failure> {
+    if !(timeout_s.is_finite() && timeout_s > 0.0) {
+        return Err(Failure::BadInput("timeout_s must be positive".into()));
+    }
+    let timeout = std::time::Duration::from_secs_f64(timeout_s);
+    let fail = |e: std::io::Error| Failure::Other(format!("{addr}: {e}"));
+    let mut stream = std::net::TcpStream::connect_timeout(&addr, timeout).map_err(fail)?;
+    stream.set_read_timeout(Some(timeout)).map_err(fail)?;
+    stream.set_write_timeout(Some(timeout)).map_err(fail)?;
+    write!(stream, "GET /api/v1/health HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n").map_err(fail)?;
+    let mut reply = String::new();
+    stream.read_to_string(&mut reply).map_err(fail)?;
+    let status = reply.lines().next().unwrap_or("");
+    if status.split_whitespace().nth(1) == Some("200") && reply.contains("\"ok\"") {
+        println!("ok");
+        Ok(())
+    } else {
+        Err(Failure::Other(format!("unhealthy: {status}")))
+    }
+}
+
 fn serve(args: ServeArgs) -> Result<(), Failure> {
     if !(args.request_timeout_s.is_finite() && args.request_timeout_s > 0.0) {
-        return Err(Failure::BadInput("request_timeout_s must be positive".into()));
+        return Err(Failure::BadInput(
+            "request_timeout_s must be positive".into(),
+        ));
     }
     if args.max_concurrent_requests == 0 || args.max_live_runs == 0 {
-        return Err(Failure::BadInput("max_concurrent_requests and max_live_runs must be at least 1".into()));
+        return Err(Failure::BadInput(
+            "max_concurrent_requests and max_live_runs must be at least 1".into(),
+        ));
     }
     tracing_subscriber::fmt()
-        .with_env_filter(tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info,tower_http=info".into()))
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| "info,tower_http=info".into()),
+        )
         .with_writer(std::io::stderr)
         .init();
     let config = gncvt::api::Config {
@@ -189,7 +251,9 @@ fn serve(args: ServeArgs) -> Result<(), Failure> {
         let listener = tokio::net::TcpListener::bind(args.addr)
             .await
             .map_err(|e| Failure::Other(format!("cannot listen on {}: {e}", args.addr)))?;
-        let addr = listener.local_addr().map_err(|e| Failure::Other(e.to_string()))?;
+        let addr = listener
+            .local_addr()
+            .map_err(|e| Failure::Other(e.to_string()))?;
         println!("gncvt listening on http://{addr}");
         gncvt::api::serve_on(listener, config, gncvt::api::shutdown_signal())
             .await

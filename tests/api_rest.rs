@@ -10,13 +10,19 @@ use reqwest::StatusCode;
 use serde_json::{Value, json};
 
 fn client() -> reqwest::Client {
-    reqwest::Client::builder().timeout(Duration::from_secs(120)).build().unwrap()
+    reqwest::Client::builder()
+        .timeout(Duration::from_secs(120))
+        .build()
+        .unwrap()
 }
 
 async fn error_of(resp: reqwest::Response, status: StatusCode) -> Value {
     assert_eq!(resp.status(), status);
     let body: Value = resp.json().await.unwrap();
-    assert!(body["error"]["code"].is_string() && body["error"]["message"].is_string(), "{body}");
+    assert!(
+        body["error"]["code"].is_string() && body["error"]["message"].is_string(),
+        "{body}"
+    );
     body["error"].clone()
 }
 
@@ -24,33 +30,72 @@ async fn error_of(resp: reqwest::Response, status: StatusCode) -> Value {
 async fn health_defaults_and_static_routes_answer() {
     let s = Server::start(Config::default()).await;
     let c = client();
-    let h: Value = c.get(s.url("/api/v1/health")).send().await.unwrap().json().await.unwrap();
+    let h: Value = c
+        .get(s.url("/api/v1/health"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
     assert_eq!(h["status"], "ok");
-    let d: Value = c.get(s.url("/api/v1/defaults")).send().await.unwrap().json().await.unwrap();
+    let d: Value = c
+        .get(s.url("/api/v1/defaults"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
     assert_eq!(d, gncvt::defaults_document());
     let index = c.get(s.url("/")).send().await.unwrap();
     assert_eq!(index.status(), 200);
-    assert!(index.headers()["content-type"].to_str().unwrap().starts_with("text/html"));
+    assert!(
+        index.headers()["content-type"]
+            .to_str()
+            .unwrap()
+            .starts_with("text/html")
+    );
     let docs = c.get(s.url("/docs/")).send().await.unwrap();
     assert_eq!(docs.status(), 200);
     assert!(docs.text().await.unwrap().contains("swagger"));
-    let ui = c.get(s.url("/docs/swagger-ui-bundle.js")).send().await.unwrap();
+    let ui = c
+        .get(s.url("/docs/swagger-ui-bundle.js"))
+        .send()
+        .await
+        .unwrap();
     assert_eq!(ui.status(), 200);
 }
 
 #[tokio::test]
 async fn served_spec_matches_committed_file() {
     let s = Server::start(Config::default()).await;
-    let served = client().get(s.url("/openapi.json")).send().await.unwrap().text().await.unwrap();
+    let served = client()
+        .get(s.url("/openapi.json"))
+        .send()
+        .await
+        .unwrap()
+        .text()
+        .await
+        .unwrap();
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/openapi/openapi.json");
     if std::env::var_os("GNCVT_UPDATE_OPENAPI").is_some() {
         std::fs::write(path, &served).unwrap();
     }
     let committed = std::fs::read_to_string(path).unwrap_or_default();
-    assert!(served == committed, "the served spec differs from openapi/openapi.json; rerun with GNCVT_UPDATE_OPENAPI=1");
+    assert!(
+        served == committed,
+        "the served spec differs from openapi/openapi.json; rerun with GNCVT_UPDATE_OPENAPI=1"
+    );
     let spec: Value = serde_json::from_str(&served).unwrap();
     assert!(spec["openapi"].as_str().unwrap().starts_with("3.1"));
-    for p in ["/api/v1/health", "/api/v1/defaults", "/api/v1/simulations", "/api/v1/fits", "/api/v1/datasets/bench-default"] {
+    for p in [
+        "/api/v1/health",
+        "/api/v1/defaults",
+        "/api/v1/simulations",
+        "/api/v1/fits",
+        "/api/v1/datasets/bench-default",
+    ] {
         assert!(spec["paths"][p].is_object(), "{p} missing from the spec");
     }
 }
@@ -60,7 +105,15 @@ async fn rest_simulation_equals_cli_and_negotiates_csv() {
     let s = Server::start(Config::default()).await;
     let c = client();
     let req = json!({"scenario": "paper_fig8"});
-    let rest: Value = c.post(s.url("/api/v1/simulations")).json(&req).send().await.unwrap().json().await.unwrap();
+    let rest: Value = c
+        .post(s.url("/api/v1/simulations"))
+        .json(&req)
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
     let cli = std::process::Command::new(env!("CARGO_BIN_EXE_gncvt"))
         .args(["simulate", "--scenario", "paper_fig8"])
         .output()
@@ -69,9 +122,20 @@ async fn rest_simulation_equals_cli_and_negotiates_csv() {
     let cli: Value = serde_json::from_slice(&cli.stdout).unwrap();
     assert_eq!(without_wall_time(rest.clone()), without_wall_time(cli));
 
-    let csv = c.post(s.url("/api/v1/simulations")).header("accept", "text/csv").json(&req).send().await.unwrap();
+    let csv = c
+        .post(s.url("/api/v1/simulations"))
+        .header("accept", "text/csv")
+        .json(&req)
+        .send()
+        .await
+        .unwrap();
     assert_eq!(csv.status(), 200);
-    assert!(csv.headers()["content-type"].to_str().unwrap().starts_with("text/csv"));
+    assert!(
+        csv.headers()["content-type"]
+            .to_str()
+            .unwrap()
+            .starts_with("text/csv")
+    );
     let text = csv.text().await.unwrap();
     let cli_csv = std::process::Command::new(env!("CARGO_BIN_EXE_gncvt"))
         .args(["simulate", "--scenario", "paper_fig8", "--format", "csv"])
@@ -79,53 +143,133 @@ async fn rest_simulation_equals_cli_and_negotiates_csv() {
         .unwrap();
     assert_eq!(text.as_bytes(), cli_csv.stdout.as_slice());
     assert!(text.lines().next().unwrap().starts_with("time_s,"));
-    assert_eq!(text.lines().count(), rest["signals"]["time_s"].as_array().unwrap().len() + 1);
+    assert_eq!(
+        text.lines().count(),
+        rest["signals"]["time_s"].as_array().unwrap().len() + 1
+    );
 
-    let gz = c.post(s.url("/api/v1/simulations")).header("accept-encoding", "gzip").json(&req).send().await.unwrap();
-    assert_eq!(gz.headers().get("content-encoding").map(|v| v.to_str().unwrap()), Some("gzip"));
+    let gz = c
+        .post(s.url("/api/v1/simulations"))
+        .header("accept-encoding", "gzip")
+        .json(&req)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(
+        gz.headers()
+            .get("content-encoding")
+            .map(|v| v.to_str().unwrap()),
+        Some("gzip")
+    );
     assert!(gz.headers().contains_key("x-request-id"));
 
-    let none = c.post(s.url("/api/v1/simulations")).header("accept", "image/png").json(&req).send().await.unwrap();
-    assert_eq!(error_of(none, StatusCode::NOT_ACCEPTABLE).await["code"], "not_acceptable");
+    let none = c
+        .post(s.url("/api/v1/simulations"))
+        .header("accept", "image/png")
+        .json(&req)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(
+        error_of(none, StatusCode::NOT_ACCEPTABLE).await["code"],
+        "not_acceptable"
+    );
 }
 
 #[tokio::test]
 async fn bad_inputs_get_the_documented_4xx() {
-    let s = Server::start(Config { body_limit_bytes: 4096, ..Config::default() }).await;
+    let s = Server::start(Config {
+        body_limit_bytes: 4096,
+        ..Config::default()
+    })
+    .await;
     let c = client();
     let post = |body: &'static str, ct: &'static str| {
-        c.post(s.url("/api/v1/simulations")).header("content-type", ct).body(body).send()
+        c.post(s.url("/api/v1/simulations"))
+            .header("content-type", ct)
+            .body(body)
+            .send()
     };
-    let e = error_of(post("{\"scenario\":", "application/json").await.unwrap(), StatusCode::BAD_REQUEST).await;
+    let e = error_of(
+        post("{\"scenario\":", "application/json").await.unwrap(),
+        StatusCode::BAD_REQUEST,
+    )
+    .await;
     assert_eq!(e["code"], "malformed_body");
-    let e = error_of(post("{}", "text/plain").await.unwrap(), StatusCode::UNSUPPORTED_MEDIA_TYPE).await;
+    let e = error_of(
+        post("{}", "text/plain").await.unwrap(),
+        StatusCode::UNSUPPORTED_MEDIA_TYPE,
+    )
+    .await;
     assert_eq!(e["code"], "unsupported_media_type");
-    let e = error_of(post("{\"bogus\": 1}", "application/json").await.unwrap(), StatusCode::UNPROCESSABLE_ENTITY).await;
+    let e = error_of(
+        post("{\"bogus\": 1}", "application/json").await.unwrap(),
+        StatusCode::UNPROCESSABLE_ENTITY,
+    )
+    .await;
     assert_eq!(e["field"], "bogus");
     let e = error_of(
-        post("{\"parameters\": {\"vehicle\": {\"mass_kg\": -1}}}", "application/json").await.unwrap(),
+        post(
+            "{\"parameters\": {\"vehicle\": {\"mass_kg\": -1}}}",
+            "application/json",
+        )
+        .await
+        .unwrap(),
         StatusCode::UNPROCESSABLE_ENTITY,
     )
     .await;
     assert_eq!(e["field"], "parameters.vehicle.mass_kg");
     let e = error_of(
-        post("{\"sample_interval_s\": 0.0001, \"t_end_s\": 600}", "application/json").await.unwrap(),
+        post(
+            "{\"sample_interval_s\": 0.0001, \"t_end_s\": 600}",
+            "application/json",
+        )
+        .await
+        .unwrap(),
         StatusCode::UNPROCESSABLE_ENTITY,
     )
     .await;
     assert_eq!(e["field"], "sample_interval_s");
-    let e = error_of(post("{\"scenario\": \"nope\"}", "application/json").await.unwrap(), StatusCode::UNPROCESSABLE_ENTITY).await;
+    let e = error_of(
+        post("{\"scenario\": \"nope\"}", "application/json")
+            .await
+            .unwrap(),
+        StatusCode::UNPROCESSABLE_ENTITY,
+    )
+    .await;
     assert_eq!(e["field"], "scenario");
 
     let big = format!("{{\"scenario\": \"{}\"}}", "x".repeat(10_000));
-    let resp = c.post(s.url("/api/v1/simulations")).header("content-type", "application/json").body(big).send().await.unwrap();
-    assert_eq!(error_of(resp, StatusCode::PAYLOAD_TOO_LARGE).await["code"], "payload_too_large");
+    let resp = c
+        .post(s.url("/api/v1/simulations"))
+        .header("content-type", "application/json")
+        .body(big)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(
+        error_of(resp, StatusCode::PAYLOAD_TOO_LARGE).await["code"],
+        "payload_too_large"
+    );
 
-    let e = error_of(c.get(s.url("/api/v1/nothing")).send().await.unwrap(), StatusCode::NOT_FOUND).await;
+    let e = error_of(
+        c.get(s.url("/api/v1/nothing")).send().await.unwrap(),
+        StatusCode::NOT_FOUND,
+    )
+    .await;
     assert_eq!(e["code"], "not_found");
-    let e = error_of(c.get(s.url("/api/v1/simulations")).send().await.unwrap(), StatusCode::METHOD_NOT_ALLOWED).await;
+    let e = error_of(
+        c.get(s.url("/api/v1/simulations")).send().await.unwrap(),
+        StatusCode::METHOD_NOT_ALLOWED,
+    )
+    .await;
     assert_eq!(e["code"], "method_not_allowed");
-    for path in ["/../Cargo.toml", "/%2e%2e/Cargo.toml", "/..%2fCargo.toml", "/static/../Cargo.toml"] {
+    for path in [
+        "/../Cargo.toml",
+        "/%2e%2e/Cargo.toml",
+        "/..%2fCargo.toml",
+        "/static/../Cargo.toml",
+    ] {
         let url = format!("http://{}{path}", s.addr);
         let resp = c.get(&url).send().await.unwrap();
         assert_eq!(resp.status(), StatusCode::NOT_FOUND, "{path}");
@@ -134,13 +278,29 @@ async fn bad_inputs_get_the_documented_4xx() {
 
 #[tokio::test]
 async fn overload_is_shed_with_503() {
-    let s = Server::start(Config { max_concurrent_requests: 1, ..Config::default() }).await;
+    let s = Server::start(Config {
+        max_concurrent_requests: 1,
+        ..Config::default()
+    })
+    .await;
     let c = client();
     let req = json!({"scenario": "paper_fig8"});
     let sends = (0..6).map(|_| c.post(s.url("/api/v1/simulations")).json(&req).send());
-    let statuses: Vec<StatusCode> = futures_util::future::join_all(sends).await.into_iter().map(|r| r.unwrap().status()).collect();
-    assert!(statuses.iter().all(|s| *s == StatusCode::OK || *s == StatusCode::SERVICE_UNAVAILABLE), "{statuses:?}");
-    assert!(statuses.contains(&StatusCode::SERVICE_UNAVAILABLE), "{statuses:?}");
+    let statuses: Vec<StatusCode> = futures_util::future::join_all(sends)
+        .await
+        .into_iter()
+        .map(|r| r.unwrap().status())
+        .collect();
+    assert!(
+        statuses
+            .iter()
+            .all(|s| *s == StatusCode::OK || *s == StatusCode::SERVICE_UNAVAILABLE),
+        "{statuses:?}"
+    );
+    assert!(
+        statuses.contains(&StatusCode::SERVICE_UNAVAILABLE),
+        "{statuses:?}"
+    );
     assert!(statuses.contains(&StatusCode::OK), "{statuses:?}");
     let h = c.get(s.url("/api/v1/health")).send().await.unwrap();
     assert_eq!(h.status(), 200);
@@ -150,22 +310,60 @@ async fn overload_is_shed_with_503() {
 async fn fits_take_csv_or_json_and_the_bench_dataset_is_served() {
     let s = Server::start(Config::default()).await;
     let c = client();
-    let csv = c.get(s.url("/api/v1/datasets/bench-default")).send().await.unwrap();
+    let csv = c
+        .get(s.url("/api/v1/datasets/bench-default"))
+        .send()
+        .await
+        .unwrap();
     assert_eq!(csv.status(), 200);
     let csv = csv.text().await.unwrap();
-    assert_eq!(csv, gncvt::fit::bench::dataset_csv(gncvt::fit::bench::DEFAULT_SEED));
+    assert_eq!(
+        csv,
+        gncvt::fit::bench::dataset_csv(gncvt::fit::bench::DEFAULT_SEED)
+    );
 
-    let fit = c.post(s.url("/api/v1/fits?model=tanh")).header("content-type", "text/csv").body(csv.clone()).send().await.unwrap();
+    let fit = c
+        .post(s.url("/api/v1/fits?model=tanh"))
+        .header("content-type", "text/csv")
+        .body(csv.clone())
+        .send()
+        .await
+        .unwrap();
     assert_eq!(fit.status(), 200);
     let doc: Value = fit.json().await.unwrap();
-    let expected = serde_json::to_value(gncvt::fit::fit_csv(&csv, gncvt::fit::ModelChoice::Tanh).unwrap()).unwrap();
+    let expected =
+        serde_json::to_value(gncvt::fit::fit_csv(&csv, gncvt::fit::ModelChoice::Tanh).unwrap())
+            .unwrap();
     assert_eq!(doc, expected);
     assert!(doc["variator"].is_object());
 
-    let bad = c.post(s.url("/api/v1/fits?model=cubic")).header("content-type", "text/csv").body(csv).send().await.unwrap();
-    assert_eq!(error_of(bad, StatusCode::UNPROCESSABLE_ENTITY).await["field"], "model");
-    let bad = c.post(s.url("/api/v1/fits")).json(&json!({"measurements": [], "extra": 1})).send().await.unwrap();
-    assert_eq!(error_of(bad, StatusCode::UNPROCESSABLE_ENTITY).await["field"], "extra");
-    let bad = c.post(s.url("/api/v1/fits")).header("content-type", "application/xml").body("<a/>").send().await.unwrap();
+    let bad = c
+        .post(s.url("/api/v1/fits?model=cubic"))
+        .header("content-type", "text/csv")
+        .body(csv)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(
+        error_of(bad, StatusCode::UNPROCESSABLE_ENTITY).await["field"],
+        "model"
+    );
+    let bad = c
+        .post(s.url("/api/v1/fits"))
+        .json(&json!({"measurements": [], "extra": 1}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(
+        error_of(bad, StatusCode::UNPROCESSABLE_ENTITY).await["field"],
+        "extra"
+    );
+    let bad = c
+        .post(s.url("/api/v1/fits"))
+        .header("content-type", "application/xml")
+        .body("<a/>")
+        .send()
+        .await
+        .unwrap();
     error_of(bad, StatusCode::UNSUPPORTED_MEDIA_TYPE).await;
 }

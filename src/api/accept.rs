@@ -7,7 +7,13 @@ use super::ApiError;
 /// The media type of `Content-Type` without parameters, lower case.
 pub fn content_type(headers: &HeaderMap) -> Option<String> {
     let v = headers.get(header::CONTENT_TYPE)?.to_str().ok()?;
-    Some(v.split(';').next().unwrap_or("").trim().to_ascii_lowercase())
+    Some(
+        v.split(';')
+            .next()
+            .unwrap_or("")
+            .trim()
+            .to_ascii_lowercase(),
+    )
 }
 
 pub fn is_json(media: &str) -> bool {
@@ -25,7 +31,11 @@ pub fn negotiate(headers: &HeaderMap, offered: &[&'static str]) -> Result<&'stat
         let mut parts = range.split(';');
         let media = parts.next().unwrap_or("").trim().to_ascii_lowercase();
         let q = parts
-            .filter_map(|p| p.trim().strip_prefix("q=").and_then(|q| q.parse::<f32>().ok()))
+            .filter_map(|p| {
+                p.trim()
+                    .strip_prefix("q=")
+                    .and_then(|q| q.parse::<f32>().ok())
+            })
             .next()
             .unwrap_or(1.0);
         if q <= 0.0 {
@@ -40,9 +50,14 @@ pub fn negotiate(headers: &HeaderMap, offered: &[&'static str]) -> Result<&'stat
             }
         }
     }
-    best.map(|(_, _, o)| o).ok_or(ApiError::NotAcceptable(offered_list(offered)))
+    best.map(|(_, _, o)| o)
+        .ok_or(ApiError::NotAcceptable(offered_list(offered)))
 }
 
 fn offered_list(offered: &[&'static str]) -> &'static str {
-    if offered.contains(&"text/csv") { "application/json or text/csv" } else { "application/json" }
+    if offered.contains(&"text/csv") {
+        "application/json or text/csv"
+    } else {
+        "application/json"
+    }
 }

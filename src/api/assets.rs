@@ -14,8 +14,15 @@ struct Dashboard;
 /// in the embedded set only; `..`, backslashes and empty segments never reach it.
 pub async fn get(uri: Uri) -> Response {
     let path = uri.path().trim_start_matches('/');
-    let path = if path.is_empty() || path.ends_with('/') { format!("{path}index.html") } else { path.to_string() };
-    let safe = !path.split('/').any(|seg| seg.is_empty() || seg == "." || seg == "..") && !path.contains('\\');
+    let path = if path.is_empty() || path.ends_with('/') {
+        format!("{path}index.html")
+    } else {
+        path.to_string()
+    };
+    let safe = !path
+        .split('/')
+        .any(|seg| seg.is_empty() || seg == "." || seg == "..")
+        && !path.contains('\\');
     match Dashboard::get(&path).filter(|_| safe) {
         Some(file) => {
             let mime = file.metadata.mimetype().to_string();

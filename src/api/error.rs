@@ -44,6 +44,9 @@ pub enum ApiError {
     /// The body exceeds the configured limit (413).
     #[error("the request body exceeds the size limit (--body-limit-bytes)")]
     PayloadTooLarge,
+    /// `GET /api/v1/simulations/live` without a WebSocket handshake (426).
+    #[error("this route speaks WebSocket only: {0}")]
+    UpgradeRequired(String),
     #[error("no route for this path")]
     NotFound,
     #[error("method not allowed on this path")]
@@ -68,11 +71,14 @@ pub enum ApiError {
 impl ApiError {
     pub fn status(&self) -> StatusCode {
         match self {
-            ApiError::Validation(_) | ApiError::SimulationFailed(_) => StatusCode::UNPROCESSABLE_ENTITY,
+            ApiError::Validation(_) | ApiError::SimulationFailed(_) => {
+                StatusCode::UNPROCESSABLE_ENTITY
+            }
             ApiError::Malformed(_) => StatusCode::BAD_REQUEST,
             ApiError::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ApiError::NotAcceptable(_) => StatusCode::NOT_ACCEPTABLE,
             ApiError::PayloadTooLarge => StatusCode::PAYLOAD_TOO_LARGE,
+            ApiError::UpgradeRequired(_) => StatusCode::UPGRADE_REQUIRED,
             ApiError::NotFound => StatusCode::NOT_FOUND,
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::Overloaded | ApiError::TooManyLiveRuns { .. } | ApiError::Timeout { .. } => {
@@ -89,6 +95,7 @@ impl ApiError {
             ApiError::UnsupportedMediaType(_) => "unsupported_media_type",
             ApiError::NotAcceptable(_) => "not_acceptable",
             ApiError::PayloadTooLarge => "payload_too_large",
+            ApiError::UpgradeRequired(_) => "upgrade_required",
             ApiError::NotFound => "not_found",
             ApiError::MethodNotAllowed => "method_not_allowed",
             ApiError::Overloaded => "overloaded",
@@ -108,7 +115,13 @@ impl ApiError {
             ApiError::Validation(v) => v.message.clone(),
             other => other.to_string(),
         };
-        ErrorBody { error: ErrorDetail { code: self.code(), message, field } }
+        ErrorBody {
+            error: ErrorDetail {
+                code: self.code(),
+                message,
+                field,
+            },
+        }
     }
 }
 
@@ -143,6 +156,19 @@ impl IntoResponse for ApiError {
         if let ApiError::Internal(detail) = &self {
             tracing::error!(%detail, "internal error");
         }
-        (self.status(), Json(self.body())).into_response()
+        let upgrade = matches!(self, ApiError::UpgradeRequired(_));
+        let mut resp = (self.status(), Json(self.body())).into_response();
+        if upgrade {
+            let h = resp.headers_mut();
+            h.insert(
+                axum::http::header::UPGRADE,
+                axum::http::HeaderValue::from_static("websocket"),
+            );
+            h.insert(
+                axum::http::header::CONNECTION,
+                axum::http::HeaderValue::from_static("Upgrade"),
+            );
+        }
+        resp
     }
 }

@@ -3,7 +3,7 @@
 use axum::Json;
 use axum::body::Bytes;
 use axum::extract::Query;
-use axum::extract::rejection::BytesRejection;
+use axum::extract::rejection::{BytesRejection, QueryRejection};
 use axum::http::HeaderMap;
 use serde::Deserialize;
 use utoipa::IntoParams;
@@ -14,8 +14,22 @@ use crate::fit::{FitDocument, FitRequest, ModelChoice, fit_csv, fit_rows};
 
 #[derive(Debug, Deserialize, IntoParams)]
 pub struct FitQuery {
-    /// Traction family for a CSV body: auto, tanh, exp or magic (a JSON body carries its own).
+    /// Traction family for a CSV body: auto, tanh, exp or magic (a JSON body carries its own
+    /// `model`; this one is still checked).
+    #[param(value_type = Option<FitModel>)]
     pub model: Option<String>,
+}
+
+/// The traction families (`auto` picks by AICc).
+#[derive(utoipa::ToSchema)]
+#[schema(default = "auto")]
+#[allow(dead_code)]
+#[serde(rename_all = "lowercase")]
+pub enum FitModel {
+    Auto,
+    Tanh,
+    Exp,
+    Magic,
 }
 
 enum Input {
@@ -24,10 +38,16 @@ enum Input {
 }
 
 fn parse(headers: &HeaderMap, query: &FitQuery, body: &[u8]) -> Result<Input, ApiError> {
-    let text = std::str::from_utf8(body).map_err(|_| ApiError::Malformed("the body is not UTF-8".into()))?;
+    let text = std::str::from_utf8(body)
+        .map_err(|_| ApiError::Malformed("the body is not UTF-8".into()))?;
     let ct = accept::content_type(headers).unwrap_or_default();
+    // Checked whatever the body, so a bad `?model=` never passes silently.
+    let model = query
+        .model
+        .as_deref()
+        .unwrap_or("auto")
+        .parse::<ModelChoice>()?;
     if ct == "text/csv" || ct == "text/plain" {
-        let model = query.model.as_deref().unwrap_or("auto").parse::<ModelChoice>()?;
         return Ok(Input::Csv(text.to_string(), model));
     }
     if !accept::is_json(&ct) {
@@ -36,21 +56,28 @@ fn parse(headers: &HeaderMap, query: &FitQuery, body: &[u8]) -> Result<Input, Ap
             if ct.is_empty() { "none" } else { &ct }
         )));
     }
-    if let Err(e) = serde_json::from_str::<serde::de::IgnoredAny>(text) {
-        return Err(ApiError::Malformed(format!("the body is not valid JSON: {e}")));
-    }
+    let value: serde_json::Value = serde_json::from_str(text)
+        .map_err(|e| ApiError::Malformed(format!("the body is not valid JSON: {e}")))?;
+    super::schema_check::check("FitRequest", &value, "")?;
     let de = &mut serde_json::Deserializer::from_str(text);
     let req: FitRequest = serde_path_to_error::deserialize(de).map_err(|e| {
         let path = e.path().to_string();
-        let field = if path == "." { "request".to_string() } else { path };
+        let field = if path == "." {
+            "request".to_string()
+        } else {
+            path
+        };
         let msg = e.inner().to_string();
-        ApiError::Validation(crate::error::ValidationError::new(field, msg.split(" at line ").next().unwrap_or(&msg)))
+        ApiError::Validation(crate::error::ValidationError::new(
+            field,
+            msg.split(" at line ").next().unwrap_or(&msg),
+        ))
     })?;
     Ok(Input::Rows(req))
 }
 
 /// Fit traction and loss curves to bench data.
-#[utoipa::path(post, path = "/api/v1/fits", tag = "fit", params(FitQuery),
+#[utoipa::path(post, path = "/api/v1/fits", tag = "fit", operation_id = "fit", params(FitQuery),
     request_body(description = "Bench CSV (CONTRACT.md) or the JSON form",
         content((String = "text/csv"), (FitRequestSchema = "application/json"))),
     responses(
@@ -63,9 +90,16 @@ fn parse(headers: &HeaderMap, query: &FitQuery, body: &[u8]) -> Result<Input, Ap
     ))]
 pub async fn post(
     headers: HeaderMap,
-    Query(query): Query<FitQuery>,
+    query: Result<Query<FitQuery>, QueryRejection>,
     body: Result<Bytes, BytesRejection>,
 ) -> Result<Json<FitDocument>, ApiError> {
+    let Query(query) = query.map_err(|r| {
+        let msg = r.body_text();
+        ApiError::Validation(crate::error::ValidationError::new(
+            "model",
+            msg.trim_start_matches("Failed to deserialize query string: "),
+        ))
+    })?;
     let input = parse(&headers, &query, &body?)?;
     let doc = tokio::task::spawn_blocking(move || match input {
         Input::Csv(text, model) => fit_csv(&text, model),

@@ -12,8 +12,11 @@ pub struct Health {
 }
 
 /// Liveness: the service answers.
-#[utoipa::path(get, path = "/api/v1/health", tag = "service",
+#[utoipa::path(get, path = "/api/v1/health", tag = "service", operation_id = "health",
     responses((status = 200, description = "The service is up", body = Health)))]
 pub async fn get() -> Json<Health> {
-    Json(Health { status: "ok", version: env!("CARGO_PKG_VERSION") })
+    Json(Health {
+        status: "ok",
+        version: env!("CARGO_PKG_VERSION"),
+    })
 }

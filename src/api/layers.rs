@@ -13,14 +13,21 @@ use super::{ApiError, AppState};
 
 /// Sheds the request with 503 when every slot is taken; otherwise runs it under the
 /// configured timeout. A live run's socket holds a slot only for its upgrade handshake.
-pub async fn shed_and_time_out(State(state): State<AppState>, req: Request, next: Next) -> Response {
+pub async fn shed_and_time_out(
+    State(state): State<AppState>,
+    req: Request,
+    next: Next,
+) -> Response {
     let Ok(_permit) = state.requests.clone().try_acquire_owned() else {
         return ApiError::Overloaded.into_response();
     };
     let timeout = state.config.request_timeout;
     match tokio::time::timeout(timeout, next.run(req)).await {
         Ok(resp) => resp,
-        Err(_) => ApiError::Timeout { timeout_s: timeout.as_secs_f64() }.into_response(),
+        Err(_) => ApiError::Timeout {
+            timeout_s: timeout.as_secs_f64(),
+        }
+        .into_response(),
     }
 }
 
@@ -33,7 +40,9 @@ static NEXT_ID: AtomicU64 = AtomicU64::new(1);
 impl MakeRequestId for CountingRequestId {
     fn make_request_id<B>(&mut self, _req: &axum::http::Request<B>) -> Option<RequestId> {
         let id = NEXT_ID.fetch_add(1, Ordering::Relaxed);
-        HeaderValue::from_str(&format!("{:08x}-{id:08}", std::process::id())).ok().map(RequestId::new)
+        HeaderValue::from_str(&format!("{:08x}-{id:08}", std::process::id()))
+            .ok()
+            .map(RequestId::new)
     }
 }
 

@@ -10,6 +10,7 @@ use std::sync::mpsc as std_mpsc;
 use std::time::{Duration, Instant};
 
 use axum::extract::State;
+use axum::extract::ws::rejection::WebSocketUpgradeRejection;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::response::Response;
 use serde::{Deserialize, Serialize};
@@ -21,7 +22,7 @@ use crate::error::ValidationError;
 use crate::scenario::{BrakeValue, Channel, CustomScenario, SetpointStep};
 use crate::sim::run::{Diagnostics, Summary, finish};
 use crate::sim::signals::Signals;
-use crate::sim::{SimulationRequest, Simulation};
+use crate::sim::{Simulation, SimulationRequest};
 
 /// Simulated time per frame when the client sets the pace by reading.
 const FRAME_SPAN_S: f64 = 0.25;
@@ -33,7 +34,11 @@ const FRAME_BUFFER: usize = 4;
 #[derive(Debug, Deserialize)]
 #[serde(tag = "type", rename_all = "lowercase", deny_unknown_fields)]
 enum ClientMessage {
-    Start { request: serde_json::Value, #[serde(default)] pace: Option<f64> },
+    Start {
+        request: serde_json::Value,
+        #[serde(default)]
+        pace: Option<f64>,
+    },
     Set(SetValues),
     Pause,
     Resume,
@@ -52,11 +57,22 @@ struct SetValues {
 #[derive(Serialize)]
 #[serde(tag = "type", rename_all = "lowercase")]
 enum ServerMessage {
-    Frame { signals: Signals },
-    Progress { simulated_s: f64, t_end_s: f64 },
+    Frame {
+        signals: Signals,
+    },
+    Progress {
+        simulated_s: f64,
+        t_end_s: f64,
+    },
     /// `scenario` is the scenario that ran, live changes included: rerun it to reproduce.
-    Done { summary: Summary, diagnostics: Diagnostics, scenario: CustomScenario },
-    Error { error: super::error::ErrorDetail },
+    Done {
+        summary: Summary,
+        diagnostics: Diagnostics,
+        scenario: CustomScenario,
+    },
+    Error {
+        error: super::error::ErrorDetail,
+    },
 }
 
 impl ServerMessage {
@@ -77,16 +93,25 @@ enum Command {
     Stop,
 }
 
-pub async fn upgrade(State(state): State<AppState>, ws: WebSocketUpgrade) -> Response {
-    ws.on_upgrade(move |socket| session(socket, state))
+/// The handshake; a plain HTTP request gets 426 in the error body of every route.
+pub async fn upgrade(
+    State(state): State<AppState>,
+    ws: Result<WebSocketUpgrade, WebSocketUpgradeRejection>,
+) -> Result<Response, ApiError> {
+    let ws = ws.map_err(|r| ApiError::UpgradeRequired(r.body_text()))?;
+    Ok(ws.on_upgrade(move |socket| session(socket, state)))
 }
 
 async fn session(mut socket: WebSocket, state: AppState) {
     let (scenario, sim, pace) = loop {
-        let Some(Ok(msg)) = socket.recv().await else { return };
+        let Some(Ok(msg)) = socket.recv().await else {
+            return;
+        };
         let started = match parse(&msg) {
             Some(Ok(ClientMessage::Start { request, pace })) => begin(request, pace),
-            Some(Ok(_)) => Err(ValidationError::new("type", "the first message must be `start`").into()),
+            Some(Ok(_)) => {
+                Err(ValidationError::new("type", "the first message must be `start`").into())
+            }
             Some(Err(e)) => Err(e),
             None => continue,
         };
@@ -96,7 +121,9 @@ async fn session(mut socket: WebSocket, state: AppState) {
         }
     };
     let Ok(_slot) = state.live_runs.clone().try_acquire_owned() else {
-        let e = ApiError::TooManyLiveRuns { max: state.config.max_live_runs };
+        let e = ApiError::TooManyLiveRuns {
+            max: state.config.max_live_runs,
+        };
         send(&mut socket, ServerMessage::error(e)).await;
         return;
     };
@@ -104,7 +131,14 @@ async fn session(mut socket: WebSocket, state: AppState) {
     let cancelled = Arc::new(AtomicBool::new(false));
     let (frames_tx, mut frames_rx) = mpsc::channel::<ServerMessage>(FRAME_BUFFER);
     let (cmd_tx, cmd_rx) = std_mpsc::sync_channel::<Command>(64);
-    let run = Run { sim, scenario, pace, out: frames_tx, commands: cmd_rx, cancelled: cancelled.clone() };
+    let run = Run {
+        sim,
+        scenario,
+        pace,
+        out: frames_tx,
+        commands: cmd_rx,
+        cancelled: cancelled.clone(),
+    };
     let worker = tokio::task::spawn_blocking(move || run.drive());
 
     let mut shutdown = state.shutdown.clone();
@@ -155,24 +189,41 @@ fn parse(msg: &Message) -> Option<Result<ClientMessage, ApiError>> {
         _ => return None,
     };
     if let Err(e) = serde_json::from_str::<serde::de::IgnoredAny>(text) {
-        return Some(Err(ApiError::Malformed(format!("the message is not valid JSON: {e}"))));
+        return Some(Err(ApiError::Malformed(format!(
+            "the message is not valid JSON: {e}"
+        ))));
     }
     let de = &mut serde_json::Deserializer::from_str(text);
     Some(serde_path_to_error::deserialize(de).map_err(|e| {
         let path = e.path().to_string();
-        let field = if path == "." { "type".to_string() } else { path };
+        let field = if path == "." {
+            "type".to_string()
+        } else {
+            path
+        };
         let msg = e.inner().to_string();
-        ApiError::Validation(ValidationError::new(field, msg.split(" at line ").next().unwrap_or(&msg)))
+        ApiError::Validation(ValidationError::new(
+            field,
+            msg.split(" at line ").next().unwrap_or(&msg),
+        ))
     }))
 }
 
 /// Validates a start message into the scenario it runs and the run set up.
-fn begin(request: serde_json::Value, pace: Option<f64>) -> Result<(CustomScenario, Simulation, Option<f64>), ApiError> {
+fn begin(
+    request: serde_json::Value,
+    pace: Option<f64>,
+) -> Result<(CustomScenario, Simulation, Option<f64>), ApiError> {
     if let Some(p) = pace {
         if !(p.is_finite() && p > 0.0 && p <= 1000.0) {
-            return Err(ValidationError::new("pace", "must be within (0, 1000] simulated s per wall s, or null").into());
+            return Err(ValidationError::new(
+                "pace",
+                "must be within (0, 1000] simulated s per wall s, or null",
+            )
+            .into());
         }
     }
+    super::schema_check::check("SimulationRequest", &request, "request")?;
     let req = SimulationRequest::from_json(&request.to_string()).map_err(in_request)?;
     let scenario = req.resolved_scenario().map_err(in_request)?;
     let sim = req.start().map_err(in_request)?;
@@ -230,7 +281,10 @@ impl Run {
             if self.sim.signals().len() > sent {
                 let frame = self.sim.signals().tail(sent);
                 sent = self.sim.signals().len();
-                let progress = ServerMessage::Progress { simulated_s: self.sim.time_s(), t_end_s: self.sim.t_end_s() };
+                let progress = ServerMessage::Progress {
+                    simulated_s: self.sim.time_s(),
+                    t_end_s: self.sim.t_end_s(),
+                };
                 if !self.emit(ServerMessage::Frame { signals: frame }) || !self.emit(progress) {
                     return;
                 }
@@ -286,7 +340,10 @@ impl Run {
         let mut step: Option<SetpointStep> = None;
         for (ch, value) in changes {
             let Some(value) = value else { continue };
-            let t_s = self.sim.set(ch, value).map_err(|e| ValidationError::new(ch.name(), e.message))?;
+            let t_s = self
+                .sim
+                .set(ch, value)
+                .map_err(|e| ValidationError::new(ch.name(), e.message))?;
             let s = step.get_or_insert_with(|| SetpointStep {
                 t_s,
                 ramp_s: 0.0,

@@ -12,6 +12,7 @@ mod layers;
 pub mod live;
 pub mod openapi;
 mod router;
+mod schema_check;
 mod simulations;
 
 use std::net::SocketAddr;
@@ -23,6 +24,7 @@ use tokio::sync::{Semaphore, watch};
 
 pub use error::ApiError;
 pub use router::app;
+pub use simulations::simulate_chunked;
 
 /// Limits and settings of one server (flags / environment of `gncvt serve`).
 #[derive(Debug, Clone)]
@@ -83,9 +85,12 @@ pub async fn serve_on(
         tracing::info!("shutting down: finishing in-flight requests, cancelling live runs");
         let _ = tx.send(true);
     };
-    axum::serve(listener, router.into_make_service_with_connect_info::<SocketAddr>())
-        .with_graceful_shutdown(shutdown)
-        .await
+    axum::serve(
+        listener,
+        router.into_make_service_with_connect_info::<SocketAddr>(),
+    )
+    .with_graceful_shutdown(shutdown)
+    .await
 }
 
 /// SIGINT or SIGTERM.

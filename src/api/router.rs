@@ -13,7 +13,9 @@ use tower_http::cors::{AllowOrigin, Any, CorsLayer};
 use tower_http::request_id::{PropagateRequestIdLayer, SetRequestIdLayer};
 use tower_http::trace::{DefaultOnResponse, TraceLayer};
 
-use super::{AppState, assets, datasets, defaults, fits, health, layers, live, openapi, simulations};
+use super::{
+    AppState, assets, datasets, defaults, fits, health, layers, live, openapi, simulations,
+};
 
 const REQUEST_ID: HeaderName = HeaderName::from_static("x-request-id");
 
@@ -23,7 +25,10 @@ pub fn app(state: AppState) -> Router {
         .route("/api/v1/defaults", get(defaults::get))
         .route("/api/v1/simulations", post(simulations::post))
         .route("/api/v1/fits", post(fits::post))
-        .route("/api/v1/datasets/bench-default", get(datasets::bench_default))
+        .route(
+            "/api/v1/datasets/bench-default",
+            get(datasets::bench_default),
+        )
         .route("/openapi.json", get(openapi::get))
         .merge(openapi::swagger_ui())
         .route("/api/v1/{*rest}", get(layers::not_found))

@@ -18,7 +18,10 @@ impl Server {
         tokio::spawn(gncvt::api::serve_on(listener, config, async move {
             let _ = rx.await;
         }));
-        Server { addr, stop: Some(tx) }
+        Server {
+            addr,
+            stop: Some(tx),
+        }
     }
 
     pub fn url(&self, path: &str) -> String {

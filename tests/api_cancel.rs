@@ -1,0 +1,61 @@
+//! A REST simulation whose request times out, or whose client goes away, stops computing
+//! (its own test binary: it watches this process's CPU time).
+
+mod api_support;
+
+use std::time::Duration;
+
+use api_support::Server;
+use gncvt::api::Config;
+use serde_json::{Value, json};
+
+/// CPU time of this process (user + system), from /proc.
+fn cpu_s() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap();
+    let after = &stat[stat.rfind(')').unwrap() + 2..];
+    let f: Vec<&str> = after.split_whitespace().collect();
+    // Fields 14 and 15 of stat(5), counted after the command name's closing parenthesis.
+    let ticks: f64 = f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap();
+    ticks / 100.0
+}
+
+/// CPU seconds burnt over `wall` of waiting.
+async fn cpu_over(wall: Duration) -> f64 {
+    let c0 = cpu_s();
+    tokio::time::sleep(wall).await;
+    cpu_s() - c0
+}
+
+/// Several minutes of CPU in a debug build if it ran to the end.
+fn long_request() -> Value {
+    json!({"scenario": "paper_fig8", "t_end_s": 600, "sample_interval_s": 0.003,
+        "parameters": {"solver": {"rtol": 1e-10, "atol": 1e-12}}})
+}
+
+#[cfg(target_os = "linux")]
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn timed_out_and_abandoned_runs_stop_computing() {
+    // Server timeout: 503 with the error body, and the run stops.
+    let s = Server::start(Config { request_timeout: Duration::from_millis(300), ..Config::default() }).await;
+    let c = reqwest::Client::new();
+    let resp = c.post(s.url("/api/v1/simulations")).json(&long_request()).send().await.unwrap();
+    assert_eq!(resp.status(), 503);
+    let body: Value = resp.json().await.unwrap();
+    assert_eq!(body["error"]["code"], "timeout", "{body}");
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    let burnt = cpu_over(Duration::from_millis(600)).await;
+    assert!(burnt < 0.15, "{burnt} CPU s in 0.6 s after the timeout: the run went on");
+
+    // The client gives up: the connection closes and the run stops too.
+    let s = Server::start(Config::default()).await;
+    let impatient = reqwest::Client::builder().timeout(Duration::from_millis(300)).build().unwrap();
+    let gave_up = impatient.post(s.url("/api/v1/simulations")).json(&long_request()).send().await;
+    assert!(gave_up.is_err_and(|e| e.is_timeout()));
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    let burnt = cpu_over(Duration::from_millis(600)).await;
+    assert!(burnt < 0.15, "{burnt} CPU s in 0.6 s after the client left: the run went on");
+
+    // And the server still answers.
+    let h = c.get(s.url("/api/v1/health")).send().await.unwrap();
+    assert_eq!(h.status(), 200);
+}
