@@ -199,7 +199,12 @@ impl Table2 {
 
     #[inline]
     pub fn eval(&self, x: f64, y: f64) -> f64 {
-        let (i, fx) = self.x.locate(x);
+        self.eval_in_row_cell(self.x.locate(x), y)
+    }
+
+    /// [`Table2::eval`] with the row-axis cell already located (see [`Table2::locate_x`]).
+    #[inline]
+    pub fn eval_in_row_cell(&self, (i, fx): (usize, f64), y: f64) -> f64 {
         let (j, fy) = self.y.locate(y);
         let ny = self.y.grid.len();
         let z00 = self.z[i * ny + j];

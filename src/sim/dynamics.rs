@@ -147,7 +147,7 @@ impl Model {
         let f_pri = self.cylinder_pri.force_n(p_pri, w_in);
         let f_sec = self.cylinder_sec.force_n(p_sec, w_sec);
         let radius_sec = self.radius.radius_sec_m(r_g);
-        let mu = self.traction.mu_eff(r_g, s);
+        let (mu, mu_max) = self.traction.mu_eff_and_max(r_g, s);
         let kappa = self.shift.kappa(r_g);
         let t_sec = torque_sec_nm(
             clamping_effective_n(f_pri, f_sec, kappa),
@@ -168,7 +168,7 @@ impl Model {
             sp.torque_out_demand_nm,
             gear.planetary_ratio,
             self.cos_beta,
-            self.traction.mu_max(r_g),
+            mu_max,
             radius_sec,
             k.clamp_force_min_n,
             k.clamp_force_max_n,

@@ -107,8 +107,21 @@ impl TractionMap {
     /// value the clamp-force feedforward designs with.
     #[inline]
     pub fn mu_max(&self, ratio_geometric: f64) -> f64 {
-        let (i, f) = self.table.locate_x(ratio_geometric);
+        self.mu_max_in_cell(self.table.locate_x(ratio_geometric))
+    }
+
+    #[inline]
+    fn mu_max_in_cell(&self, (i, f): (usize, f64)) -> f64 {
         self.mu_max[i] + f * (self.mu_max[i + 1] - self.mu_max[i])
+    }
+
+    /// `(mu_eff(r_G, s), mu_max(r_G))` with one look-up of the ratio (the right-hand side
+    /// needs both).
+    #[inline]
+    pub fn mu_eff_and_max(&self, ratio_geometric: f64, slip: f64) -> (f64, f64) {
+        let cell = self.table.locate_x(ratio_geometric);
+        let mu = self.table.eval_in_row_cell(cell, slip.abs()).copysign(slip);
+        (mu, self.mu_max_in_cell(cell))
     }
 }
 
