@@ -237,3 +237,26 @@ fn bad_requests_name_the_field() {
         Parameters::default()
     );
 }
+
+#[test]
+fn a_run_that_cannot_be_integrated_fails_instead_of_emitting_nan() {
+    // A 1 g m² engine on a 400 N m launch: far too stiff for an explicit method, so the run
+    // is refused once its step budget is spent, with a hint, rather than hanging or
+    // returning NaN.
+    let req = SimulationRequest::from_json(
+        r#"{"scenario": "paper_fig8", "t_end_s": 4, "parameters": {"engine": {"inertia_kg_m2": 0.00001,
+            "speed_kp_nm_s_per_rad": 50}}}"#,
+    )
+    .unwrap();
+    match simulate(&req) {
+        Err(gncvt::error::SimulationError::Numerical { reason, .. }) => {
+            assert!(reason.contains("integration steps") && reason.contains("radau5"), "{reason}")
+        }
+        Err(other) => panic!("unexpected error {other}"),
+        Ok(r) => {
+            for (name, col) in r.signals.columns() {
+                assert!(col.iter().all(|v| v.is_finite()), "{name} has non-finite values");
+            }
+        }
+    }
+}

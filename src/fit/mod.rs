@@ -13,6 +13,7 @@ pub mod tables;
 
 use std::str::FromStr;
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub use input::BenchRow;
@@ -126,8 +127,9 @@ fn fit_located(
         .into_iter()
         .map(|p| PreparedPoint::new(p, &bench))
         .collect::<Result<Vec<_>, _>>()?;
+    // Operating points are independent: fit them on all cores (order is kept).
     prepared
-        .into_iter()
+        .into_par_iter()
         .map(|p| p.fit(model.families(), &bench))
         .collect()
 }

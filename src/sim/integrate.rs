@@ -175,7 +175,11 @@ const RATIO_RATE_LEAVE_STOP_PER_S: f64 = 1e-3;
 pub const MAX_SAMPLES: usize = 200_001;
 pub const MAX_DURATION_S: f64 = 600.0;
 const MAX_EVENTS: usize = 10_000;
-const MAX_STEPS_PER_SEGMENT: usize = 1_000_000;
+/// Steps (accepted and rejected) a run may take: a base plus this many per simulated second.
+/// The reference runs need about 60 per second (stability-limited in micro-slip), so this
+/// bounds a request's work (≈0.3 s for the longest run) without limiting real scenarios.
+const MAX_STEPS_BASE: usize = 2_000;
+const MAX_STEPS_PER_SIMULATED_S: f64 = 500.0;
 
 /// An incremental simulation run.
 pub struct Simulation {
@@ -270,6 +274,11 @@ impl Simulation {
         &self.x
     }
 
+    /// The step budget of this run.
+    pub fn max_steps(&self) -> usize {
+        MAX_STEPS_BASE + (MAX_STEPS_PER_SIMULATED_S * self.schedule.t_end_s) as usize
+    }
+
     /// Time of the next output sample not yet emitted.
     pub fn next_sample_time_s(&self) -> f64 {
         self.signals.len() as f64 * self.dt
@@ -334,7 +343,8 @@ impl Simulation {
     /// One segment with fixed setpoint structure, ending at `t_end` or at an event.
     fn integrate_segment(&mut self, t_end: f64) -> Result<(), SimulationError> {
         let (rtol, atol) = (self.model.params.solver.rtol, self.model.params.solver.atol);
-        let n = MAX_STEPS_PER_SEGMENT;
+        // The crate's own cap stays above the run budget, which is checked per step below.
+        let n = 2 * self.max_steps() + 16;
         match self.method {
             Method::Dopri5 => self.integrate_with(
                 ExplicitRungeKutta::dopri5()
@@ -403,6 +413,16 @@ impl Simulation {
                 .step(&seg)
                 .map_err(|e| self.fail(t_before, format!("{e:?}")))?;
             self.stats.rhs_evaluations += evals.function;
+            if self.stats.steps + self.stats.rejected_steps >= self.max_steps() {
+                return Err(self.fail(
+                    solver.t(),
+                    format!(
+                        "the run needs more than {} integration steps (very stiff parameters?); \
+                         try parameters.solver.method = \"radau5\"",
+                        self.max_steps()
+                    ),
+                ));
+            }
             if let Status::RejectedStep = solver.status() {
                 self.stats.rejected_steps += 1;
                 continue;
