@@ -175,11 +175,13 @@ const RATIO_RATE_LEAVE_STOP_PER_S: f64 = 1e-3;
 pub const MAX_SAMPLES: usize = 200_001;
 pub const MAX_DURATION_S: f64 = 600.0;
 const MAX_EVENTS: usize = 10_000;
-/// Steps (accepted and rejected) a run may take: a base plus this many per simulated second.
-/// The reference runs need about 60 per second (stability-limited in micro-slip), so this
-/// bounds a request's work (≈0.3 s for the longest run) without limiting real scenarios.
+/// Steps (accepted and rejected) a run may take: a base plus this many per simulated second,
+/// plus a few per slip-noise sample (each is a kink the integrator must step onto). The
+/// reference runs need about 60 per second (stability-limited in micro-slip), so this bounds
+/// a request's work (under a second for the longest run) without limiting real scenarios.
 const MAX_STEPS_BASE: usize = 2_000;
-const MAX_STEPS_PER_SIMULATED_S: f64 = 500.0;
+const MAX_STEPS_PER_SIMULATED_S: f64 = 1_000.0;
+const MAX_STEPS_PER_NOISE_SAMPLE: f64 = 4.0;
 
 /// An incremental simulation run.
 pub struct Simulation {
@@ -276,7 +278,9 @@ impl Simulation {
 
     /// The step budget of this run.
     pub fn max_steps(&self) -> usize {
-        MAX_STEPS_BASE + (MAX_STEPS_PER_SIMULATED_S * self.schedule.t_end_s) as usize
+        let noise_samples = if self.noise.values.is_empty() { 0.0 } else { self.schedule.t_end_s / self.noise.interval_s };
+        MAX_STEPS_BASE
+            + (MAX_STEPS_PER_SIMULATED_S * self.schedule.t_end_s + MAX_STEPS_PER_NOISE_SAMPLE * noise_samples) as usize
     }
 
     /// Time of the next output sample not yet emitted.
