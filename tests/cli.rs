@@ -1,0 +1,96 @@
+//! The `gncvt` command line as CONTRACT.md states it: exit 0 on success, 2 on bad input with
+//! a message naming the field, 1 otherwise.
+
+use std::io::Write;
+use std::process::{Command, Output, Stdio};
+
+fn gncvt(args: &[&str], stdin: Option<&str>) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_gncvt"))
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("gncvt runs");
+    if let Some(text) = stdin {
+        child.stdin.take().unwrap().write_all(text.as_bytes()).unwrap();
+    }
+    drop(child.stdin.take());
+    child.wait_with_output().unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn simulate_writes_json_and_csv() {
+    let o = gncvt(&["simulate", "--scenario", "reverse_launch", "--format", "csv"], None);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8(o.stdout).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header[0], "time_s");
+    assert!(header.contains(&"torque_out_demand_nm") && header.contains(&"power_loss_torque_w"));
+    assert_eq!(lines.count(), 1501);
+
+    let o = gncvt(&["simulate", "--request", "-"], Some(r#"{"scenario": "paper_fig8", "t_end_s": 4}"#));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(doc["signals"]["time_s"].as_array().unwrap().len(), 401);
+    assert!(doc["diagnostics"]["energy_residual_rel"].as_f64().unwrap() < 1e-4);
+    assert_eq!(doc["parameters"]["vehicle"]["mass_kg"], 1500.0);
+}
+
+#[test]
+fn bad_input_exits_2_naming_the_field() {
+    let cases = [
+        (r#"{"parameters": {"vehicle": {"mass_kg": 0}}}"#, "parameters.vehicle.mass_kg must be > 0"),
+        (r#"{"scenario": "fig9"}"#, "unknown scenario"),
+        (r#"{"sample_interval_s": -1}"#, "sample_interval_s"),
+        (r#"{"parameters": {"controler": {}}}"#, "controler"),
+        ("not json", "request"),
+    ];
+    for (body, expect) in cases {
+        let o = gncvt(&["simulate", "--request", "-"], Some(body));
+        assert_eq!(o.status.code(), Some(2), "{body}: {}", stderr(&o));
+        assert!(stderr(&o).contains(expect), "{body}: {}", stderr(&o));
+        assert!(o.stdout.is_empty());
+    }
+    let o = gncvt(&["simulate", "--request", "/nonexistent/request.json"], None);
+    assert_eq!(o.status.code(), Some(2));
+    let o = gncvt(&["fit", "--input", "-"], Some("ratio_geometric,omega_pri_rad_s\n1,2\n"));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("columns"), "{}", stderr(&o));
+}
+
+#[test]
+fn a_failing_run_exits_1() {
+    let body = r#"{"scenario": "paper_fig8", "t_end_s": 2, "parameters": {"engine": {"inertia_kg_m2": 0.00001,
+        "speed_kp_nm_s_per_rad": 50}}}"#;
+    let o = gncvt(&["simulate", "--request", "-"], Some(body));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("integration steps"));
+}
+
+#[test]
+fn defaults_bench_data_and_fit() {
+    let o = gncvt(&["defaults"], None);
+    assert!(o.status.success());
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(doc["parameters"]["controller"]["slip_setpoint"], 0.035);
+    assert!(doc["scenarios"]["paper_fig8"]["steps"].is_array());
+
+    let a = gncvt(&["bench-data"], None);
+    let b = gncvt(&["bench-data", "--seed", "7"], None);
+    assert!(a.status.success() && b.status.success());
+    assert_ne!(a.stdout, b.stdout, "another seed, another noise realisation");
+    assert_eq!(gncvt(&["bench-data", "--seed", "7"], None).stdout, b.stdout, "reproducible");
+
+    let csv = String::from_utf8(b.stdout).unwrap();
+    let o = gncvt(&["fit", "--input", "-", "--model", "tanh"], Some(&csv));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let fit: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(fit["operating_points"].as_array().unwrap().len(), 27);
+    assert!(fit["variator"]["traction"]["mu_eff"].is_array());
+}
