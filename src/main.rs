@@ -51,6 +51,13 @@ struct ServeArgs {
     /// CORS origins allowed, comma-separated; `*` for any; none = same origin only.
     #[arg(long, env = "GNCVT_CORS_ORIGINS", value_delimiter = ',')]
     cors_origins: Vec<String>,
+    /// Answers of identical simulation requests kept in memory (runs are deterministic);
+    /// 0 turns the cache off.
+    #[arg(long, env = "GNCVT_RESULT_CACHE_ENTRIES", default_value_t = 32)]
+    result_cache_entries: usize,
+    /// Total size of the cached answers.
+    #[arg(long, env = "GNCVT_RESULT_CACHE_BYTES", default_value_t = 64 * 1024 * 1024)]
+    result_cache_bytes: usize,
 }
 
 impl Default for ServeArgs {
@@ -245,6 +252,8 @@ fn serve(args: ServeArgs) -> Result<(), Failure> {
         request_timeout: std::time::Duration::from_secs_f64(args.request_timeout_s),
         max_live_runs: args.max_live_runs,
         cors_origins: args.cors_origins,
+        result_cache_entries: args.result_cache_entries,
+        result_cache_bytes: args.result_cache_bytes,
     };
     let rt = tokio::runtime::Runtime::new().map_err(|e| Failure::Other(e.to_string()))?;
     rt.block_on(async {

@@ -36,6 +36,9 @@ pub struct Config {
     pub max_live_runs: usize,
     /// Origins allowed by CORS; empty = same origin only, `*` = any.
     pub cors_origins: Vec<String>,
+    /// Answers of identical simulation requests kept (0 = no cache), and their total size.
+    pub result_cache_entries: usize,
+    pub result_cache_bytes: usize,
 }
 
 impl Default for Config {
@@ -46,6 +49,8 @@ impl Default for Config {
             request_timeout: Duration::from_secs(30),
             max_live_runs: 64,
             cors_origins: Vec::new(),
+            result_cache_entries: 32,
+            result_cache_bytes: 64 * 1024 * 1024,
         }
     }
 }
@@ -56,6 +61,10 @@ pub struct AppState {
     pub config: Arc<Config>,
     pub requests: Arc<Semaphore>,
     pub live_runs: Arc<Semaphore>,
+    pub results: Arc<simulations::ResultCache>,
+    /// One permit per core for REST simulation work: requests queue here instead of
+    /// time-slicing dozens of threads (lower latency at the same throughput).
+    pub compute: Arc<Semaphore>,
     /// Flips to `true` on shutdown; live runs watch it.
     pub shutdown: watch::Receiver<bool>,
 }
@@ -65,6 +74,8 @@ impl AppState {
         Self {
             requests: Arc::new(Semaphore::new(config.max_concurrent_requests)),
             live_runs: Arc::new(Semaphore::new(config.max_live_runs)),
+            compute: Arc::new(Semaphore::new(std::thread::available_parallelism().map_or(2, |n| n.get()))),
+            results: Arc::new(simulations::ResultCache::new(config.result_cache_entries, config.result_cache_bytes)),
             config: Arc::new(config),
             shutdown,
         }

@@ -5,22 +5,24 @@
 //! drops the handler future, which raises the run's cancel flag, so the blocking thread stops
 //! within one chunk instead of running to the end.
 
-use std::sync::Arc;
+use std::collections::{HashMap, VecDeque};
+use std::sync::{Arc, Mutex};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use axum::body::Bytes;
+use axum::extract::State;
 use axum::extract::rejection::BytesRejection;
 use axum::http::{HeaderMap, header};
 use axum::response::{IntoResponse, Response};
 
-use super::{ApiError, accept};
+use super::{ApiError, AppState, accept};
 use crate::error::SimulationError;
 use crate::sim::run::finish;
 use crate::sim::{SimulationRequest, SimulationResult};
 
 /// Simulated time between two checks of the cancel flag.
-pub const CHUNK_S: f64 = 0.1;
+pub const CHUNK_S: f64 = 0.25;
 
 /// Runs `req` to its end in chunks of [`CHUNK_S`], asking `stop` between chunks; `stop`
 /// answering `true` ends the run with [`SimulationError::Cancelled`]. The CLI runs the same
@@ -55,7 +57,10 @@ impl Drop for CancelOnDrop {
 
 /// Parses a JSON body: 415 when it is not JSON, 400 when it does not parse, 422 naming the
 /// field when a value is wrong or unknown.
-pub fn parse_json_request(headers: &HeaderMap, body: &[u8]) -> Result<SimulationRequest, ApiError> {
+pub fn parse_json_request(
+    headers: &HeaderMap,
+    body: &[u8],
+) -> Result<(SimulationRequest, serde_json::Value), ApiError> {
     match accept::content_type(headers) {
         Some(ct) if accept::is_json(&ct) => {}
         other => {
@@ -70,22 +75,78 @@ pub fn parse_json_request(headers: &HeaderMap, body: &[u8]) -> Result<Simulation
     let value: serde_json::Value = serde_json::from_str(text)
         .map_err(|e| ApiError::Malformed(format!("the body is not valid JSON: {e}")))?;
     super::schema_check::check("SimulationRequest", &value, "")?;
-    Ok(SimulationRequest::from_json(text)?)
+    Ok((SimulationRequest::from_json(text)?, value))
 }
 
-/// Runs the request off the async runtime; dropping the returned future cancels the run
-/// within one chunk.
-pub async fn run(req: SimulationRequest) -> Result<SimulationResult, ApiError> {
+/// Runs the request and serializes its answer off the async runtime; dropping the returned
+/// future cancels the run within one chunk.
+async fn run_to_bytes(state: &AppState, req: SimulationRequest, csv: bool) -> Result<Bytes, ApiError> {
+    let _core = state.compute.acquire().await.map_err(|e| ApiError::Internal(e.to_string()))?;
     let cancel = CancelOnDrop(Arc::new(AtomicBool::new(false)));
     let flag = cancel.0.clone();
     let result = tokio::task::spawn_blocking(move || {
-        simulate_chunked(&req, || flag.load(Ordering::Relaxed))
+        let result = simulate_chunked(&req, || flag.load(Ordering::Relaxed)).map_err(ApiError::from)?;
+        let mut buf = Vec::with_capacity(1 << 20);
+        if csv {
+            result.signals.write_csv(&mut buf).map_err(|e| ApiError::Internal(e.to_string()))?;
+        } else {
+            serde_json::to_writer(&mut buf, &result).map_err(|e| ApiError::Internal(e.to_string()))?;
+        }
+        Ok::<_, ApiError>(Bytes::from(buf))
     })
     .await
-    .map_err(|e| ApiError::Internal(format!("simulation task failed: {e}")))?
-    .map_err(ApiError::from);
+    .map_err(|e| ApiError::Internal(format!("simulation task failed: {e}")))?;
     drop(cancel);
     result
+}
+
+/// Answers of recent requests, by their canonical JSON and format. A run is a deterministic
+/// function of its request (the sensor noise is seeded), so a repeated request is answered
+/// with the bytes of the first run, `diagnostics.wall_time_s` included. Bounded by entries
+/// and bytes; the oldest entry goes first. `--result-cache-entries 0` turns it off.
+pub struct ResultCache {
+    max_entries: usize,
+    max_bytes: usize,
+    inner: Mutex<CacheInner>,
+}
+
+#[derive(Default)]
+struct CacheInner {
+    map: HashMap<String, Bytes>,
+    order: VecDeque<String>,
+    bytes: usize,
+}
+
+impl ResultCache {
+    pub fn new(max_entries: usize, max_bytes: usize) -> Self {
+        Self { max_entries, max_bytes, inner: Mutex::new(CacheInner::default()) }
+    }
+
+    fn get(&self, key: &str) -> Option<Bytes> {
+        if self.max_entries == 0 {
+            return None;
+        }
+        self.inner.lock().ok()?.map.get(key).cloned()
+    }
+
+    fn put(&self, key: String, value: Bytes) {
+        if self.max_entries == 0 || value.len() > self.max_bytes {
+            return;
+        }
+        let Ok(mut c) = self.inner.lock() else { return };
+        if c.map.contains_key(&key) {
+            return;
+        }
+        while c.map.len() >= self.max_entries || c.bytes + value.len() > self.max_bytes {
+            let Some(old) = c.order.pop_front() else { break };
+            if let Some(b) = c.map.remove(&old) {
+                c.bytes -= b.len();
+            }
+        }
+        c.bytes += value.len();
+        c.order.push_back(key.clone());
+        c.map.insert(key, value);
+    }
 }
 
 /// Run one simulation to its end.
@@ -104,21 +165,21 @@ pub async fn run(req: SimulationRequest) -> Result<SimulationResult, ApiError> {
         (status = 503, description = "Overloaded or timed out", body = super::error::ErrorBody),
     ))]
 pub async fn post(
+    State(state): State<AppState>,
     headers: HeaderMap,
     body: Result<Bytes, BytesRejection>,
 ) -> Result<Response, ApiError> {
     let format = accept::negotiate(&headers, &["application/json", "text/csv"])?;
-    let req = parse_json_request(&headers, &body?)?;
-    let result = run(req).await?;
-    if format == "text/csv" {
-        let mut buf = Vec::new();
-        result
-            .signals
-            .write_csv(&mut buf)
-            .map_err(|e| ApiError::Internal(e.to_string()))?;
-        Ok(([(header::CONTENT_TYPE, "text/csv; charset=utf-8")], buf).into_response())
-    } else {
-        let json = serde_json::to_vec(&result).map_err(|e| ApiError::Internal(e.to_string()))?;
-        Ok(([(header::CONTENT_TYPE, "application/json")], json).into_response())
-    }
+    let (req, value) = parse_json_request(&headers, &body?)?;
+    let content_type = if format == "text/csv" { "text/csv; charset=utf-8" } else { "application/json" };
+    let key = format!("{format}\n{value}");
+    let bytes = match state.results.get(&key) {
+        Some(b) => b,
+        None => {
+            let b = run_to_bytes(&state, req, format == "text/csv").await?;
+            state.results.put(key, b.clone());
+            b
+        }
+    };
+    Ok(([(header::CONTENT_TYPE, content_type)], bytes).into_response())
 }
