@@ -51,9 +51,9 @@ struct ServeArgs {
     /// CORS origins allowed, comma-separated; `*` for any; none = same origin only.
     #[arg(long, env = "GNCVT_CORS_ORIGINS", value_delimiter = ',')]
     cors_origins: Vec<String>,
-    /// Answers of identical simulation requests kept in memory (runs are deterministic);
-    /// 0 turns the cache off.
-    #[arg(long, env = "GNCVT_RESULT_CACHE_ENTRIES", default_value_t = 32)]
+    /// Answers of identical simulation requests kept in memory (runs are deterministic;
+    /// a cached answer repeats the first run's wall time). Off (0) by default.
+    #[arg(long, env = "GNCVT_RESULT_CACHE_ENTRIES", default_value_t = 0)]
     result_cache_entries: usize,
     /// Total size of the cached answers.
     #[arg(long, env = "GNCVT_RESULT_CACHE_BYTES", default_value_t = 64 * 1024 * 1024)]
@@ -177,8 +177,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 (Some(name), None) => SimulationRequest::named(&name),
                 (None, None) => SimulationRequest::default(),
             };
-            // The chunks of the REST route, so both give identical results.
-            let result = gncvt::api::simulate_chunked(&req, || false)?;
+            let result = gncvt::sim::simulate(&req)?;
             match format {
                 Format::Json => {
                     let mut text =

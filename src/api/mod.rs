@@ -24,7 +24,6 @@ use tokio::sync::{Semaphore, watch};
 
 pub use error::ApiError;
 pub use router::app;
-pub use simulations::simulate_chunked;
 
 /// Limits and settings of one server (flags / environment of `gncvt serve`).
 #[derive(Debug, Clone)]
@@ -49,7 +48,7 @@ impl Default for Config {
             request_timeout: Duration::from_secs(30),
             max_live_runs: 64,
             cors_origins: Vec::new(),
-            result_cache_entries: 32,
+            result_cache_entries: 0,
             result_cache_bytes: 64 * 1024 * 1024,
         }
     }

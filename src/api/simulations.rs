@@ -1,14 +1,12 @@
 //! `POST /api/v1/simulations`: one run to its end, as JSON or (`Accept: text/csv`) CSV.
 //!
-//! The run advances in chunks of [`CHUNK_S`] simulated seconds and checks between chunks
-//! whether its request is still wanted: a request that timed out or whose client went away
-//! drops the handler future, which raises the run's cancel flag, so the blocking thread stops
-//! within one chunk instead of running to the end.
+//! A request that timed out or whose client went away drops the handler future, which raises
+//! the run's cancel flag; the run checks it every integration step, so the blocking thread
+//! stops at once instead of running to the end.
 
 use std::collections::{HashMap, VecDeque};
 use std::sync::{Arc, Mutex};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
 
 use axum::body::Bytes;
 use axum::extract::State;
@@ -17,33 +15,8 @@ use axum::http::{HeaderMap, header};
 use axum::response::{IntoResponse, Response};
 
 use super::{ApiError, AppState, accept};
-use crate::error::SimulationError;
-use crate::sim::run::finish;
+use crate::sim::run::simulate_cancellable;
 use crate::sim::{SimulationRequest, SimulationResult};
-
-/// Simulated time between two checks of the cancel flag.
-pub const CHUNK_S: f64 = 0.25;
-
-/// Runs `req` to its end in chunks of [`CHUNK_S`], asking `stop` between chunks; `stop`
-/// answering `true` ends the run with [`SimulationError::Cancelled`]. The CLI runs the same
-/// chunks, so REST and CLI give identical results.
-pub fn simulate_chunked(
-    req: &SimulationRequest,
-    stop: impl Fn() -> bool,
-) -> Result<SimulationResult, SimulationError> {
-    let started = Instant::now();
-    let scenario = req.resolved_scenario()?;
-    let mut sim = req.start()?;
-    let mut k = 0u64;
-    while !sim.is_done() {
-        if stop() {
-            return Err(SimulationError::Cancelled);
-        }
-        k += 1;
-        sim.advance_to(k as f64 * CHUNK_S)?;
-    }
-    Ok(finish(&sim, scenario, started))
-}
 
 /// Raises its flag when dropped: held by the request future, so a timed-out or abandoned
 /// request cancels its run.
@@ -79,13 +52,13 @@ pub fn parse_json_request(
 }
 
 /// Runs the request and serializes its answer off the async runtime; dropping the returned
-/// future cancels the run within one chunk.
+/// future cancels the run.
 async fn run_to_bytes(state: &AppState, req: SimulationRequest, csv: bool) -> Result<Bytes, ApiError> {
     let _core = state.compute.acquire().await.map_err(|e| ApiError::Internal(e.to_string()))?;
     let cancel = CancelOnDrop(Arc::new(AtomicBool::new(false)));
     let flag = cancel.0.clone();
     let result = tokio::task::spawn_blocking(move || {
-        let result = simulate_chunked(&req, || flag.load(Ordering::Relaxed)).map_err(ApiError::from)?;
+        let result = simulate_cancellable(&req, Some(flag)).map_err(ApiError::from)?;
         let mut buf = Vec::with_capacity(1 << 20);
         if csv {
             result.signals.write_csv(&mut buf).map_err(|e| ApiError::Internal(e.to_string()))?;

@@ -12,6 +12,9 @@
 
 use differential_equations::ode::OrdinaryNumericalMethod;
 use differential_equations::prelude::*;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::Serialize;
@@ -198,6 +201,7 @@ pub struct Simulation {
     signals: Signals,
     stats: Stats,
     events: Vec<ModeEvent>,
+    cancel: Option<Arc<AtomicBool>>,
 }
 
 impl Simulation {
@@ -227,6 +231,7 @@ impl Simulation {
             signals: Signals::with_capacity(n_samples),
             stats: Stats::default(),
             events: Vec::new(),
+            cancel: None,
         };
         sim.emit_sample(0.0, &x, 0.0);
         sim
@@ -274,6 +279,12 @@ impl Simulation {
 
     pub fn state(&self) -> &State {
         &self.x
+    }
+
+    /// A flag that, once raised, stops the run at its next integration step with
+    /// [`SimulationError::Cancelled`] (a request that timed out or whose client left).
+    pub fn set_cancel_flag(&mut self, flag: Arc<AtomicBool>) {
+        self.cancel = Some(flag);
     }
 
     /// The step budget of this run.
@@ -432,6 +443,9 @@ impl Simulation {
                 continue;
             }
             self.stats.steps += 1;
+            if self.cancel.as_ref().is_some_and(|c| c.load(Ordering::Relaxed)) {
+                return Err(SimulationError::Cancelled);
+            }
             let (t, t_prev) = (solver.t(), solver.t_prev());
             let y = *solver.y();
             check_state(&self.model, t, &y).map_err(|r| self.fail(t, r))?;

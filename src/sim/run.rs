@@ -253,9 +253,21 @@ pub struct SimulationResult {
 
 /// Run a request to its end.
 pub fn simulate(req: &SimulationRequest) -> Result<SimulationResult, SimulationError> {
+    simulate_cancellable(req, None)
+}
+
+/// Run a request to its end unless `cancel` is raised first (checked every integration
+/// step, so the run stops within microseconds; the result does not depend on the flag).
+pub fn simulate_cancellable(
+    req: &SimulationRequest,
+    cancel: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
+) -> Result<SimulationResult, SimulationError> {
     let started = Instant::now();
     let scenario = req.resolved_scenario()?;
     let mut sim = req.start()?;
+    if let Some(flag) = cancel {
+        sim.set_cancel_flag(flag);
+    }
     sim.advance_to(f64::INFINITY)?;
     Ok(finish_owned(sim, scenario, started))
 }
