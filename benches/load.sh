@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Load figures of the service (issue 4), on loopback only, bounded in time:
 #   1. POST /api/v1/simulations with paper_fig8, 32 connections, wrk (requests/s, p99),
-#      with the result cache on (the default) and off (--result-cache-entries 0);
+#      with the result cache off (the default) and on (--result-cache-entries 32);
 #   2. 50 paced live sessions at once: p99 frame lateness (benches/load_live.py);
 #   3. server RSS while one unpaced live run is never read (must stay flat).
 # Needs wrk (apt-get install -y wrk) and python3 with websockets (pip install websockets).
@@ -62,15 +62,15 @@ rest() { # label, server flags...
   echo
   echo "| server | requests/s | p50 | p99 | errors |"
   echo "| --- | --- | --- | --- | --- |"
-  rest "default (result cache on)"
-  rest "\`--result-cache-entries 0\` (every request simulates)" --result-cache-entries 0
+  rest "default (every request simulates)"
+  rest "\`--result-cache-entries 32\` (repeated requests answered from the cache)" --result-cache-entries 32
   echo
   echo "Reading: 32 closed-loop connections make the mean latency 32 / throughput (Little's law), so"
-  echo "p99 < 50 ms needs well over 640 requests/s. Uncached, every request simulates the 15 s run"
-  echo "(about 1 ms) and serializes 903 kB of JSON (about 1.3 ms) on two cores that wrk shares, which"
-  echo "meets 300 requests/s but not the p99 target. A run is a deterministic function of its request"
-  echo "(seeded noise), so by default the server answers a repeated identical request with the stored"
-  echo "bytes of the first run (32 entries, 64 MiB; \`--result-cache-entries 0\` turns it off)."
+  echo "p99 < 50 ms needs well over 640 requests/s. By default every request simulates the 15 s run"
+  echo "(about 1 ms) and serializes 903 kB of JSON (about 1.3 ms) on two cores that wrk shares. A run"
+  echo "is a deterministic function of its request (seeded noise), so the server can answer repeated"
+  echo "identical requests from a cache (\`--result-cache-entries N\`, off by default: a cached answer"
+  echo "repeats the first run's wall time); the second row shows what that buys, not what a run costs."
   echo "Figures vary by a factor of about two between runs on this shared machine."
   echo
   start_server

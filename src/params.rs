@@ -231,6 +231,9 @@ pub enum Method {
     /// it spends fewer evaluations per step there.
     #[default]
     Rkf45,
+    /// Cash–Karp 4(5).
+    #[serde(rename = "cash_karp")]
+    CashKarp,
     /// Radau IIA 5 (implicit, L-stable; finite-difference Jacobian).
     Radau5,
 }
@@ -241,6 +244,7 @@ impl Method {
             Method::Dopri5 => "dopri5",
             Method::Dop853 => "dop853",
             Method::Rkf45 => "rkf45",
+            Method::CashKarp => "cash_karp",
             Method::Radau5 => "radau5",
         }
     }

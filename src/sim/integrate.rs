@@ -382,6 +382,7 @@ impl Simulation {
                     .max_steps(n),
                 t_end,
             ),
+            Method::CashKarp => self.integrate_with(ExplicitRungeKutta::cash_karp().rtol(rtol).atol(atol).max_steps(n), t_end),
             Method::Radau5 => self.integrate_with(
                 ImplicitRungeKutta::radau5()
                     .rtol(rtol)
