@@ -260,3 +260,16 @@ fn a_run_that_cannot_be_integrated_fails_instead_of_emitting_nan() {
         }
     }
 }
+
+#[test]
+fn a_free_vehicle_with_no_friction_leaves_standstill_when_torque_comes() {
+    // No rolling resistance, no brake, zero demand at the start: the standstill guard starts
+    // at exactly zero and must still fire when the demand arrives.
+    let r = custom(r#"{"scenario": {"t_end_s": 3, "initial": {"brake": false},
+        "steps": [{"t_s": 1, "torque_out_demand_nm": 200}]},
+        "parameters": {"vehicle": {"rolling_resistance_coefficient": 0}, "controller": {"clamp_force_min_n": 1}}}"#)
+    .unwrap();
+    let w = sig(&r, "output_speed_rad_s");
+    assert!(*w.last().unwrap() > 1.0, "{:?}", r.diagnostics.mode_events);
+    assert!(r.diagnostics.energy_residual_rel < 1e-4);
+}

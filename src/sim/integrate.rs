@@ -451,7 +451,13 @@ impl Simulation {
             let y = *solver.y();
             check_state(&self.model, t, &y).map_err(|r| self.fail(t, r))?;
             let g = seg.event(t, &y);
-            let t_stop = if g_prev > 0.0 && g <= 0.0 {
+            // A standstill with nothing pushing and no friction starts its guard at exactly
+            // zero; it ends once the guard goes negative. (Guards that start at zero because
+            // the mode just began on them — a departure, a ratio just off its stop — do not
+            // count, or the mode would flip back at once.)
+            let held_at_zero = seg.mode.motion == Motion::Held && g_prev == 0.0 && g < 0.0;
+            let crossed = (g_prev > 0.0 && g <= 0.0) || held_at_zero;
+            let t_stop = if crossed {
                 let te = locate_event(&seg, &mut solver, t_prev, t).map_err(|r| self.fail(t, r))?;
                 let ye = solver
                     .interpolate(te)
