@@ -190,54 +190,31 @@ async fn bad_inputs_get_the_documented_4xx() {
             .body(body)
             .send()
     };
-    let e = error_of(
-        post("{\"scenario\":", "application/json").await.unwrap(),
-        StatusCode::BAD_REQUEST,
-    )
-    .await;
-    assert_eq!(e["code"], "malformed_body");
-    let e = error_of(
-        post("{}", "text/plain").await.unwrap(),
-        StatusCode::UNSUPPORTED_MEDIA_TYPE,
-    )
-    .await;
-    assert_eq!(e["code"], "unsupported_media_type");
-    let e = error_of(
-        post("{\"bogus\": 1}", "application/json").await.unwrap(),
-        StatusCode::UNPROCESSABLE_ENTITY,
-    )
-    .await;
-    assert_eq!(e["field"], "bogus");
-    let e = error_of(
-        post(
+    // (body, content type, status, error key, expected value)
+    let cases = [
+        ("{\"scenario\":", "application/json", StatusCode::BAD_REQUEST, "code", "malformed_body"),
+        ("{}", "text/plain", StatusCode::UNSUPPORTED_MEDIA_TYPE, "code", "unsupported_media_type"),
+        ("{\"bogus\": 1}", "application/json", StatusCode::UNPROCESSABLE_ENTITY, "field", "bogus"),
+        (
             "{\"parameters\": {\"vehicle\": {\"mass_kg\": -1}}}",
             "application/json",
-        )
-        .await
-        .unwrap(),
-        StatusCode::UNPROCESSABLE_ENTITY,
-    )
-    .await;
-    assert_eq!(e["field"], "parameters.vehicle.mass_kg");
-    let e = error_of(
-        post(
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "field",
+            "parameters.vehicle.mass_kg",
+        ),
+        (
             "{\"sample_interval_s\": 0.0001, \"t_end_s\": 600}",
             "application/json",
-        )
-        .await
-        .unwrap(),
-        StatusCode::UNPROCESSABLE_ENTITY,
-    )
-    .await;
-    assert_eq!(e["field"], "sample_interval_s");
-    let e = error_of(
-        post("{\"scenario\": \"nope\"}", "application/json")
-            .await
-            .unwrap(),
-        StatusCode::UNPROCESSABLE_ENTITY,
-    )
-    .await;
-    assert_eq!(e["field"], "scenario");
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "field",
+            "sample_interval_s",
+        ),
+        ("{\"scenario\": \"nope\"}", "application/json", StatusCode::UNPROCESSABLE_ENTITY, "field", "scenario"),
+    ];
+    for (body, ct, status, key, expected) in cases {
+        let e = error_of(post(body, ct).await.unwrap(), status).await;
+        assert_eq!(e[key], expected, "{body}");
+    }
 
     let big = format!("{{\"scenario\": \"{}\"}}", "x".repeat(10_000));
     let resp = c
