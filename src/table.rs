@@ -56,6 +56,8 @@ fn check_values(values: &[f64], expected: usize) -> Result<(), TableError> {
 #[derive(Debug, Clone, PartialEq)]
 struct Axis {
     grid: Vec<f64>,
+    /// `1 / (grid[i+1] - grid[i])`: the fraction in a cell without a division.
+    inv_cell_width: Vec<f64>,
     bucket_cell: Vec<u32>,
     inv_bucket_width: f64,
 }
@@ -76,11 +78,8 @@ impl Axis {
             }
             bucket_cell.push(cell as u32);
         }
-        Ok(Self {
-            grid,
-            bucket_cell,
-            inv_bucket_width,
-        })
+        let inv_cell_width = grid.windows(2).map(|w| 1.0 / (w[1] - w[0])).collect();
+        Ok(Self { grid, inv_cell_width, bucket_cell, inv_bucket_width })
     }
 
     /// Index of the grid cell holding `x` and the fractional position in it, clamped.
@@ -103,7 +102,7 @@ impl Axis {
         while i + 2 < n && g[i + 1] <= x {
             i += 1;
         }
-        (i, (x - g[i]) / (g[i + 1] - g[i]))
+        (i, (x - g[i]) * self.inv_cell_width[i])
     }
 }
 

@@ -79,6 +79,7 @@ impl BeltGeometry {
 pub struct RadiusMap {
     ratio_min: f64,
     step: f64,
+    inv_step: f64,
     radius_m: Vec<f64>,
     slope_m: Vec<f64>,
 }
@@ -102,6 +103,7 @@ impl RadiusMap {
         Ok(Self {
             ratio_min,
             step,
+            inv_step: 1.0 / step,
             radius_m,
             slope_m,
         })
@@ -110,7 +112,7 @@ impl RadiusMap {
     /// Secondary running radius at `r_G` (clamped to the ratio range).
     #[inline]
     pub fn radius_sec_m(&self, ratio_geometric: f64) -> f64 {
-        let u = ((ratio_geometric - self.ratio_min) / self.step).clamp(0.0, Self::CELLS as f64);
+        let u = ((ratio_geometric - self.ratio_min) * self.inv_step).clamp(0.0, Self::CELLS as f64);
         let k = (u as usize).min(Self::CELLS - 1);
         let t = u - k as f64;
         let (p0, p1) = (self.radius_m[k], self.radius_m[k + 1]);
