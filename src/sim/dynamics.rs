@@ -194,7 +194,7 @@ impl Model {
             .clamp(p_lo, p_hi);
 
         // Shift dynamics with the ratio stops.
-        let rate_free = self.shift.ratio_rate_per_s(r_g, w_in, f_pri, f_sec);
+        let rate_free = self.shift.rate_with_kappa_per_s(kappa, w_in, f_pri, f_sec);
         // On a stop the ratio rests until the forces move it away (an event).
         let rate = if mode.ratio == RatioStop::Free {
             rate_free
