@@ -31,7 +31,7 @@ fn methods(c: &mut Criterion) {
     let configs = [Method::Rkf45, Method::Dopri5, Method::Dop853]
         .into_iter()
         .flat_map(|m| [1e-4, 1e-6, 1e-8].map(|rtol| (m, rtol)))
-        .chain([(Method::Radau5, 1e-6)]);
+        .chain([(Method::CashKarp, 1e-6), (Method::Radau5, 1e-6)]);
     for (method, rtol) in configs {
         {
             let req = request("paper_fig8", method, rtol);
