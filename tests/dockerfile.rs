@@ -84,11 +84,10 @@ fn builds_what_ci_builds_with_a_new_enough_rust() {
     let mut needs = vec![("gncvt (Cargo.toml)".to_string(), rust_version(&manifest).map(|v| version(&v)).unwrap_or((1, 0)))];
     let lock = std::fs::read_to_string(Path::new(ROOT).join("Cargo.lock")).unwrap();
     for (name, ver) in locked_registry_packages(&lock) {
-        if let Some(m) = registry_manifest(&name, &ver) {
-            if let Some(v) = rust_version(&std::fs::read_to_string(m).unwrap_or_default()) {
+        if let Some(m) = registry_manifest(&name, &ver)
+            && let Some(v) = rust_version(&std::fs::read_to_string(m).unwrap_or_default()) {
                 needs.push((format!("{name} {ver}"), version(&v)));
             }
-        }
     }
     let (who, newest) = needs.iter().max_by_key(|(_, v)| *v).unwrap();
     assert!(

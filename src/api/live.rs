@@ -65,9 +65,10 @@ enum ServerMessage {
         t_end_s: f64,
     },
     /// `scenario` is the scenario that ran, live changes included: rerun it to reproduce.
+    // Boxed: the summary and diagnostics dwarf the other messages.
     Done {
-        summary: Summary,
-        diagnostics: Diagnostics,
+        summary: Box<Summary>,
+        diagnostics: Box<Diagnostics>,
         scenario: CustomScenario,
     },
     Error {
@@ -214,15 +215,14 @@ fn begin(
     request: serde_json::Value,
     pace: Option<f64>,
 ) -> Result<(CustomScenario, Simulation, Option<f64>), ApiError> {
-    if let Some(p) = pace {
-        if !(p.is_finite() && p > 0.0 && p <= 1000.0) {
+    if let Some(p) = pace
+        && !(p.is_finite() && p > 0.0 && p <= 1000.0) {
             return Err(ValidationError::new(
                 "pace",
                 "must be within (0, 1000] simulated s per wall s, or null",
             )
             .into());
         }
-    }
     super::schema_check::check("SimulationRequest", &request, "request")?;
     let req = SimulationRequest::from_json(&request.to_string()).map_err(in_request)?;
     let scenario = req.resolved_scenario().map_err(in_request)?;
@@ -302,8 +302,8 @@ impl Run {
         }
         let result = finish(&self.sim, self.scenario.clone(), started);
         self.emit(ServerMessage::Done {
-            summary: result.summary,
-            diagnostics: result.diagnostics,
+            summary: Box::new(result.summary),
+            diagnostics: Box::new(result.diagnostics),
             scenario: result.scenario,
         });
     }
@@ -344,7 +344,7 @@ impl Run {
                 .sim
                 .set(ch, value)
                 .map_err(|e| ValidationError::new(ch.name(), e.message))?;
-            let s = step.get_or_insert_with(|| SetpointStep {
+            let s = step.get_or_insert(SetpointStep {
                 t_s,
                 ramp_s: 0.0,
                 engine_speed_setpoint_rad_s: None,
