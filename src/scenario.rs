@@ -241,7 +241,12 @@ pub struct Schedule {
     channels: [ChannelSchedule; 4],
     pub t_end_s: f64,
     limits: Limits,
+    /// Every step time and ramp end, sorted: where the integrator restarts.
+    breakpoints: Vec<f64>,
 }
+
+/// Most steps a scenario may have (bounds the work of validating and running it).
+pub const MAX_SCENARIO_STEPS: usize = 10_000;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Limits {
@@ -304,6 +309,12 @@ impl Schedule {
                     })?;
             }
         }
+        if sc.steps.len() > MAX_SCENARIO_STEPS {
+            return Err(ValidationError::new(
+                format!("{prefix}.steps"),
+                format!("has {} steps; at most {MAX_SCENARIO_STEPS} are allowed", sc.steps.len()),
+            ));
+        }
         let mut t_prev = 0.0;
         for (i, step) in sc.steps.iter().enumerate() {
             let values = step.values();
@@ -337,10 +348,14 @@ impl Schedule {
             }
             t_prev = step.t_s;
         }
+        let mut breakpoints: Vec<f64> = sc.steps.iter().flat_map(|s| [s.t_s, s.t_s + s.ramp_s]).collect();
+        breakpoints.sort_by(f64::total_cmp);
+        breakpoints.dedup();
         Ok(Self {
             channels,
             t_end_s,
             limits,
+            breakpoints,
         })
     }
 
@@ -375,24 +390,24 @@ impl Schedule {
         self.limits
             .check(ch, value)
             .map_err(|m| ValidationError::new(ch.name(), m))?;
-        self.channels[ch as usize].push(t_s, 0.0, value);
+        let changes = &mut self.channels[ch as usize].changes;
+        match changes.last_mut() {
+            // Several sets before the same sample: the last one holds (bounded memory).
+            Some(last) if last.t_s == t_s && last.ramp_s == 0.0 => last.to = value,
+            _ => self.channels[ch as usize].push(t_s, 0.0, value),
+        }
+        let k = self.breakpoints.partition_point(|&b| b < t_s);
+        if self.breakpoints.get(k) != Some(&t_s) {
+            self.breakpoints.insert(k, t_s);
+        }
         Ok(())
     }
 
     /// Times after `t` (and up to the end) where a setpoint jumps or a ramp starts or
     /// ends: the integrator restarts there instead of stepping over a kink.
     pub fn next_breakpoint_after(&self, t: f64) -> f64 {
-        let mut next = self.t_end_s;
-        for ch in &self.channels {
-            for c in &ch.changes {
-                for tb in [c.t_s, c.t_s + c.ramp_s] {
-                    if tb > t && tb < next {
-                        next = tb;
-                    }
-                }
-            }
-        }
-        next
+        let k = self.breakpoints.partition_point(|&b| b <= t);
+        self.breakpoints.get(k).map_or(self.t_end_s, |&b| b.min(self.t_end_s))
     }
 }
 
@@ -441,6 +456,13 @@ mod tests {
         assert_eq!(s.at(4.0).torque_out_demand_nm, -50.0);
         let e = s.set(3.0, Channel::Brake, 2.0).unwrap_err();
         assert_eq!(e.field, "brake");
+        assert_eq!(s.next_breakpoint_after(2.0), 2.5);
+        // Repeated sets before one sample keep the last value and one change.
+        s.set(4.0, Channel::TorqueDemand, 10.0).unwrap();
+        s.set(4.0, Channel::TorqueDemand, 20.0).unwrap();
+        assert_eq!(s.at(4.5).torque_out_demand_nm, 20.0);
+        assert_eq!(s.channels[1].changes.len(), 3);
+        assert_eq!(s.next_breakpoint_after(3.5), 4.0);
     }
 
     #[test]
