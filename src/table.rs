@@ -12,6 +12,8 @@ use serde::{Deserialize, Serialize};
 pub enum TableError {
     #[error("{axis} needs at least 2 points, got {len}")]
     TooShort { axis: &'static str, len: usize },
+    #[error("{axis} has {len} points; at most {max} are allowed")]
+    TooLong { axis: &'static str, len: usize, max: usize },
     #[error("{axis} must be strictly increasing and finite (index {index})")]
     NotIncreasing { axis: &'static str, index: usize },
     #[error("values has {got} entries, expected {expected}")]
@@ -20,12 +22,19 @@ pub enum TableError {
     NotFinite { index: usize },
 }
 
+/// Most points on one table axis: ample for calibration maps, and it bounds both the
+/// memory of a request and the cost of a look-up on a very uneven grid.
+pub const MAX_AXIS_POINTS: usize = 1024;
+
 fn check_axis(axis: &'static str, grid: &[f64]) -> Result<(), TableError> {
     if grid.len() < 2 {
         return Err(TableError::TooShort {
             axis,
             len: grid.len(),
         });
+    }
+    if grid.len() > MAX_AXIS_POINTS {
+        return Err(TableError::TooLong { axis, len: grid.len(), max: MAX_AXIS_POINTS });
     }
     for (i, w) in grid.windows(2).enumerate() {
         if !(w[0].is_finite() && w[1].is_finite() && w[1] > w[0]) {
@@ -264,6 +273,11 @@ mod tests {
         assert!(matches!(
             Table1::new(vec![0.0, 0.0], vec![1.0, 2.0]),
             Err(TableError::NotIncreasing { index: 1, .. })
+        ));
+        let long: Vec<f64> = (0..=MAX_AXIS_POINTS).map(|i| i as f64).collect();
+        assert!(matches!(
+            Table1::new(long.clone(), long),
+            Err(TableError::TooLong { .. })
         ));
         assert!(matches!(
             Table1::new(vec![0.0, 1.0], vec![1.0]),
