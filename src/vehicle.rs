@@ -53,12 +53,6 @@ impl Vehicle {
         self.force_to_output_nm(self.mass_kg * GRAVITY_M_S2 * self.grade_rad.sin())
     }
 
-    /// Road load while moving: rolling resistance and drag oppose the motion, the grade
-    /// acts downhill. Only valid for `w_out != 0` (standstill is a stiction mode).
-    pub fn torque_road_moving_nm(&self, omega_out_rad_s: f64) -> f64 {
-        RoadLoad::new(self).torque_moving_nm(omega_out_rad_s.signum(), omega_out_rad_s)
-    }
-
     /// Aerodynamic drag torque at the output per output speed squared,
     /// `0.5 rho_air cdA (r_wheel / i_d)³`.
     pub fn aero_coefficient_nm_s2(&self) -> f64 {
@@ -129,8 +123,9 @@ mod tests {
     #[test]
     fn road_load_opposes_motion() {
         let v = car();
-        let fwd = v.torque_road_moving_nm(100.0);
-        let rev = v.torque_road_moving_nm(-100.0);
+        let road = RoadLoad::new(&v);
+        let fwd = road.torque_moving_nm(1.0, 100.0);
+        let rev = road.torque_moving_nm(-1.0, -100.0);
         assert!(fwd > 0.0 && (fwd + rev).abs() < 1e-12);
         let vel = v.speed_m_s(100.0);
         let expect = (0.012 * 1500.0 * GRAVITY_M_S2 + 0.5 * 1.2 * 0.7 * vel * vel) * 0.3 / 4.0;
@@ -141,7 +136,7 @@ mod tests {
         };
         assert!(hill.torque_grade_nm() > 0.0);
         assert!(
-            (hill.torque_road_moving_nm(-1.0)
+            (RoadLoad::new(&hill).torque_moving_nm(-1.0, -1.0)
                 - (hill.torque_grade_nm() - hill.torque_rolling_nm()))
             .abs()
                 < 1e-3

@@ -302,6 +302,26 @@ impl Model {
         }
     }
 
+    /// Direction the net torque pushes a standing vehicle, from a point evaluated in the
+    /// held mode.
+    pub fn departure_direction(&self, held: &Point) -> i8 {
+        if held.torque_out_nm - self.road.grade_nm >= 0.0 {
+            1
+        } else {
+            -1
+        }
+    }
+
+    /// What a standing vehicle does, from a point evaluated in the held mode: stays held
+    /// while brake and rolling resistance can take the net torque, else departs.
+    pub fn motion_from_standstill(&self, held: &Point) -> Motion {
+        if held.event_unhold > 0.0 {
+            Motion::Moving(self.departure_direction(held))
+        } else {
+            Motion::Held
+        }
+    }
+
     /// The state at rest in equilibrium with the setpoints at t = 0: engine at its
     /// setpoint, vehicle at standstill, slip at its (signed) target so the controller asks
     /// for no shift, pressures at their references and engine torque balancing the
@@ -363,17 +383,7 @@ impl Model {
         );
         x[T_ENG] = t_eng;
         x[I_ENG] = t_eng;
-        let motion = if probe.event_unhold > 0.0 {
-            Motion::Moving(
-                if probe.torque_out_nm - self.vehicle.torque_grade_nm() >= 0.0 {
-                    1
-                } else {
-                    -1
-                },
-            )
-        } else {
-            Motion::Held
-        };
+        let motion = self.motion_from_standstill(&probe);
         (x, Mode { motion, ratio })
     }
 }

@@ -289,9 +289,14 @@ impl Simulation {
 
     /// The step budget of this run.
     pub fn max_steps(&self) -> usize {
-        let noise_samples = if self.noise.values.is_empty() { 0.0 } else { self.schedule.t_end_s / self.noise.interval_s };
+        let noise_samples = if self.noise.values.is_empty() {
+            0.0
+        } else {
+            self.schedule.t_end_s / self.noise.interval_s
+        };
         MAX_STEPS_BASE
-            + (MAX_STEPS_PER_SIMULATED_S * self.schedule.t_end_s + MAX_STEPS_PER_NOISE_SAMPLE * noise_samples) as usize
+            + (MAX_STEPS_PER_SIMULATED_S * self.schedule.t_end_s
+                + MAX_STEPS_PER_NOISE_SAMPLE * noise_samples) as usize
     }
 
     /// Time of the next output sample not yet emitted.
@@ -382,7 +387,13 @@ impl Simulation {
                     .max_steps(n),
                 t_end,
             ),
-            Method::CashKarp => self.integrate_with(ExplicitRungeKutta::cash_karp().rtol(rtol).atol(atol).max_steps(n), t_end),
+            Method::CashKarp => self.integrate_with(
+                ExplicitRungeKutta::cash_karp()
+                    .rtol(rtol)
+                    .atol(atol)
+                    .max_steps(n),
+                t_end,
+            ),
             Method::Radau5 => self.integrate_with(
                 ImplicitRungeKutta::radau5()
                     .rtol(rtol)
@@ -400,12 +411,11 @@ impl Simulation {
         // A setpoint change at the segment start may end the mode at once (brake released
         // against a drive torque): switch before integrating, as the crossing has no width.
         let t0 = self.t;
-        if self
-            .segment()
-            .guards(&self.segment().point(t0, &self.x))
-            .iter()
-            .any(|&g| g < 0.0)
-        {
+        let ended_at_start = {
+            let seg = self.segment();
+            seg.guards(&seg.point(t0, &self.x)).iter().any(|&g| g < 0.0)
+        };
+        if ended_at_start {
             return self.apply_event(t0, self.x);
         }
         // Field by field, so the statistics stay writable while the segment borrows.
@@ -444,7 +454,11 @@ impl Simulation {
                 continue;
             }
             self.stats.steps += 1;
-            if self.cancel.as_ref().is_some_and(|c| c.load(Ordering::Relaxed)) {
+            if self
+                .cancel
+                .as_ref()
+                .is_some_and(|c| c.load(Ordering::Relaxed))
+            {
                 return Err(SimulationError::Cancelled);
             }
             let (t, t_prev) = (solver.t(), solver.t_prev());
@@ -511,26 +525,16 @@ impl Simulation {
         let name = match (which, self.mode.ratio) {
             (0, _) => match self.mode.motion {
                 Motion::Held => {
-                    mode.motion = Motion::Moving(self.departure_direction(te, &y));
+                    let held = self.held_point(te, &y);
+                    mode.motion = Motion::Moving(self.model.departure_direction(&held));
                     "standstill released"
                 }
                 Motion::Moving(_) => {
                     y[W_OUT] = 0.0;
-                    let held = Mode {
-                        motion: Motion::Held,
-                        ..self.mode
-                    };
-                    let p = self.model.point(
-                        &y,
-                        &self.schedule.at_since(te, self.t),
-                        held,
-                        self.noise.at(te),
-                    );
-                    if p.event_unhold <= 0.0 {
-                        mode.motion = Motion::Held;
+                    mode.motion = self.model.motion_from_standstill(&self.held_point(te, &y));
+                    if mode.motion == Motion::Held {
                         "standstill"
                     } else {
-                        mode.motion = Motion::Moving(self.departure_direction(te, &y));
                         "direction reversed"
                     }
                 }
@@ -560,23 +564,18 @@ impl Simulation {
         Ok(())
     }
 
-    /// Direction the net torque on a standing vehicle pushes it.
-    fn departure_direction(&self, t: f64, y: &State) -> i8 {
+    /// The model at `t` in the held mode (the segment's setpoints), to decide standstill.
+    fn held_point(&self, t: f64, y: &State) -> Point {
         let held = Mode {
             motion: Motion::Held,
             ..self.mode
         };
-        let p = self.model.point(
+        self.model.point(
             y,
             &self.schedule.at_since(t, self.t),
             held,
             self.noise.at(t),
-        );
-        if p.torque_out_nm - self.model.vehicle.torque_grade_nm() >= 0.0 {
-            1
-        } else {
-            -1
-        }
+        )
     }
 }
 
