@@ -215,7 +215,11 @@ fn health(addr: std::net::SocketAddr, timeout_s: f64) -> Result<(), Failure> {
     let mut stream = std::net::TcpStream::connect_timeout(&addr, timeout).map_err(fail)?;
     stream.set_read_timeout(Some(timeout)).map_err(fail)?;
     stream.set_write_timeout(Some(timeout)).map_err(fail)?;
-    write!(stream, "GET /api/v1/health HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n").map_err(fail)?;
+    write!(
+        stream,
+        "GET /api/v1/health HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"
+    )
+    .map_err(fail)?;
     let mut reply = String::new();
     stream.read_to_string(&mut reply).map_err(fail)?;
     let status = reply.lines().next().unwrap_or("");

@@ -312,7 +312,10 @@ impl Schedule {
         if sc.steps.len() > MAX_SCENARIO_STEPS {
             return Err(ValidationError::new(
                 format!("{prefix}.steps"),
-                format!("has {} steps; at most {MAX_SCENARIO_STEPS} are allowed", sc.steps.len()),
+                format!(
+                    "has {} steps; at most {MAX_SCENARIO_STEPS} are allowed",
+                    sc.steps.len()
+                ),
             ));
         }
         let mut t_prev = 0.0;
@@ -348,7 +351,11 @@ impl Schedule {
             }
             t_prev = step.t_s;
         }
-        let mut breakpoints: Vec<f64> = sc.steps.iter().flat_map(|s| [s.t_s, s.t_s + s.ramp_s]).collect();
+        let mut breakpoints: Vec<f64> = sc
+            .steps
+            .iter()
+            .flat_map(|s| [s.t_s, s.t_s + s.ramp_s])
+            .collect();
         breakpoints.sort_by(f64::total_cmp);
         breakpoints.dedup();
         Ok(Self {
@@ -407,7 +414,9 @@ impl Schedule {
     /// ends: the integrator restarts there instead of stepping over a kink.
     pub fn next_breakpoint_after(&self, t: f64) -> f64 {
         let k = self.breakpoints.partition_point(|&b| b <= t);
-        self.breakpoints.get(k).map_or(self.t_end_s, |&b| b.min(self.t_end_s))
+        self.breakpoints
+            .get(k)
+            .map_or(self.t_end_s, |&b| b.min(self.t_end_s))
     }
 }
 

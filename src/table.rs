@@ -13,7 +13,11 @@ pub enum TableError {
     #[error("{axis} needs at least 2 points, got {len}")]
     TooShort { axis: &'static str, len: usize },
     #[error("{axis} has {len} points; at most {max} are allowed")]
-    TooLong { axis: &'static str, len: usize, max: usize },
+    TooLong {
+        axis: &'static str,
+        len: usize,
+        max: usize,
+    },
     #[error("{axis} must be strictly increasing and finite (index {index})")]
     NotIncreasing { axis: &'static str, index: usize },
     #[error("values has {got} entries, expected {expected}")]
@@ -34,7 +38,11 @@ fn check_axis(axis: &'static str, grid: &[f64]) -> Result<(), TableError> {
         });
     }
     if grid.len() > MAX_AXIS_POINTS {
-        return Err(TableError::TooLong { axis, len: grid.len(), max: MAX_AXIS_POINTS });
+        return Err(TableError::TooLong {
+            axis,
+            len: grid.len(),
+            max: MAX_AXIS_POINTS,
+        });
     }
     for (i, w) in grid.windows(2).enumerate() {
         if !(w[0].is_finite() && w[1].is_finite() && w[1] > w[0]) {
@@ -88,7 +96,12 @@ impl Axis {
             bucket_cell.push(cell as u32);
         }
         let inv_cell_width = grid.windows(2).map(|w| 1.0 / (w[1] - w[0])).collect();
-        Ok(Self { grid, inv_cell_width, bucket_cell, inv_bucket_width })
+        Ok(Self {
+            grid,
+            inv_cell_width,
+            bucket_cell,
+            inv_bucket_width,
+        })
     }
 
     /// Index of the grid cell holding `x` and the fractional position in it, clamped.

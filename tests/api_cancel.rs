@@ -36,24 +36,46 @@ fn long_request() -> Value {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn timed_out_and_abandoned_runs_stop_computing() {
     // Server timeout: 503 with the error body, and the run stops.
-    let s = Server::start(Config { request_timeout: Duration::from_millis(300), ..Config::default() }).await;
+    let s = Server::start(Config {
+        request_timeout: Duration::from_millis(300),
+        ..Config::default()
+    })
+    .await;
     let c = reqwest::Client::new();
-    let resp = c.post(s.url("/api/v1/simulations")).json(&long_request()).send().await.unwrap();
+    let resp = c
+        .post(s.url("/api/v1/simulations"))
+        .json(&long_request())
+        .send()
+        .await
+        .unwrap();
     assert_eq!(resp.status(), 503);
     let body: Value = resp.json().await.unwrap();
     assert_eq!(body["error"]["code"], "timeout", "{body}");
     tokio::time::sleep(Duration::from_millis(100)).await;
     let burnt = cpu_over(Duration::from_millis(600)).await;
-    assert!(burnt < 0.15, "{burnt} CPU s in 0.6 s after the timeout: the run went on");
+    assert!(
+        burnt < 0.15,
+        "{burnt} CPU s in 0.6 s after the timeout: the run went on"
+    );
 
     // The client gives up: the connection closes and the run stops too.
     let s = Server::start(Config::default()).await;
-    let impatient = reqwest::Client::builder().timeout(Duration::from_millis(300)).build().unwrap();
-    let gave_up = impatient.post(s.url("/api/v1/simulations")).json(&long_request()).send().await;
+    let impatient = reqwest::Client::builder()
+        .timeout(Duration::from_millis(300))
+        .build()
+        .unwrap();
+    let gave_up = impatient
+        .post(s.url("/api/v1/simulations"))
+        .json(&long_request())
+        .send()
+        .await;
     assert!(gave_up.is_err_and(|e| e.is_timeout()));
     tokio::time::sleep(Duration::from_millis(100)).await;
     let burnt = cpu_over(Duration::from_millis(600)).await;
-    assert!(burnt < 0.15, "{burnt} CPU s in 0.6 s after the client left: the run went on");
+    assert!(
+        burnt < 0.15,
+        "{burnt} CPU s in 0.6 s after the client left: the run went on"
+    );
 
     // And the server still answers.
     let h = c.get(s.url("/api/v1/health")).send().await.unwrap();

@@ -196,7 +196,11 @@ async fn closing_the_socket_cancels_and_the_cap_answers_with_an_error() {
         );
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
-    assert!(closed.elapsed() < Duration::from_millis(100), "cancelled after {:?}", closed.elapsed());
+    assert!(
+        closed.elapsed() < Duration::from_millis(100),
+        "cancelled after {:?}",
+        closed.elapsed()
+    );
 }
 
 #[tokio::test]
@@ -224,18 +228,47 @@ async fn bad_messages_get_error_messages() {
 async fn plain_http_gets_426_in_the_error_body_and_the_spec_documents_the_messages() {
     let s = Server::start(Config::default()).await;
     let c = reqwest::Client::new();
-    let resp = c.get(s.url("/api/v1/simulations/live")).send().await.unwrap();
+    let resp = c
+        .get(s.url("/api/v1/simulations/live"))
+        .send()
+        .await
+        .unwrap();
     assert_eq!(resp.status(), 426);
     assert_eq!(resp.headers()["upgrade"], "websocket");
     let body: Value = resp.json().await.unwrap();
     assert_eq!(body["error"]["code"], "upgrade_required", "{body}");
-    let spec: Value = c.get(s.url("/openapi.json")).send().await.unwrap().json().await.unwrap();
+    let spec: Value = c
+        .get(s.url("/openapi.json"))
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
     let live = &spec["paths"]["/api/v1/simulations/live"]["get"];
-    assert_eq!(live["x-websocket-messages"]["client"]["$ref"], "#/components/schemas/LiveClientMessage");
+    assert_eq!(
+        live["x-websocket-messages"]["client"]["$ref"],
+        "#/components/schemas/LiveClientMessage"
+    );
     let types = |name: &str| -> Vec<String> {
-        spec["components"]["schemas"][name]["oneOf"].as_array().unwrap().iter()
-            .map(|m| m["properties"]["type"]["const"].as_str().unwrap().to_string()).collect()
+        spec["components"]["schemas"][name]["oneOf"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|m| {
+                m["properties"]["type"]["const"]
+                    .as_str()
+                    .unwrap()
+                    .to_string()
+            })
+            .collect()
     };
-    assert_eq!(types("LiveClientMessage"), ["start", "set", "pause", "resume", "stop"]);
-    assert_eq!(types("LiveServerMessage"), ["frame", "progress", "done", "error"]);
+    assert_eq!(
+        types("LiveClientMessage"),
+        ["start", "set", "pause", "resume", "stop"]
+    );
+    assert_eq!(
+        types("LiveServerMessage"),
+        ["frame", "progress", "done", "error"]
+    );
 }

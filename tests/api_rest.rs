@@ -192,9 +192,27 @@ async fn bad_inputs_get_the_documented_4xx() {
     };
     // (body, content type, status, error key, expected value)
     let cases = [
-        ("{\"scenario\":", "application/json", StatusCode::BAD_REQUEST, "code", "malformed_body"),
-        ("{}", "text/plain", StatusCode::UNSUPPORTED_MEDIA_TYPE, "code", "unsupported_media_type"),
-        ("{\"bogus\": 1}", "application/json", StatusCode::UNPROCESSABLE_ENTITY, "field", "bogus"),
+        (
+            "{\"scenario\":",
+            "application/json",
+            StatusCode::BAD_REQUEST,
+            "code",
+            "malformed_body",
+        ),
+        (
+            "{}",
+            "text/plain",
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            "code",
+            "unsupported_media_type",
+        ),
+        (
+            "{\"bogus\": 1}",
+            "application/json",
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "field",
+            "bogus",
+        ),
         (
             "{\"parameters\": {\"vehicle\": {\"mass_kg\": -1}}}",
             "application/json",
@@ -209,7 +227,13 @@ async fn bad_inputs_get_the_documented_4xx() {
             "field",
             "sample_interval_s",
         ),
-        ("{\"scenario\": \"nope\"}", "application/json", StatusCode::UNPROCESSABLE_ENTITY, "field", "scenario"),
+        (
+            "{\"scenario\": \"nope\"}",
+            "application/json",
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "field",
+            "scenario",
+        ),
     ];
     for (body, ct, status, key, expected) in cases {
         let e = error_of(post(body, ct).await.unwrap(), status).await;
@@ -349,16 +373,28 @@ async fn fits_take_csv_or_json_and_the_bench_dataset_is_served() {
 async fn repeated_requests_are_answered_from_the_cache_unless_it_is_off() {
     let req = json!({"scenario": "paper_fig8", "t_end_s": 3});
     for (entries, same) in [(32, true), (0, false)] {
-        let s = Server::start(Config { result_cache_entries: entries, ..Config::default() }).await;
+        let s = Server::start(Config {
+            result_cache_entries: entries,
+            ..Config::default()
+        })
+        .await;
         let c = client();
         let mut texts = Vec::new();
         for _ in 0..2 {
-            let r = c.post(s.url("/api/v1/simulations")).json(&req).send().await.unwrap();
+            let r = c
+                .post(s.url("/api/v1/simulations"))
+                .json(&req)
+                .send()
+                .await
+                .unwrap();
             assert_eq!(r.status(), 200);
             texts.push(r.text().await.unwrap());
         }
         // The runs agree; only a cached answer repeats the first run's wall time too.
-        let docs: Vec<Value> = texts.iter().map(|t| without_wall_time(serde_json::from_str(t).unwrap())).collect();
+        let docs: Vec<Value> = texts
+            .iter()
+            .map(|t| without_wall_time(serde_json::from_str(t).unwrap()))
+            .collect();
         assert_eq!(docs[0], docs[1]);
         assert_eq!(texts[0] == texts[1], same, "cache entries {entries}");
     }

@@ -13,7 +13,12 @@ fn gncvt(args: &[&str], stdin: Option<&str>) -> Output {
         .spawn()
         .expect("gncvt runs");
     if let Some(text) = stdin {
-        child.stdin.take().unwrap().write_all(text.as_bytes()).unwrap();
+        child
+            .stdin
+            .take()
+            .unwrap()
+            .write_all(text.as_bytes())
+            .unwrap();
     }
     drop(child.stdin.take());
     child.wait_with_output().unwrap()
@@ -25,7 +30,16 @@ fn stderr(o: &Output) -> String {
 
 #[test]
 fn simulate_writes_json_and_csv() {
-    let o = gncvt(&["simulate", "--scenario", "reverse_launch", "--format", "csv"], None);
+    let o = gncvt(
+        &[
+            "simulate",
+            "--scenario",
+            "reverse_launch",
+            "--format",
+            "csv",
+        ],
+        None,
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8(o.stdout).unwrap();
     let mut lines = text.lines();
@@ -34,7 +48,10 @@ fn simulate_writes_json_and_csv() {
     assert!(header.contains(&"torque_out_demand_nm") && header.contains(&"power_loss_torque_w"));
     assert_eq!(lines.count(), 1501);
 
-    let o = gncvt(&["simulate", "--request", "-"], Some(r#"{"scenario": "paper_fig8", "t_end_s": 4}"#));
+    let o = gncvt(
+        &["simulate", "--request", "-"],
+        Some(r#"{"scenario": "paper_fig8", "t_end_s": 4}"#),
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(doc["signals"]["time_s"].as_array().unwrap().len(), 401);
@@ -45,7 +62,10 @@ fn simulate_writes_json_and_csv() {
 #[test]
 fn bad_input_exits_2_naming_the_field() {
     let cases = [
-        (r#"{"parameters": {"vehicle": {"mass_kg": 0}}}"#, "parameters.vehicle.mass_kg must be > 0"),
+        (
+            r#"{"parameters": {"vehicle": {"mass_kg": 0}}}"#,
+            "parameters.vehicle.mass_kg must be > 0",
+        ),
         (r#"{"scenario": "fig9"}"#, "unknown scenario"),
         (r#"{"sample_interval_s": -1}"#, "sample_interval_s"),
         (r#"{"parameters": {"controler": {}}}"#, "controler"),
@@ -57,9 +77,15 @@ fn bad_input_exits_2_naming_the_field() {
         assert!(stderr(&o).contains(expect), "{body}: {}", stderr(&o));
         assert!(o.stdout.is_empty());
     }
-    let o = gncvt(&["simulate", "--request", "/nonexistent/request.json"], None);
+    let o = gncvt(
+        &["simulate", "--request", "/nonexistent/request.json"],
+        None,
+    );
     assert_eq!(o.status.code(), Some(2));
-    let o = gncvt(&["fit", "--input", "-"], Some("ratio_geometric,omega_pri_rad_s\n1,2\n"));
+    let o = gncvt(
+        &["fit", "--input", "-"],
+        Some("ratio_geometric,omega_pri_rad_s\n1,2\n"),
+    );
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("columns"), "{}", stderr(&o));
 }
@@ -84,8 +110,15 @@ fn defaults_bench_data_and_fit() {
     let a = gncvt(&["bench-data"], None);
     let b = gncvt(&["bench-data", "--seed", "7"], None);
     assert!(a.status.success() && b.status.success());
-    assert_ne!(a.stdout, b.stdout, "another seed, another noise realisation");
-    assert_eq!(gncvt(&["bench-data", "--seed", "7"], None).stdout, b.stdout, "reproducible");
+    assert_ne!(
+        a.stdout, b.stdout,
+        "another seed, another noise realisation"
+    );
+    assert_eq!(
+        gncvt(&["bench-data", "--seed", "7"], None).stdout,
+        b.stdout,
+        "reproducible"
+    );
 
     let csv = String::from_utf8(b.stdout).unwrap();
     let o = gncvt(&["fit", "--input", "-", "--model", "tanh"], Some(&csv));

@@ -36,58 +36,104 @@ fn instructions() -> Vec<(String, String)> {
 }
 
 fn version(s: &str) -> (u32, u32) {
-    let mut it = s.trim_matches('"').split('.').map(|p| p.parse::<u32>().unwrap_or(0));
+    let mut it = s
+        .trim_matches('"')
+        .split('.')
+        .map(|p| p.parse::<u32>().unwrap_or(0));
     (it.next().unwrap_or(0), it.next().unwrap_or(0))
 }
 
 #[test]
 fn hadolint_has_no_findings() {
-    let out = match Command::new("hadolint").args(["--no-color", "Dockerfile"]).current_dir(ROOT).output() {
+    let out = match Command::new("hadolint")
+        .args(["--no-color", "Dockerfile"])
+        .current_dir(ROOT)
+        .output()
+    {
         Ok(o) => o,
         Err(_) if std::env::var("CI").is_ok_and(|v| v == "true") => {
-            panic!("hadolint is required when CI=true: python3 -m pip install -r .ci/requirements.txt")
+            panic!(
+                "hadolint is required when CI=true: python3 -m pip install -r .ci/requirements.txt"
+            )
         }
         Err(_) => {
-            eprintln!("NOTICE: hadolint not found; Dockerfile lint skipped (pip install -r .ci/requirements.txt)");
+            eprintln!(
+                "NOTICE: hadolint not found; Dockerfile lint skipped (pip install -r .ci/requirements.txt)"
+            );
             return;
         }
     };
-    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
-    assert!(out.status.success() && text.trim().is_empty(), "hadolint findings:\n{text}");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        out.status.success() && text.trim().is_empty(),
+        "hadolint findings:\n{text}"
+    );
 }
 
 #[test]
 fn builds_what_ci_builds_with_a_new_enough_rust() {
     let ins = instructions();
-    let froms: Vec<&String> = ins.iter().filter(|(k, _)| k == "FROM").map(|(_, v)| v).collect();
+    let froms: Vec<&String> = ins
+        .iter()
+        .filter(|(k, _)| k == "FROM")
+        .map(|(_, v)| v)
+        .collect();
     assert!(froms.len() >= 2, "multi-stage build expected: {froms:?}");
     let builder = froms[0];
     let image = builder.split_whitespace().next().unwrap();
-    let tag = image.strip_prefix("rust:").unwrap_or_else(|| panic!("builder is not the official rust image: {image}"));
+    let tag = image
+        .strip_prefix("rust:")
+        .unwrap_or_else(|| panic!("builder is not the official rust image: {image}"));
     let builder_rust = version(tag.split('-').next().unwrap());
 
-    let runs: Vec<&String> = ins.iter().filter(|(k, _)| k == "RUN").map(|(_, v)| v).collect();
+    let runs: Vec<&String> = ins
+        .iter()
+        .filter(|(k, _)| k == "RUN")
+        .map(|(_, v)| v)
+        .collect();
     assert!(
-        runs.iter().any(|r| r.contains("cargo build --release --locked")),
+        runs.iter()
+            .any(|r| r.contains("cargo build --release --locked")),
         "the builder must run `cargo build --release --locked`: {runs:?}"
     );
     // `--locked` only builds when Cargo.lock matches Cargo.toml.
     let meta = Command::new(env!("CARGO"))
-        .args(["metadata", "--locked", "--offline", "--format-version", "1", "--no-deps"])
+        .args([
+            "metadata",
+            "--locked",
+            "--offline",
+            "--format-version",
+            "1",
+            "--no-deps",
+        ])
         .current_dir(ROOT)
         .output()
         .unwrap();
-    assert!(meta.status.success(), "Cargo.lock is out of date: {}", String::from_utf8_lossy(&meta.stderr));
+    assert!(
+        meta.status.success(),
+        "Cargo.lock is out of date: {}",
+        String::from_utf8_lossy(&meta.stderr)
+    );
 
     // The newest Rust the crate or any locked registry package asks for.
     let manifest = std::fs::read_to_string(Path::new(ROOT).join("Cargo.toml")).unwrap();
-    let mut needs = vec![("gncvt (Cargo.toml)".to_string(), rust_version(&manifest).map(|v| version(&v)).unwrap_or((1, 0)))];
+    let mut needs = vec![(
+        "gncvt (Cargo.toml)".to_string(),
+        rust_version(&manifest)
+            .map(|v| version(&v))
+            .unwrap_or((1, 0)),
+    )];
     let lock = std::fs::read_to_string(Path::new(ROOT).join("Cargo.lock")).unwrap();
     for (name, ver) in locked_registry_packages(&lock) {
         if let Some(m) = registry_manifest(&name, &ver)
-            && let Some(v) = rust_version(&std::fs::read_to_string(m).unwrap_or_default()) {
-                needs.push((format!("{name} {ver}"), version(&v)));
-            }
+            && let Some(v) = rust_version(&std::fs::read_to_string(m).unwrap_or_default())
+        {
+            needs.push((format!("{name} {ver}"), version(&v)));
+        }
     }
     let (who, newest) = needs.iter().max_by_key(|(_, v)| *v).unwrap();
     assert!(
@@ -95,7 +141,9 @@ fn builds_what_ci_builds_with_a_new_enough_rust() {
         "builder Rust {builder_rust:?} is older than {newest:?}, which {who} needs"
     );
     // The runtime stage runs the binary the builder made.
-    assert!(ins.iter().any(|(k, v)| k == "COPY" && v.contains("--from=build") && v.contains("target/release/gncvt")));
+    assert!(ins.iter().any(|(k, v)| k == "COPY"
+        && v.contains("--from=build")
+        && v.contains("target/release/gncvt")));
 }
 
 #[test]
@@ -103,20 +151,46 @@ fn runs_as_non_root_on_all_interfaces_with_a_health_check() {
     let ins = instructions();
     let last_from = ins.iter().rposition(|(k, _)| k == "FROM").unwrap();
     let runtime = &ins[last_from..];
-    let get = |kw: &str| runtime.iter().filter(|(k, _)| k == kw).map(|(_, v)| v.as_str()).collect::<Vec<_>>();
-    let user = get("USER").last().copied().expect("USER in the runtime stage");
+    let get = |kw: &str| {
+        runtime
+            .iter()
+            .filter(|(k, _)| k == kw)
+            .map(|(_, v)| v.as_str())
+            .collect::<Vec<_>>()
+    };
+    let user = get("USER")
+        .last()
+        .copied()
+        .expect("USER in the runtime stage");
     let uid = user.split(':').next().unwrap();
     assert!(uid != "root" && uid != "0", "runs as root: {user}");
     let expose = get("EXPOSE");
     assert_eq!(expose, ["8080"]);
-    assert!(get("ENV").iter().any(|e| e.contains("GNCVT_ADDR=0.0.0.0:8080")), "listens on 0.0.0.0:8080");
+    assert!(
+        get("ENV")
+            .iter()
+            .any(|e| e.contains("GNCVT_ADDR=0.0.0.0:8080")),
+        "listens on 0.0.0.0:8080"
+    );
     let health = get("HEALTHCHECK");
     assert_eq!(health.len(), 1);
-    assert!(health[0].contains("\"health\"") && health[0].contains("127.0.0.1:8080"), "{}", health[0]);
-    assert!(get("CMD").iter().chain(get("ENTRYPOINT").iter()).any(|c| c.contains("serve")));
+    assert!(
+        health[0].contains("\"health\"") && health[0].contains("127.0.0.1:8080"),
+        "{}",
+        health[0]
+    );
+    assert!(
+        get("CMD")
+            .iter()
+            .chain(get("ENTRYPOINT").iter())
+            .any(|c| c.contains("serve"))
+    );
     let ignore = std::fs::read_to_string(Path::new(ROOT).join(".dockerignore")).unwrap();
     for p in ["target/", ".git/"] {
-        assert!(ignore.lines().any(|l| l.trim() == p), ".dockerignore lacks {p}");
+        assert!(
+            ignore.lines().any(|l| l.trim() == p),
+            ".dockerignore lacks {p}"
+        );
     }
 }
 
@@ -126,21 +200,40 @@ async fn the_health_check_command_asks_the_health_route() {
     let s = api_support::Server::start(gncvt::api::Config::default()).await;
     let addr = s.addr.to_string();
     let ok = tokio::task::spawn_blocking(move || {
-        Command::new(env!("CARGO_BIN_EXE_gncvt")).args(["health", "--addr", &addr]).output().unwrap()
+        Command::new(env!("CARGO_BIN_EXE_gncvt"))
+            .args(["health", "--addr", &addr])
+            .output()
+            .unwrap()
     })
     .await
     .unwrap();
-    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
     drop(s);
-    let closed = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().to_string();
-    let down = Command::new(env!("CARGO_BIN_EXE_gncvt")).args(["health", "--addr", &closed]).output().unwrap();
+    let closed = std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .to_string();
+    let down = Command::new(env!("CARGO_BIN_EXE_gncvt"))
+        .args(["health", "--addr", &closed])
+        .output()
+        .unwrap();
     assert_eq!(down.status.code(), Some(1));
 }
 
 fn rust_version(manifest: &str) -> Option<String> {
-    manifest
-        .lines()
-        .find_map(|l| l.trim().strip_prefix("rust-version").map(|r| r.trim_start_matches([' ', '=']).trim().trim_matches('"').to_string()))
+    manifest.lines().find_map(|l| {
+        l.trim().strip_prefix("rust-version").map(|r| {
+            r.trim_start_matches([' ', '='])
+                .trim()
+                .trim_matches('"')
+                .to_string()
+        })
+    })
 }
 
 fn locked_registry_packages(lock: &str) -> Vec<(String, String)> {
@@ -148,7 +241,10 @@ fn locked_registry_packages(lock: &str) -> Vec<(String, String)> {
         .filter(|b| b.contains("source = \"registry+"))
         .filter_map(|b| {
             let field = |k: &str| {
-                b.lines().find_map(|l| l.strip_prefix(&format!("{k} = \"")).map(|v| v.trim_end_matches('"').to_string()))
+                b.lines().find_map(|l| {
+                    l.strip_prefix(&format!("{k} = \""))
+                        .map(|v| v.trim_end_matches('"').to_string())
+                })
             };
             Some((field("name")?, field("version")?))
         })
@@ -161,5 +257,9 @@ fn registry_manifest(name: &str, ver: &str) -> Option<PathBuf> {
         .map(PathBuf::from)
         .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cargo")))?;
     let src = home.join("registry").join("src");
-    std::fs::read_dir(src).ok()?.flatten().map(|d| d.path().join(format!("{name}-{ver}")).join("Cargo.toml")).find(|p| p.exists())
+    std::fs::read_dir(src)
+        .ok()?
+        .flatten()
+        .map(|d| d.path().join(format!("{name}-{ver}")).join("Cargo.toml"))
+        .find(|p| p.exists())
 }

@@ -250,12 +250,18 @@ fn a_run_that_cannot_be_integrated_fails_instead_of_emitting_nan() {
     .unwrap();
     match simulate(&req) {
         Err(gncvt::error::SimulationError::Numerical { reason, .. }) => {
-            assert!(reason.contains("integration steps") && reason.contains("radau5"), "{reason}")
+            assert!(
+                reason.contains("integration steps") && reason.contains("radau5"),
+                "{reason}"
+            )
         }
         Err(other) => panic!("unexpected error {other}"),
         Ok(r) => {
             for (name, col) in r.signals.columns() {
-                assert!(col.iter().all(|v| v.is_finite()), "{name} has non-finite values");
+                assert!(
+                    col.iter().all(|v| v.is_finite()),
+                    "{name} has non-finite values"
+                );
             }
         }
     }

@@ -216,13 +216,14 @@ fn begin(
     pace: Option<f64>,
 ) -> Result<(CustomScenario, Simulation, Option<f64>), ApiError> {
     if let Some(p) = pace
-        && !(p.is_finite() && p > 0.0 && p <= 1000.0) {
-            return Err(ValidationError::new(
-                "pace",
-                "must be within (0, 1000] simulated s per wall s, or null",
-            )
-            .into());
-        }
+        && !(p.is_finite() && p > 0.0 && p <= 1000.0)
+    {
+        return Err(ValidationError::new(
+            "pace",
+            "must be within (0, 1000] simulated s per wall s, or null",
+        )
+        .into());
+    }
     super::schema_check::check("SimulationRequest", &request, "request")?;
     let req = SimulationRequest::from_json(&request.to_string()).map_err(in_request)?;
     let scenario = req.resolved_scenario().map_err(in_request)?;

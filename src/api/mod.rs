@@ -73,8 +73,13 @@ impl AppState {
         Self {
             requests: Arc::new(Semaphore::new(config.max_concurrent_requests)),
             live_runs: Arc::new(Semaphore::new(config.max_live_runs)),
-            compute: Arc::new(Semaphore::new(std::thread::available_parallelism().map_or(2, |n| n.get()))),
-            results: Arc::new(simulations::ResultCache::new(config.result_cache_entries, config.result_cache_bytes)),
+            compute: Arc::new(Semaphore::new(
+                std::thread::available_parallelism().map_or(2, |n| n.get()),
+            )),
+            results: Arc::new(simulations::ResultCache::new(
+                config.result_cache_entries,
+                config.result_cache_bytes,
+            )),
             config: Arc::new(config),
             shutdown,
         }

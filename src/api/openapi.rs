@@ -148,10 +148,17 @@ pub fn parameter_overrides() -> Value {
 /// until it is listed.
 fn solver_methods() -> Vec<&'static str> {
     use crate::params::Method;
-    let all = [Method::Dopri5, Method::Dop853, Method::Rkf45, Method::CashKarp, Method::Radau5];
+    let all = [
+        Method::Dopri5,
+        Method::Dop853,
+        Method::Rkf45,
+        Method::CashKarp,
+        Method::Radau5,
+    ];
     for m in all {
         match m {
-            Method::Dopri5 | Method::Dop853 | Method::Rkf45 | Method::CashKarp | Method::Radau5 => {}
+            Method::Dopri5 | Method::Dop853 | Method::Rkf45 | Method::CashKarp | Method::Radau5 => {
+            }
         }
     }
     all.iter().map(|m| m.name()).collect()

@@ -114,17 +114,19 @@ fn walk(schema: &Value, v: &Value, path: &str) -> Result<(), ValidationError> {
         ));
     }
     if let Some(c) = s.get("const")
-        && c != v {
-            return fail(format!("must be {c}"));
-        }
+        && c != v
+    {
+        return fail(format!("must be {c}"));
+    }
     if let Some(allowed) = s.get("enum").and_then(Value::as_array)
-        && !allowed.contains(v) {
-            let list: Vec<String> = allowed
-                .iter()
-                .map(|a| a.as_str().map(str::to_string).unwrap_or(a.to_string()))
-                .collect();
-            return fail(format!("must be one of {}", list.join(", ")));
-        }
+        && !allowed.contains(v)
+    {
+        let list: Vec<String> = allowed
+            .iter()
+            .map(|a| a.as_str().map(str::to_string).unwrap_or(a.to_string()))
+            .collect();
+        return fail(format!("must be one of {}", list.join(", ")));
+    }
     if let Some(x) = v.as_f64() {
         let lo = s.get("minimum").and_then(Value::as_f64);
         let hi = s.get("maximum").and_then(Value::as_f64);
@@ -164,9 +166,10 @@ fn walk(schema: &Value, v: &Value, path: &str) -> Result<(), ValidationError> {
         }
         Value::Array(a) => {
             if let Some(n) = s.get("minItems").and_then(Value::as_u64)
-                && (a.len() as u64) < n {
-                    return fail(format!("must hold at least {n} item(s)"));
-                }
+                && (a.len() as u64) < n
+            {
+                return fail(format!("must hold at least {n} item(s)"));
+            }
             if let Some(items) = s.get("items") {
                 for (i, x) in a.iter().enumerate() {
                     walk(items, x, &format!("{}[{i}]", at(path)))?;

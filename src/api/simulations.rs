@@ -5,8 +5,8 @@
 //! stops at once instead of running to the end.
 
 use std::collections::{HashMap, VecDeque};
-use std::sync::{Arc, Mutex};
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 
 use axum::body::Bytes;
 use axum::extract::State;
@@ -53,17 +53,29 @@ pub fn parse_json_request(
 
 /// Runs the request and serializes its answer off the async runtime; dropping the returned
 /// future cancels the run.
-async fn run_to_bytes(state: &AppState, req: SimulationRequest, csv: bool) -> Result<Bytes, ApiError> {
-    let _core = state.compute.acquire().await.map_err(|e| ApiError::Internal(e.to_string()))?;
+async fn run_to_bytes(
+    state: &AppState,
+    req: SimulationRequest,
+    csv: bool,
+) -> Result<Bytes, ApiError> {
+    let _core = state
+        .compute
+        .acquire()
+        .await
+        .map_err(|e| ApiError::Internal(e.to_string()))?;
     let cancel = CancelOnDrop(Arc::new(AtomicBool::new(false)));
     let flag = cancel.0.clone();
     let result = tokio::task::spawn_blocking(move || {
         let result = simulate_cancellable(&req, Some(flag)).map_err(ApiError::from)?;
         let mut buf = Vec::with_capacity(1 << 20);
         if csv {
-            result.signals.write_csv(&mut buf).map_err(|e| ApiError::Internal(e.to_string()))?;
+            result
+                .signals
+                .write_csv(&mut buf)
+                .map_err(|e| ApiError::Internal(e.to_string()))?;
         } else {
-            serde_json::to_writer(&mut buf, &result).map_err(|e| ApiError::Internal(e.to_string()))?;
+            serde_json::to_writer(&mut buf, &result)
+                .map_err(|e| ApiError::Internal(e.to_string()))?;
         }
         Ok::<_, ApiError>(Bytes::from(buf))
     })
@@ -92,7 +104,11 @@ struct CacheInner {
 
 impl ResultCache {
     pub fn new(max_entries: usize, max_bytes: usize) -> Self {
-        Self { max_entries, max_bytes, inner: Mutex::new(CacheInner::default()) }
+        Self {
+            max_entries,
+            max_bytes,
+            inner: Mutex::new(CacheInner::default()),
+        }
     }
 
     fn get(&self, key: &str) -> Option<Bytes> {
@@ -111,7 +127,9 @@ impl ResultCache {
             return;
         }
         while c.map.len() >= self.max_entries || c.bytes + value.len() > self.max_bytes {
-            let Some(old) = c.order.pop_front() else { break };
+            let Some(old) = c.order.pop_front() else {
+                break;
+            };
             if let Some(b) = c.map.remove(&old) {
                 c.bytes -= b.len();
             }
@@ -144,7 +162,11 @@ pub async fn post(
 ) -> Result<Response, ApiError> {
     let format = accept::negotiate(&headers, &["application/json", "text/csv"])?;
     let (req, value) = parse_json_request(&headers, &body?)?;
-    let content_type = if format == "text/csv" { "text/csv; charset=utf-8" } else { "application/json" };
+    let content_type = if format == "text/csv" {
+        "text/csv; charset=utf-8"
+    } else {
+        "application/json"
+    };
     let key = format!("{format}\n{value}");
     let bytes = match state.results.get(&key) {
         Some(b) => b,

@@ -112,11 +112,12 @@ impl Family {
             Family::Magic => {
                 const N: usize = 250;
                 let slip_at = |k: usize| 1e-5 * 1e5f64.powf(k as f64 / N as f64);
-                let (k_peak, mu_max) = (0..=N)
-                    .map(|k| (k, self.value(slip_at(k), p)))
-                    .fold((0, f64::NEG_INFINITY), |best, cur| {
+                let (k_peak, mu_max) = (0..=N).map(|k| (k, self.value(slip_at(k), p))).fold(
+                    (0, f64::NEG_INFINITY),
+                    |best, cur| {
                         if cur.1 > best.1 { cur } else { best }
-                    });
+                    },
+                );
                 let target = SATURATION_FRACTION * mu_max;
                 let (mut lo, mut hi) = (0.0, slip_at(k_peak));
                 for _ in 0..50 {

@@ -26,12 +26,23 @@ impl ShiftModel {
         force_pri_n: f64,
         force_sec_n: f64,
     ) -> f64 {
-        self.rate_with_kappa_per_s(self.kappa(ratio_geometric), omega_pri_rad_s, force_pri_n, force_sec_n)
+        self.rate_with_kappa_per_s(
+            self.kappa(ratio_geometric),
+            omega_pri_rad_s,
+            force_pri_n,
+            force_sec_n,
+        )
     }
 
     /// The same with `kappa(r_G)` already known (the right-hand side needs it twice).
     #[inline]
-    pub fn rate_with_kappa_per_s(&self, kappa: f64, omega_pri_rad_s: f64, force_pri_n: f64, force_sec_n: f64) -> f64 {
+    pub fn rate_with_kappa_per_s(
+        &self,
+        kappa: f64,
+        omega_pri_rad_s: f64,
+        force_pri_n: f64,
+        force_sec_n: f64,
+    ) -> f64 {
         self.gain_per_n_rad * omega_pri_rad_s.abs() * (force_pri_n - kappa * force_sec_n)
     }
 }
