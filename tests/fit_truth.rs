@@ -137,6 +137,75 @@ fn tables_follow_the_truth_and_run_in_the_simulator_maps() {
 }
 
 #[test]
+fn fitted_curves_follow_the_chosen_model_and_peak_at_the_reported_optimum() {
+    let doc = fit_csv(&bench::dataset_csv(bench::DEFAULT_SEED), ModelChoice::Auto).unwrap();
+    for p in &doc.operating_points {
+        let c = &p.curve;
+        let at = format!("r_G={} F={}", p.ratio_geometric, p.force_sec_n);
+        assert_eq!(c.slip.len(), gncvt::fit::CURVE_POINTS);
+        assert!(
+            c.slip.windows(2).all(|w| w[1] > w[0]),
+            "{at}: slip grid not increasing"
+        );
+        let (lo, hi) = p
+            .samples
+            .slip
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(a, b), &s| (a.min(s), b.max(s)));
+        assert!(
+            (c.slip[0] - lo.max(0.0)).abs() < 1e-15
+                && (c.slip[c.slip.len() - 1] - hi).abs() < 1e-15
+        );
+        for (s, mu) in c.slip.iter().zip(&c.mu_eff) {
+            assert!(
+                (mu - p.chosen.mu_eff(*s)).abs() < 1e-15,
+                "{at}: mu_eff({s})"
+            );
+        }
+        // The grid maximum of the fitted efficiency is the reported optimum, from below.
+        let (k, best) =
+            c.efficiency.iter().enumerate().fold(
+                (0, 0.0f64),
+                |(k, b), (i, &e)| if e > b { (i, e) } else { (k, b) },
+            );
+        assert!(
+            best <= p.chosen.eta_max + 1e-12 && p.chosen.eta_max - best < 2e-3,
+            "{at}: {best} vs {}",
+            p.chosen.eta_max
+        );
+        let (a, b) = (
+            c.slip[k.saturating_sub(1)],
+            c.slip[(k + 1).min(c.slip.len() - 1)],
+        );
+        assert!(
+            (a..=b).contains(&p.chosen.slip_eta_max),
+            "{at}: optimum {} outside [{a}, {b}]",
+            p.chosen.slip_eta_max
+        );
+        // The measured efficiencies scatter around the fitted curve (linear interpolation
+        // on the grid; slips where the grid is fine enough for that).
+        let gaps: Vec<f64> = p
+            .samples
+            .slip
+            .iter()
+            .zip(&p.samples.efficiency)
+            .filter(|(s, _)| **s > 0.005 && **s < hi)
+            .map(|(&s, e)| {
+                let j = c.slip.partition_point(|&x| x <= s).clamp(1, c.slip.len() - 1);
+                let w = (s - c.slip[j - 1]) / (c.slip[j] - c.slip[j - 1]);
+                e - (c.efficiency[j - 1] + w * (c.efficiency[j] - c.efficiency[j - 1]))
+            })
+            .collect();
+        let mean_gap = gaps.iter().sum::<f64>() / gaps.len() as f64;
+        assert!(
+            gaps.len() > 10 && mean_gap.abs() < 2e-3,
+            "{at}: measured efficiency off the curve by {mean_gap} on average ({} samples)",
+            gaps.len()
+        );
+    }
+}
+
+#[test]
 fn document_has_the_contract_fields_and_its_variator_is_a_parameter_override() {
     let doc = fit_csv(&bench::dataset_csv(bench::DEFAULT_SEED), ModelChoice::Auto).unwrap();
     let json = serde_json::to_value(&doc).unwrap();
@@ -167,6 +236,10 @@ fn document_has_the_contract_fields_and_its_variator_is_a_parameter_override() {
         op["n"].as_u64().unwrap() as usize
     );
     assert_eq!(op["families"].as_array().unwrap().len(), 3);
+    assert_eq!(
+        op["curve"]["efficiency"].as_array().unwrap().len(),
+        gncvt::fit::CURVE_POINTS
+    );
     assert_eq!(op["correlation"]["matrix"][1][1], 1.0);
     assert!(json["tables"]["mu_eff"].is_object() && json["tables"]["torque_loss_nm"].is_object());
     let params: gncvt::params::Parameters =

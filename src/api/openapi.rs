@@ -283,7 +283,7 @@ impl PartialSchema for FitDocumentSchema {
             .property(
                 "operating_points",
                 ArrayBuilder::new().items(object(
-                    "One operating point: ratio_geometric, force_sec_n, omega_pri_rad_s, n, r_torque, torque_loss_nm, r_speed_no_slip, model, params {name: {value, stderr}}, mu_max, slip_saturation, slip_eta_max, eta_max, rmse, r2",
+                    "One operating point: ratio_geometric, force_sec_n, omega_pri_rad_s, n, r_torque, torque_loss_nm, r_speed_no_slip, model, params {name: {value, stderr}}, mu_max, slip_saturation, slip_eta_max, eta_max, rmse, r2, aicc, correlation, residuals, families (every family fitted), failed, samples {slip, mu_eff, efficiency} (the measurements in fitted coordinates) and curve {slip, mu_eff, efficiency} (the chosen family's fitted curves over the measured slip range)",
                 )),
             )
             .required("operating_points")

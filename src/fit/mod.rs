@@ -20,7 +20,7 @@ pub use input::BenchRow;
 use input::Origin;
 pub use models::Family;
 use point::{BenchVariator, PreparedPoint};
-pub use point::{FamilyFit, OperatingPointFit};
+pub use point::{CURVE_POINTS, Curve, FamilyFit, OperatingPointFit};
 
 use crate::error::ValidationError;
 use crate::variator::loss::LossTableSpec;

@@ -119,6 +119,22 @@ pub struct Samples {
     pub efficiency: Vec<f64>,
 }
 
+/// The chosen family's fitted curves on a slip grid over the measured range (for plots: the
+/// browser draws these instead of re-implementing the model families).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Curve {
+    /// The measured slip range (from the smallest non-negative slip), quadratically spaced:
+    /// dense at small slip, where the curves bend.
+    pub slip: Vec<f64>,
+    /// The fitted `mu_eff(s)`.
+    pub mu_eff: Vec<f64>,
+    /// `eta_var+` from the fitted traction curve and the Eq. 9 fit.
+    pub efficiency: Vec<f64>,
+}
+
+/// Points of [`Curve`].
+pub const CURVE_POINTS: usize = 81;
+
 /// The fit of one operating point (CONTRACT.md fit document), the chosen family flattened in.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct OperatingPointFit {
@@ -139,6 +155,7 @@ pub struct OperatingPointFit {
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub failed: Vec<FamilyFailure>,
     pub samples: Samples,
+    pub curve: Curve,
 }
 
 impl OperatingPointFit {
@@ -333,6 +350,7 @@ impl PreparedPoint {
                 })
                 .collect(),
         };
+        let curve = self.curve(&chosen, &samples, r_torque, torque_loss_nm, bench);
         Ok(OperatingPointFit {
             ratio_geometric: self.key.ratio_geometric,
             force_sec_n: self.key.force_sec_n,
@@ -346,7 +364,37 @@ impl PreparedPoint {
             families: fitted,
             failed,
             samples,
+            curve,
         })
+    }
+
+    fn curve(
+        &self,
+        chosen: &FamilyFit,
+        samples: &Samples,
+        r_torque: f64,
+        torque_loss_nm: f64,
+        bench: &BenchVariator,
+    ) -> Curve {
+        let s_max = samples.slip.iter().copied().fold(0.0, f64::max);
+        let s_min = samples.slip.iter().copied().fold(s_max, f64::min).max(0.0);
+        let slip: Vec<f64> = (0..CURVE_POINTS)
+            .map(|k| s_min + (s_max - s_min) * (k as f64 / (CURVE_POINTS - 1) as f64).powi(2))
+            .collect();
+        let mu_eff: Vec<f64> = slip.iter().map(|&s| chosen.mu_eff(s)).collect();
+        let efficiency = slip
+            .iter()
+            .zip(&mu_eff)
+            .map(|(&s, &mu)| {
+                let t_sec = torque_sec_nm(self.force_sec_n, mu, self.radius_sec_m, bench.cos_beta);
+                efficiency(s, chosen.r_speed_no_slip, r_torque, t_sec, torque_loss_nm)
+            })
+            .collect();
+        Curve {
+            slip,
+            mu_eff,
+            efficiency,
+        }
     }
 
     fn family_fit(

@@ -11,16 +11,6 @@ window.gncvtDebug = window.gncvtDebug || {};
 window.gncvtDebug.fit = fit;
 window.gncvtDebug.fitPlots = () => Object.fromEntries(Object.entries(fit.plots).map(([k, p]) => [k, p.lengths()]));
 
-// ---------------------------------------------------------------- models (CONTRACT.md)
-const MODELS = {
-  tanh: (s, p) => p.mu_max.value * Math.tanh(s / p.s0.value),
-  exp: (s, p) => p.mu_max.value * (1 - Math.exp(-Math.abs(s) / p.s0.value)) * Math.sign(s),
-  magic: (s, p) => {
-    const B = p.B.value; const C = p.C.value; const D = p.D.value; const E = p.E.value;
-    return D * Math.sin(C * Math.atan(B * s - E * (B * s - Math.atan(B * s))));
-  },
-};
-
 // ---------------------------------------------------------------- plain-words errors
 export function plainField(field) {
   if (!field) return '';
@@ -144,10 +134,7 @@ function renderTraction(doc) {
       const color = COLORS[forces.indexOf(o.force_sec_n) % COLORS.length];
       const tag = `F ${o.force_sec_n / 1000} kN, ω ${o.omega_pri_rad_s}`;
       sets.push({ label: `${tag} measured`, x: o.samples.slip, y: o.samples.mu_eff, color, points: true });
-      const f = MODELS[o.model];
-      const sMax = Math.max(...o.samples.slip);
-      const xs = Array.from({ length: 61 }, (_, i) => (sMax * i) / 60 + 1e-9 * i);
-      if (f) sets.push({ label: `${tag} ${o.model}`, x: xs, y: xs.map((s) => f(s, o.params)), color, dash: dashes[omegas.indexOf(o.omega_pri_rad_s) % dashes.length] });
+      sets.push({ label: `${tag} ${o.model}`, x: o.curve.slip, y: o.curve.mu_eff, color, dash: dashes[omegas.indexOf(o.omega_pri_rad_s) % dashes.length] });
     }
     const p = new XYPlot(fig, { title: `r_G = ${r}`, xLabel: 'slip', yLabel: 'μ_eff', legend: false, height: 230 });
     p.set(sets);
@@ -169,7 +156,6 @@ function renderLossEfficiency(doc) {
       if (rows) {
         rows.forEach((row, k) => { lx.push(o.samples.slip[k]); ly.push(row.torque_pri_nm - o.r_torque * row.torque_sec_nm); });
       }
-      lx.push(...[]);
       ex.push(...o.samples.slip); ey.push(...o.samples.efficiency);
       ox.push(o.slip_eta_max); oy.push(o.eta_max);
     }
@@ -179,10 +165,13 @@ function renderLossEfficiency(doc) {
       lossSets.push({ label: `r_G ${r} F ${o.force_sec_n / 1000} kN ω ${o.omega_pri_rad_s} fitted T_loss`, x: [0, sMax], y: [o.torque_loss_nm, o.torque_loss_nm], color });
     }
     effSets.push({ label: `r_G ${r} measured`, x: ex, y: ey, color, points: true });
+    for (const o of ops) {
+      effSets.push({ label: `r_G ${r} F ${o.force_sec_n / 1000} kN ω ${o.omega_pri_rad_s} fitted η`, x: o.curve.slip, y: o.curve.efficiency, color });
+    }
     optSets.push({ label: `r_G ${r} fitted optimum η_max`, x: ox, y: oy, color: '#000', points: true });
   }
   if (!fit.plots.loss) fit.plots.loss = new XYPlot($('#plot-torque-loss'), { title: 'Torque loss vs slip (lines: Eq. 9 fit per operating point)', xLabel: 'slip', yLabel: 'T_loss [N m]', legend: false });
-  if (!fit.plots.eff) fit.plots.eff = new XYPlot($('#plot-efficiency'), { title: 'Efficiency vs slip (black: fitted optimum)', xLabel: 'slip', yLabel: 'η', legend: false });
+  if (!fit.plots.eff) fit.plots.eff = new XYPlot($('#plot-efficiency'), { title: 'Efficiency vs slip (lines: fitted curve per operating point; black: its optimum)', xLabel: 'slip', yLabel: 'η', legend: false });
   fit.plots.loss.set(lossSets);
   fit.plots.eff.set([...effSets, ...optSets]);
   $('#plot-efficiency').dataset.legend = ratios.map((r, i) => `${r}:${COLORS[i]}`).join(' ');
