@@ -148,20 +148,52 @@ async fn rest_simulation_equals_cli_and_negotiates_csv() {
         rest["signals"]["time_s"].as_array().unwrap().len() + 1
     );
 
-    let gz = c
+    // Compressed answers decode to the same bytes: zstd preferred when offered, else gzip.
+    let plain = c
         .post(s.url("/api/v1/simulations"))
-        .header("accept-encoding", "gzip")
         .json(&req)
         .send()
         .await
         .unwrap();
-    assert_eq!(
-        gz.headers()
-            .get("content-encoding")
-            .map(|v| v.to_str().unwrap()),
-        Some("gzip")
-    );
-    assert!(gz.headers().contains_key("x-request-id"));
+    assert!(plain.headers().get("content-encoding").is_none());
+    let plain = plain.bytes().await.unwrap();
+    for (offer, chosen) in [("gzip", "gzip"), ("gzip, deflate, br, zstd", "zstd")] {
+        let r = c
+            .post(s.url("/api/v1/simulations"))
+            .header("accept-encoding", offer)
+            .json(&req)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.headers()["content-encoding"], chosen, "offered {offer}");
+        assert!(r.headers().contains_key("x-request-id"));
+        let packed = r.bytes().await.unwrap();
+        assert!(
+            10 * packed.len() < 7 * plain.len(),
+            "{chosen}: {} of {} B",
+            packed.len(),
+            plain.len()
+        );
+        let mut unpacked = Vec::new();
+        if chosen == "gzip" {
+            std::io::Read::read_to_end(
+                &mut flate2::read::GzDecoder::new(&packed[..]),
+                &mut unpacked,
+            )
+            .unwrap();
+        } else {
+            unpacked = zstd::decode_all(&packed[..]).unwrap();
+        }
+        let (a, b): (Value, Value) = (
+            serde_json::from_slice(&unpacked).unwrap(),
+            serde_json::from_slice(&plain).unwrap(),
+        );
+        assert_eq!(
+            without_wall_time(a),
+            without_wall_time(b),
+            "{chosen} body differs"
+        );
+    }
 
     let none = c
         .post(s.url("/api/v1/simulations"))

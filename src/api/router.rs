@@ -8,7 +8,7 @@ use axum::http::{HeaderName, HeaderValue, Method, Request, header};
 use axum::routing::{get, post};
 use tower::ServiceBuilder;
 use tower_http::catch_panic::CatchPanicLayer;
-use tower_http::compression::CompressionLayer;
+use tower_http::compression::{CompressionLayer, CompressionLevel};
 use tower_http::cors::{AllowOrigin, Any, CorsLayer};
 use tower_http::request_id::{PropagateRequestIdLayer, SetRequestIdLayer};
 use tower_http::trace::{DefaultOnResponse, TraceLayer};
@@ -33,7 +33,10 @@ pub fn app(state: AppState) -> Router {
         .merge(openapi::swagger_ui())
         .route("/api/v1/{*rest}", get(layers::not_found))
         .fallback(assets::get)
-        .layer(CompressionLayer::new());
+        // zstd when the client offers it (browsers do), else gzip; fastest levels: a fig-8
+        // answer (900 kB of JSON) compresses in about 2 ms (zstd) or 6 ms (gzip) instead of
+        // 14-50 ms at the default levels, which would make compression the bulk of a request.
+        .layer(CompressionLayer::new().quality(CompressionLevel::Fastest));
     let live = Router::new().route("/api/v1/simulations/live", get(live::upgrade));
 
     let cors = cors(&state.config.cors_origins);
