@@ -22,6 +22,26 @@ fn reference_runs(c: &mut Criterion) {
     }
 }
 
+/// What the service adds to a run: the fig-8 result as JSON and as CSV (the answer bodies).
+fn serialize(c: &mut Criterion) {
+    let r = simulate(&SimulationRequest::named("paper_fig8")).unwrap();
+    let mut buf = Vec::with_capacity(1 << 20);
+    c.bench_function("serialize/paper_fig8/json", |b| {
+        b.iter(|| {
+            buf.clear();
+            serde_json::to_writer(&mut buf, &r).unwrap();
+            buf.len()
+        })
+    });
+    c.bench_function("serialize/paper_fig8/csv", |b| {
+        b.iter(|| {
+            buf.clear();
+            r.signals.write_csv(&mut buf).unwrap();
+            buf.len()
+        })
+    });
+}
+
 /// Accuracy vs time of the methods offered, on the fig-8 run: the error is the largest
 /// deviation of engine and output speed from an rtol = 1e-11 DOP853 reference over the
 /// 10 ms grid, printed once per configuration next to criterion's timing.
@@ -61,5 +81,5 @@ fn methods(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, reference_runs, methods);
+criterion_group!(benches, reference_runs, serialize, methods);
 criterion_main!(benches);

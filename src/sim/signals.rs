@@ -147,11 +147,14 @@ impl Signals {
 
     /// CSV: a header of the signal names, one row per sample.
     pub fn write_csv<W: std::io::Write>(&self, out: W) -> csv::Result<()> {
-        let mut w = csv::Writer::from_writer(out);
+        // Numbers and the fixed signal names never need quotes: skip the per-field scan.
+        let mut w = csv::WriterBuilder::new()
+            .quote_style(csv::QuoteStyle::Never)
+            .from_writer(out);
         w.write_record(SIGNAL_NAMES)?;
-        // Shortest round-trip text by Ryū (what serde_json uses): std's Display of f64 made
-        // formatting most of the CSV path.
-        let mut buf = ryu::Buffer::new();
+        // Shortest round-trip text by zmij (what serde_json uses, so CSV and JSON print the
+        // same digits): std's Display of f64 made formatting most of the CSV path.
+        let mut buf = zmij::Buffer::new();
         for i in 0..self.len() {
             for col in &self.columns {
                 w.write_field(buf.format(col[i]))?;
