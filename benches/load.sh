@@ -1,10 +1,16 @@
 #!/usr/bin/env bash
 # Load figures of the service (issue 4), on loopback only, bounded in time:
-#   1. POST /api/v1/simulations with paper_fig8, 32 connections, wrk (requests/s, p99),
-#      with the result cache off (the default) and on (--result-cache-entries 32);
+#   1. POST /api/v1/simulations with paper_fig8 over 32 connections:
+#      a. open loop, oha at a fixed offered rate (300/s, the issue's figure, and 500/s), with
+#         latency correction: the latency a client sees at that load (p50, p99);
+#      b. closed loop, wrk: the saturation throughput (every connection re-sends at once, so
+#         latency there is 32 / throughput by Little's law, not a service time);
+#      c. what compression costs (oha offering gzip/br/zstd at 300/s) and the opt-in result
+#         cache (--result-cache-entries 32) under wrk;
 #   2. 50 paced live sessions at once: p99 frame lateness (benches/load_live.py);
 #   3. server RSS while one unpaced live run is never read (must stay flat).
-# Needs wrk (apt-get install -y wrk) and python3 with websockets (pip install websockets).
+# Needs wrk (apt-get install -y wrk), oha (cargo install oha --locked) and python3 with
+# websockets (pip install websockets).
 # Usage: benches/load.sh [--write]   (--write puts the figures into BENCHMARKS.md)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -42,35 +48,58 @@ wrk.body = '{"scenario": "paper_fig8"}'
 wrk.headers["Content-Type"] = "application/json"
 EOF
 
-rest() { # label, server flags...
+closed() { # label, server flags...: wrk at saturation
   local label=$1; shift
   start_server "$@"
   wrk -t2 -c32 -d"$DURATION" --latency -s "$OUT/post.lua" "$BASE/api/v1/simulations" >"$OUT/wrk.txt"
   local rps p50 p99 errors
-  rps=$(awk '/Requests\/sec/ {print $2}' "$OUT/wrk.txt")
+  rps=$(awk '/Requests\/sec/ {printf "%.0f", $2}' "$OUT/wrk.txt")
   p50=$(awk '$1 == "50%" {print $2}' "$OUT/wrk.txt")
   p99=$(awk '$1 == "99%" {print $2}' "$OUT/wrk.txt")
   errors=$(grep -E "Non-2xx|Socket errors" "$OUT/wrk.txt" | tr -s ' ' | paste -sd';' - || true)
-  echo "| $label | ${rps} | ${p50} | ${p99} | ${errors:-none} |"
+  echo "| $label | closed loop (wrk) | ${rps} | ${p50} | ${p99} | ${errors:-none} |"
+}
+
+open_loop() { # label, rate, oha flags...: oha at a fixed offered rate, latency-corrected
+  local label=$1 rate=$2; shift 2
+  start_server
+  oha -z "$DURATION" -w -c 32 -q "$rate" --latency-correction --no-tui --output-format json "$@" \
+    -m POST -H 'Content-Type: application/json' -d '{"scenario": "paper_fig8"}' \
+    "$BASE/api/v1/simulations" >"$OUT/oha.json"
+  python3 - "$OUT/oha.json" "$label" "$rate" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1])); s = d["summary"]; p = d["latencyPercentiles"]
+codes = d.get("statusCodeDistribution", {})
+bad = sum(n for c, n in codes.items() if c != "200") + sum(d.get("errorDistribution", {}).values())
+print(f"| {sys.argv[2]} | open loop (oha), {sys.argv[3]}/s offered | {s['requestsPerSec']:.0f} | "
+      f"{p['p50'] * 1e3:.2f}ms | {p['p99'] * 1e3:.2f}ms | {bad or 'none'} |")
+PY
 }
 
 {
   trap stop_server EXIT  # this group runs in a subshell of its own (the pipe into tee)
   echo "Machine: $(nproc) cores, $(uname -sr); $(wrk -v 2>&1 | head -1 | cut -d' ' -f1-2); server and load generator share the cores."
   echo
-  echo "REST: \`wrk -t2 -c32 -d$DURATION --latency -s post.lua http://127.0.0.1:PORT/api/v1/simulations\`, body \`{\"scenario\": \"paper_fig8\"}\` (903 kB JSON answer)."
+  echo "REST: \`POST /api/v1/simulations\` with body \`{\"scenario\": \"paper_fig8\"}\` (903 kB JSON answer), 32 connections, $DURATION each;"
+  echo "open loop: \`oha -z $DURATION -w -c 32 -q RATE --latency-correction\`; closed loop: \`wrk -t2 -c32 --latency\`. $(oha --version)."
   echo
-  echo "| server | requests/s | p50 | p99 | errors |"
-  echo "| --- | --- | --- | --- | --- |"
-  rest "default (every request simulates)"
-  rest "\`--result-cache-entries 32\` (repeated requests answered from the cache)" --result-cache-entries 32
+  echo "| server, answer | load | requests/s | p50 | p99 | errors |"
+  echo "| --- | --- | --- | --- | --- | --- |"
+  open_loop "default, identity" 300 --disable-compression
+  open_loop "default, identity" 500 --disable-compression
+  closed "default, identity"
+  open_loop "default, gzip (oha offers gzip, deflate, br)" 300
+  closed "\`--result-cache-entries 32\`, identity" --result-cache-entries 32
   echo
-  echo "Reading: 32 closed-loop connections make the mean latency 32 / throughput (Little's law), so"
-  echo "p99 < 50 ms needs well over 640 requests/s. By default every request simulates the 15 s run"
-  echo "(about 1 ms) and serializes 903 kB of JSON (about 1.3 ms) on two cores that wrk shares. A run"
-  echo "is a deterministic function of its request (seeded noise), so the server can answer repeated"
-  echo "identical requests from a cache (\`--result-cache-entries N\`, off by default: a cached answer"
-  echo "repeats the first run's wall time); the second row shows what that buys, not what a run costs."
+  echo "Reading: at the issue's rate (300/s over 32 connections) a client sees the service time"
+  echo "plus a little queueing; the closed loop finds the saturation throughput, where the"
+  echo "latency is 32 / throughput by Little's law (a queue, not a service time). A request costs"
+  echo "the server about 2.6 ms of CPU (1.0 ms simulating, 1.3 ms writing 903 kB of JSON), and"
+  echo "the load generator shares the two cores. Compression adds about 2 ms (zstd) or 6 ms"
+  echo "(gzip) per answer at the fastest levels and pays only on slow links, not on loopback."
+  echo "A run is a deterministic function of its request (seeded noise), so the server can answer"
+  echo "repeated identical requests from a cache (\`--result-cache-entries N\`, off by default: a"
+  echo "cached answer repeats the first run's wall time); its row shows what that buys."
   echo "Figures vary by a factor of about two between runs on this shared machine."
   echo
   start_server
