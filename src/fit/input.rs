@@ -90,8 +90,10 @@ impl Origin<'_> {
 
 /// Reads bench CSV text into rows and the spreadsheet row number of each.
 pub(crate) fn parse_csv(text: &str) -> Result<(Vec<BenchRow>, Vec<u64>), ValidationError> {
+    // Cells are trimmed where they are parsed and one record is reused: trimming whole
+    // records and a record per row made reading most of a small fit's time.
     let mut reader = csv::ReaderBuilder::new()
-        .trim(csv::Trim::All)
+        .trim(csv::Trim::Headers)
         .from_reader(text.as_bytes());
     let header = reader
         .headers()
@@ -108,15 +110,15 @@ pub(crate) fn parse_csv(text: &str) -> Result<(Vec<BenchRow>, Vec<u64>), Validat
     }
     let index = column_indices(&header)?;
     let (mut rows, mut lines) = (Vec::new(), Vec::new());
-    for record in reader.records() {
-        let record = record.map_err(|e| csv_error(&e))?;
+    let mut record = csv::StringRecord::new();
+    while reader.read_record(&mut record).map_err(|e| csv_error(&e))? {
         let line = record.position().map_or(0, |p| p.line());
         if rows.len() == MAX_ROWS {
             return Err(too_many_rows("csv"));
         }
         let mut values = [0.0; 6];
         for (k, (&col, name)) in index.iter().zip(COLUMNS).enumerate() {
-            let cell = &record[col];
+            let cell = record[col].trim();
             values[k] = cell.parse().map_err(|_| {
                 ValidationError::new(
                     format!("csv row {line}, column {name}"),

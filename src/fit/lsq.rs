@@ -2,6 +2,8 @@
 //! statistics of the solution: covariance `s² (JᵀJ)⁻¹`, standard errors, correlations, RMSE,
 //! R² and AICc.
 
+use std::cell::RefCell;
+
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
 
@@ -19,11 +21,35 @@ pub enum FitError {
 }
 
 /// The least-squares problem of one curve: residuals `f(x_i; p) - y_i`, Jacobian `df/dp`.
+///
+/// The models give value and gradient from one evaluation (they share the expensive
+/// transcendental functions), and MINPACK asks for the Jacobian at the point whose residuals
+/// it has just accepted: so `residuals` fills the Jacobian too and keeps it for that call.
 struct Problem<'a, M> {
     model: &'a M,
     x: &'a [f64],
     y: &'a [f64],
     p: DVector<f64>,
+    /// The Jacobian at `p` from the last `residuals` call, if `p` has not moved since.
+    jacobian_at_p: RefCell<Option<DMatrix<f64>>>,
+}
+
+impl<M: CurveModel> Problem<'_, M> {
+    /// Residuals and Jacobian at `p` in one pass; `None` if any is not finite.
+    fn evaluate(&self) -> Option<(DVector<f64>, DMatrix<f64>)> {
+        let n = self.p.len();
+        let mut r = DVector::zeros(self.x.len());
+        let mut jac = DMatrix::zeros(self.x.len(), n);
+        let mut grad = vec![0.0; n];
+        let p = self.p.as_slice();
+        for (i, (&x, &y)) in self.x.iter().zip(self.y).enumerate() {
+            r[i] = self.model.eval(x, p, &mut grad) - y;
+            for (j, &g) in grad.iter().enumerate() {
+                jac[(i, j)] = g;
+            }
+        }
+        (r.iter().all(|v| v.is_finite()) && jac.iter().all(|v| v.is_finite())).then_some((r, jac))
+    }
 }
 
 impl<M: CurveModel> LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_, M> {
@@ -32,6 +58,9 @@ impl<M: CurveModel> LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_, M> {
     type ParameterStorage = Owned<f64, Dyn>;
 
     fn set_params(&mut self, p: &DVector<f64>) {
+        if *p != self.p {
+            self.jacobian_at_p.get_mut().take();
+        }
         self.p.copy_from(p);
     }
 
@@ -40,29 +69,16 @@ impl<M: CurveModel> LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_, M> {
     }
 
     fn residuals(&self) -> Option<DVector<f64>> {
-        let mut grad = vec![0.0; self.p.len()];
-        let p = self.p.as_slice();
-        let r = DVector::from_iterator(
-            self.x.len(),
-            self.x
-                .iter()
-                .zip(self.y)
-                .map(|(&x, &y)| self.model.eval(x, p, &mut grad) - y),
-        );
-        r.iter().all(|v| v.is_finite()).then_some(r)
+        let (r, jac) = self.evaluate()?;
+        *self.jacobian_at_p.borrow_mut() = Some(jac);
+        Some(r)
     }
 
     fn jacobian(&self) -> Option<DMatrix<f64>> {
-        let n = self.p.len();
-        let mut jac = DMatrix::zeros(self.x.len(), n);
-        let mut grad = vec![0.0; n];
-        for (i, &x) in self.x.iter().enumerate() {
-            self.model.eval(x, self.p.as_slice(), &mut grad);
-            for (j, &g) in grad.iter().enumerate() {
-                jac[(i, j)] = g;
-            }
+        match self.jacobian_at_p.borrow_mut().take() {
+            Some(jac) => Some(jac),
+            None => self.evaluate().map(|(_, jac)| jac),
         }
-        jac.iter().all(|v| v.is_finite()).then_some(jac)
     }
 }
 
@@ -148,6 +164,7 @@ pub fn fit_curve<M: CurveModel>(
         x,
         y,
         p: DVector::from_column_slice(start),
+        jacobian_at_p: RefCell::new(None),
     };
     let (problem, report) = LevenbergMarquardt::new().minimize(problem);
     if !report.termination.was_successful() {

@@ -110,17 +110,11 @@ impl Family {
             Family::Tanh => (p[0], p[1] * SATURATION_FRACTION.atanh()),
             Family::Exp => (p[0], p[1] * (1.0 / (1.0 - SATURATION_FRACTION)).ln()),
             Family::Magic => {
-                const N: usize = 250;
-                let slip_at = |k: usize| 1e-5 * 1e5f64.powf(k as f64 / N as f64);
-                let (k_peak, mu_max) = (0..=N).map(|k| (k, self.value(slip_at(k), p))).fold(
-                    (0, f64::NEG_INFINITY),
-                    |best, cur| {
-                        if cur.1 > best.1 { cur } else { best }
-                    },
-                );
+                let (s_peak, mu_max) = super::point::maximise_log(|s| self.value(s, p), 1e-5, 1.0);
                 let target = SATURATION_FRACTION * mu_max;
-                let (mut lo, mut hi) = (0.0, slip_at(k_peak));
-                for _ in 0..50 {
+                let (mut lo, mut hi) = (0.0, s_peak);
+                // 45 halvings: the bracket shrinks below 1e-13 of the peak slip.
+                for _ in 0..45 {
                     let mid = 0.5 * (lo + hi);
                     if self.value(mid, p) < target {
                         lo = mid
