@@ -495,8 +495,14 @@ mod tests {
     fn maximise_log_finds_interior_and_end_maxima() {
         // Peak at s = 0.0123 on a log scale; a rising function peaks at the upper end.
         let (s, v) = maximise_log(|s: f64| 1.0 - (s / 0.0123).ln().powi(2), 1e-5, 1.0);
-        assert!((s / 0.0123 - 1.0).abs() < 1e-6 && (v - 1.0).abs() < 1e-12, "{s} {v}");
+        assert!(
+            (s / 0.0123 - 1.0).abs() < 1e-6 && (v - 1.0).abs() < 1e-12,
+            "{s} {v}"
+        );
         let (s, v) = maximise_log(|s: f64| s.tanh(), 1e-4, 0.5);
-        assert!((s - 0.5).abs() < 1e-8 && (v - 0.5f64.tanh()).abs() < 1e-8, "{s}");
+        assert!(
+            (s - 0.5).abs() < 1e-8 && (v - 0.5f64.tanh()).abs() < 1e-8,
+            "{s}"
+        );
     }
 }

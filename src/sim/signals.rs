@@ -90,33 +90,77 @@ pub fn row(t: f64, p: &Point) -> [f64; SIGNAL_NAMES.len()] {
 }
 
 /// Signals as columns of equal length.
-#[derive(Debug, Clone, Default, PartialEq)]
+///
+/// One flat, column-major buffer: column `c` holds its samples at
+/// `data[c * stride .. c * stride + len]`, `stride` being the capacity per column. A sample is
+/// then 37 stores at a fixed stride instead of 37 `Vec` pushes (each loading its own pointer,
+/// length and capacity), which had made recording the output a tenth of a run.
+#[derive(Debug, Clone)]
 pub struct Signals {
-    columns: Vec<Vec<f64>>,
+    data: Vec<f64>,
+    stride: usize,
+    len: usize,
+}
+
+impl Default for Signals {
+    fn default() -> Self {
+        Self::with_capacity(0)
+    }
+}
+
+impl PartialEq for Signals {
+    fn eq(&self, other: &Self) -> bool {
+        self.len == other.len && self.columns().zip(other.columns()).all(|(a, b)| a.1 == b.1)
+    }
 }
 
 impl Signals {
     pub fn with_capacity(samples: usize) -> Self {
+        let stride = samples.max(1);
         Self {
-            columns: SIGNAL_NAMES
-                .iter()
-                .map(|_| Vec::with_capacity(samples))
-                .collect(),
+            data: vec![0.0; SIGNAL_NAMES.len() * stride],
+            stride,
+            len: 0,
         }
     }
 
     pub fn push(&mut self, t: f64, p: &Point) {
-        for (col, v) in self.columns.iter_mut().zip(row(t, p)) {
-            col.push(v);
+        if self.len == self.stride {
+            self.grow();
         }
+        let k = self.len;
+        for (col, v) in self.data.chunks_exact_mut(self.stride).zip(row(t, p)) {
+            col[k] = v;
+        }
+        self.len += 1;
+    }
+
+    /// Doubles the capacity per column (a run reserves its exact sample count, so only
+    /// callers that push beyond it get here).
+    #[cold]
+    fn grow(&mut self) {
+        let mut bigger = Self::with_capacity(2 * self.stride);
+        for (to, from) in bigger
+            .data
+            .chunks_exact_mut(bigger.stride)
+            .zip(self.data.chunks_exact(self.stride))
+        {
+            to[..self.len].copy_from_slice(&from[..self.len]);
+        }
+        bigger.len = self.len;
+        *self = bigger;
     }
 
     pub fn len(&self) -> usize {
-        self.columns.first().map_or(0, Vec::len)
+        self.len
     }
 
     pub fn is_empty(&self) -> bool {
-        self.len() == 0
+        self.len == 0
+    }
+
+    fn column(&self, i: usize) -> &[f64] {
+        &self.data[i * self.stride..i * self.stride + self.len]
     }
 
     /// Column by name.
@@ -124,25 +168,25 @@ impl Signals {
         SIGNAL_NAMES
             .iter()
             .position(|n| *n == name)
-            .map(|i| self.columns[i].as_slice())
+            .map(|i| self.column(i))
     }
 
     /// Samples `from..` as a new set of columns (a live frame).
     pub fn tail(&self, from: usize) -> Signals {
-        Signals {
-            columns: self
-                .columns
-                .iter()
-                .map(|c| c[from.min(c.len())..].to_vec())
-                .collect(),
+        let from = from.min(self.len);
+        let mut out = Signals::with_capacity(self.len - from);
+        for (i, to) in out.data.chunks_exact_mut(out.stride).enumerate() {
+            to[..self.len - from].copy_from_slice(&self.column(i)[from..]);
         }
+        out.len = self.len - from;
+        out
     }
 
     pub fn columns(&self) -> impl Iterator<Item = (&'static str, &[f64])> {
         SIGNAL_NAMES
             .iter()
             .copied()
-            .zip(self.columns.iter().map(Vec::as_slice))
+            .zip((0..SIGNAL_NAMES.len()).map(|i| self.column(i)))
     }
 
     /// CSV: a header of the signal names, one row per sample.
@@ -155,9 +199,9 @@ impl Signals {
         // Shortest round-trip text by zmij (what serde_json uses, so CSV and JSON print the
         // same digits): std's Display of f64 made formatting most of the CSV path.
         let mut buf = zmij::Buffer::new();
-        for i in 0..self.len() {
-            for col in &self.columns {
-                w.write_field(buf.format(col[i]))?;
+        for i in 0..self.len {
+            for c in 0..SIGNAL_NAMES.len() {
+                w.write_field(buf.format(self.data[c * self.stride + i]))?;
             }
             w.write_record(None::<&[u8]>)?;
         }
@@ -192,3 +236,50 @@ impl utoipa::PartialSchema for Signals {
 }
 
 impl utoipa::ToSchema for Signals {}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn point(k: usize) -> Point {
+        Point {
+            torque_out_nm: -(k as f64),
+            ..Point::default()
+        }
+    }
+
+    #[test]
+    fn columns_grow_past_the_reserve_and_frames_are_tails() {
+        let mut s = Signals::with_capacity(2);
+        for k in 0..5 {
+            s.push(0.01 * k as f64, &point(k));
+        }
+        assert_eq!(s.len(), 5);
+        assert_eq!(s.get("time_s").unwrap(), &[0.0, 0.01, 0.02, 0.03, 0.04]);
+        assert_eq!(
+            s.get("torque_out_nm").unwrap(),
+            &[0.0, -1.0, -2.0, -3.0, -4.0]
+        );
+        assert!(s.get("no_such_signal").is_none());
+        let tail = s.tail(3);
+        assert_eq!(tail.len(), 2);
+        assert_eq!(tail.get("torque_out_nm").unwrap(), &[-3.0, -4.0]);
+        assert!(s.tail(9).is_empty());
+        assert_eq!(s.columns().count(), SIGNAL_NAMES.len());
+        assert!(s.columns().all(|(_, c)| c.len() == 5));
+
+        // Equal samples are equal signals, whatever the reserve.
+        let mut t = Signals::with_capacity(100);
+        for k in 0..5 {
+            t.push(0.01 * k as f64, &point(k));
+        }
+        assert_eq!(s, t);
+        t.push(0.05, &point(5));
+        assert_ne!(s, t);
+        let mut csv = Vec::new();
+        s.write_csv(&mut csv).unwrap();
+        let text = String::from_utf8(csv).unwrap();
+        assert_eq!(text.lines().count(), 6);
+        assert!(text.lines().nth(2).unwrap().starts_with("0.01,"));
+    }
+}
