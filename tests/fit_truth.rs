@@ -191,7 +191,10 @@ fn fitted_curves_follow_the_chosen_model_and_peak_at_the_reported_optimum() {
             .zip(&p.samples.efficiency)
             .filter(|(s, _)| **s > 0.005 && **s < hi)
             .map(|(&s, e)| {
-                let j = c.slip.partition_point(|&x| x <= s).clamp(1, c.slip.len() - 1);
+                let j = c
+                    .slip
+                    .partition_point(|&x| x <= s)
+                    .clamp(1, c.slip.len() - 1);
                 let w = (s - c.slip[j - 1]) / (c.slip[j] - c.slip[j - 1]);
                 e - (c.efficiency[j - 1] + w * (c.efficiency[j] - c.efficiency[j - 1]))
             })
