@@ -211,19 +211,11 @@ impl ChannelSchedule {
 
     /// Value at `t` counting only the changes made up to `t_from` (ramps run on).
     fn value_since(&self, t: f64, t_from: f64) -> f64 {
-        let k = self.changes.partition_point(|c| c.t_s <= t_from);
-        if k == 0 {
-            return self.initial;
-        }
-        let c = &self.changes[k - 1];
-        if c.ramp_s > 0.0 && t < c.t_s + c.ramp_s {
-            c.from + (c.to - c.from) * (t - c.t_s) / c.ramp_s
-        } else {
-            c.to
-        }
+        value_of(self.initial, &self.changes, t, t_from)
     }
 
     /// A change from whatever value holds at `t_s`; a later change cuts a running ramp.
+    /// Changes come in time order (scenario steps are validated ordered).
     fn push(&mut self, t_s: f64, ramp_s: f64, to: f64) {
         let from = self.value(t_s);
         self.changes.push(Change {
@@ -232,6 +224,52 @@ impl ChannelSchedule {
             from,
             to,
         });
+    }
+
+    /// A step to `to` at `t_s` among the changes already there (a live set): it goes in time
+    /// order, after any change at the same instant, so the scenario's later changes still
+    /// apply from their times, exactly as when the recorded scenario is run again. Sets at
+    /// the same instant replace each other (the last holds). The changes after it start
+    /// from the values it leaves.
+    fn insert_step(&mut self, t_s: f64, to: f64) {
+        let k = self.changes.partition_point(|c| c.t_s <= t_s);
+        let first = match k.checked_sub(1) {
+            Some(j) if self.changes[j].t_s == t_s && self.changes[j].ramp_s == 0.0 => {
+                self.changes[j].to = to;
+                j
+            }
+            _ => {
+                let from = self.value(t_s);
+                self.changes.insert(
+                    k,
+                    Change {
+                        t_s,
+                        ramp_s: 0.0,
+                        from,
+                        to,
+                    },
+                );
+                k
+            }
+        };
+        for j in first + 1..self.changes.len() {
+            let t = self.changes[j].t_s;
+            self.changes[j].from = value_of(self.initial, &self.changes[..j], t, t);
+        }
+    }
+}
+
+/// Value at `t` of a channel starting at `initial` with the time-ordered `changes`,
+/// counting those made up to `t_from`.
+fn value_of(initial: f64, changes: &[Change], t: f64, t_from: f64) -> f64 {
+    let k = changes.partition_point(|c| c.t_s <= t_from);
+    let Some(c) = k.checked_sub(1).map(|j| &changes[j]) else {
+        return initial;
+    };
+    if c.ramp_s > 0.0 && t < c.t_s + c.ramp_s {
+        c.from + (c.to - c.from) * (t - c.t_s) / c.ramp_s
+    } else {
+        c.to
     }
 }
 
@@ -391,18 +429,14 @@ impl Schedule {
         })
     }
 
-    /// Live change from `t_s` on (a step). Checked like a scenario step; the field is
-    /// named by its channel.
+    /// Live change at `t_s` (a step, as if the scenario had it; see
+    /// `ChannelSchedule::insert_step`). Checked like a scenario step; the field is named by
+    /// its channel.
     pub fn set(&mut self, t_s: f64, ch: Channel, value: f64) -> Result<(), ValidationError> {
         self.limits
             .check(ch, value)
             .map_err(|m| ValidationError::new(ch.name(), m))?;
-        let changes = &mut self.channels[ch as usize].changes;
-        match changes.last_mut() {
-            // Several sets before the same sample: the last one holds (bounded memory).
-            Some(last) if last.t_s == t_s && last.ramp_s == 0.0 => last.to = value,
-            _ => self.channels[ch as usize].push(t_s, 0.0, value),
-        }
+        self.channels[ch as usize].insert_step(t_s, value);
         let k = self.breakpoints.partition_point(|&b| b < t_s);
         if self.breakpoints.get(k) != Some(&t_s) {
             self.breakpoints.insert(k, t_s);
@@ -472,6 +506,39 @@ mod tests {
         assert_eq!(s.at(4.5).torque_out_demand_nm, 20.0);
         assert_eq!(s.channels[1].changes.len(), 3);
         assert_eq!(s.next_breakpoint_after(3.5), 4.0);
+    }
+
+    #[test]
+    fn a_live_set_before_scripted_changes_is_what_the_recorded_scenario_replays() {
+        let scripted = r#"{"t_s": 3, "torque_out_demand_nm": 400},
+            {"t_s": 6, "ramp_s": 2, "torque_out_demand_nm": 0}"#;
+        let sc: CustomScenario =
+            serde_json::from_str(&format!(r#"{{"t_end_s": 10, "steps": [{scripted}]}}"#)).unwrap();
+        let mut live = Schedule::new(&sc, &params(), "scenario", 600.0).unwrap();
+        live.set(1.0, Channel::TorqueDemand, 123.0).unwrap();
+        live.set(7.0, Channel::TorqueDemand, 50.0).unwrap();
+        // The set holds until the scenario's own step at 3 s, which still applies; the
+        // second one cuts the ramp.
+        assert_eq!(live.at(0.5).torque_out_demand_nm, 0.0);
+        assert_eq!(live.at(2.0).torque_out_demand_nm, 123.0);
+        assert_eq!(live.at(4.0).torque_out_demand_nm, 400.0);
+        assert_eq!(live.at(6.5).torque_out_demand_nm, 300.0);
+        assert_eq!(live.at(7.5).torque_out_demand_nm, 50.0);
+        // The same changes written as a scenario give the same schedule.
+        let sc: CustomScenario = serde_json::from_str(&format!(
+            r#"{{"t_end_s": 10, "steps": [{{"t_s": 1, "torque_out_demand_nm": 123}}, {scripted},
+                {{"t_s": 7, "torque_out_demand_nm": 50}}]}}"#
+        ))
+        .unwrap();
+        let replay = Schedule::new(&sc, &params(), "scenario", 600.0).unwrap();
+        for k in 0..=1000 {
+            let t = 0.01 * k as f64;
+            assert_eq!(live.at(t), replay.at(t), "t = {t}");
+            assert_eq!(
+                live.next_breakpoint_after(t),
+                replay.next_breakpoint_after(t)
+            );
+        }
     }
 
     #[test]

@@ -37,31 +37,56 @@ async fn next(ws: &mut Ws) -> Value {
     }
 }
 
-/// Reads to `done`, collecting every frame's `time_s` and `torque_out_demand_nm`.
-async fn collect(ws: &mut Ws) -> (Vec<f64>, Vec<f64>, Value) {
-    let (mut t, mut demand) = (Vec::new(), Vec::new());
+/// Every frame's signals, appended in arrival order.
+#[derive(Default)]
+struct Frames(std::collections::BTreeMap<String, Vec<f64>>);
+
+impl Frames {
+    /// Takes a frame's samples; other messages are left alone.
+    fn absorb(&mut self, m: &Value) {
+        if m["type"] != "frame" {
+            return;
+        }
+        for (name, values) in m["signals"].as_object().unwrap() {
+            self.0.entry(name.clone()).or_default().extend(
+                values
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap()),
+            );
+        }
+    }
+
+    fn get(&self, name: &str) -> &[f64] {
+        self.0.get(name).map_or(&[], Vec::as_slice)
+    }
+}
+
+/// Reads to `done`, adding every frame to `frames`; checks progress on the way.
+async fn collect_into(ws: &mut Ws, frames: &mut Frames) -> Value {
     loop {
         let m = next(ws).await;
         match m["type"].as_str().unwrap() {
-            "frame" => {
-                let col = |n: &str| {
-                    m["signals"][n]
-                        .as_array()
-                        .unwrap()
-                        .iter()
-                        .map(|v| v.as_f64().unwrap())
-                        .collect::<Vec<_>>()
-                };
-                t.extend(col("time_s"));
-                demand.extend(col("torque_out_demand_nm"));
-            }
+            "frame" => frames.absorb(&m),
             "progress" => {
                 assert!(m["simulated_s"].as_f64().unwrap() <= m["t_end_s"].as_f64().unwrap())
             }
-            "done" => return (t, demand, m),
+            "done" => return m,
             other => panic!("unexpected {other}: {m}"),
         }
     }
+}
+
+/// Reads to `done`, collecting every frame's `time_s` and `torque_out_demand_nm`.
+async fn collect(ws: &mut Ws) -> (Vec<f64>, Vec<f64>, Value) {
+    let mut frames = Frames::default();
+    let done = collect_into(ws, &mut frames).await;
+    (
+        frames.get("time_s").to_vec(),
+        frames.get("torque_out_demand_nm").to_vec(),
+        done,
+    )
 }
 
 #[tokio::test]
@@ -76,6 +101,10 @@ async fn start_streams_every_sample_then_done() {
     let (t, _, done) = collect(&mut ws).await;
     let full = gncvt::sim::simulate(&gncvt::sim::SimulationRequest::named("paper_fig8")).unwrap();
     assert_eq!(t, full.signals.get("time_s").unwrap());
+    assert_eq!(
+        done["summary"],
+        serde_json::to_value(&full.summary).unwrap()
+    );
     assert!(done["summary"].is_object() && done["diagnostics"].is_object());
     assert_eq!(done["diagnostics"]["samples"], t.len());
 }
@@ -89,8 +118,10 @@ async fn set_changes_the_trajectory_and_is_recorded() {
         json!({"type": "start", "request": {"scenario": "paper_fig8"}, "pace": 5.0}),
     )
     .await;
+    let mut frames = Frames::default();
     loop {
         let m = next(&mut ws).await;
+        frames.absorb(&m);
         if m["type"] == "progress" && m["simulated_s"].as_f64().unwrap() > 1.0 {
             break;
         }
@@ -100,26 +131,41 @@ async fn set_changes_the_trajectory_and_is_recorded() {
         json!({"type": "set", "torque_out_demand_nm": 123.0}),
     )
     .await;
-    let (_, demand, done) = collect(&mut ws).await;
-    assert!(demand.contains(&123.0));
+    let done = collect_into(&mut ws, &mut frames).await;
+    assert!(frames.get("torque_out_demand_nm").contains(&123.0));
     let steps = done["scenario"]["steps"].as_array().unwrap();
     assert!(
         steps.iter().any(|s| s["torque_out_demand_nm"] == 123.0),
         "{steps:?}"
     );
-    // The recorded scenario reproduces the run.
+    // The recorded scenario reproduces the run: rerun over REST's path, it gives the same
+    // summary to the last bit, and the frames sent are its samples — exactly, but for those
+    // sent from inside the integration step that the change cut short (the run went back
+    // to that step's segment and integrated it again up to the change), which agree to
+    // well within the solver's tolerance.
     let req = gncvt::sim::SimulationRequest::from_json(
         &json!({"scenario": done["scenario"]}).to_string(),
     )
     .unwrap();
     let rerun = gncvt::sim::simulate(&req).unwrap();
-    assert!(
-        rerun
-            .signals
-            .get("torque_out_demand_nm")
-            .unwrap()
-            .contains(&123.0)
+    assert_eq!(
+        done["summary"],
+        serde_json::to_value(&rerun.summary).unwrap()
     );
+    assert_eq!(done["diagnostics"]["steps"], rerun.diagnostics.stats.steps);
+    let set_at = (steps[0]["t_s"].as_f64().unwrap() / 0.01).round() as usize;
+    for (name, col) in rerun.signals.columns() {
+        let live = frames.get(name);
+        assert_eq!(live.len(), col.len(), "{name}");
+        let scale = col.iter().fold(1e-9f64, |m, v| m.max(v.abs()));
+        for (k, (a, b)) in live.iter().zip(col).enumerate() {
+            if k >= set_at {
+                assert_eq!(a, b, "{name}[{k}], after the change");
+            } else {
+                assert!((a - b).abs() <= 1e-6 * scale, "{name}[{k}]: {a} vs {b}");
+            }
+        }
+    }
 }
 
 #[tokio::test]
@@ -151,7 +197,24 @@ async fn pause_resume_and_stop() {
     let (t, _, done) = collect(&mut ws).await;
     let last = t.last().copied().unwrap_or(0.0);
     assert!(last < 8.0, "stopped run went on to {last}");
-    assert!(done["diagnostics"]["samples"].as_u64().unwrap() > 0);
+    let samples = done["diagnostics"]["samples"].as_u64().unwrap();
+    assert!(samples > 0);
+    // The run ends at the last sample sent, and so does its recorded scenario: run again,
+    // it gives the same summary.
+    let t_end = done["scenario"]["t_end_s"].as_f64().unwrap();
+    assert!(
+        (t_end - (samples - 1) as f64 * 0.01).abs() < 1e-9,
+        "{t_end} vs {samples}"
+    );
+    let req = gncvt::sim::SimulationRequest::from_json(
+        &json!({"scenario": done["scenario"]}).to_string(),
+    )
+    .unwrap();
+    let rerun = gncvt::sim::simulate(&req).unwrap();
+    assert_eq!(
+        done["summary"],
+        serde_json::to_value(&rerun.summary).unwrap()
+    );
 }
 
 #[tokio::test]

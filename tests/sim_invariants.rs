@@ -171,18 +171,34 @@ fn incremental_run_matches_and_live_sets_change_the_trajectory() {
         t += 0.37;
         sim.advance_to(t).unwrap();
     }
-    let a = sig(&whole, "vehicle_speed_m_s");
-    let b = sim.signals().get("vehicle_speed_m_s").unwrap();
-    assert_eq!(a.len(), b.len());
-    for (x, y) in a.iter().zip(b) {
-        assert!((x - y).abs() < 1e-3, "{x} vs {y}");
-    }
+    // Whole segments each time: a run in pieces takes exactly the steps of a run in one.
+    assert_eq!(&whole.signals, sim.signals());
+    assert_eq!(whole.diagnostics.stats, *sim.stats());
 
+    // A live change at sample 601 (6.01 s) after the run was computed past it: the run
+    // goes back to the segment start before it and integrates again, and ends up exactly
+    // where the scenario with that step written in it does.
     let mut sim = req.start().unwrap();
+    sim.keep_restarts();
     sim.advance_to(6.0).unwrap();
-    let applied = sim.set(Channel::TorqueDemand, 200.0).unwrap();
-    assert!((applied - sim.next_sample_time_s()).abs() < 1e-12);
+    assert!(sim.time_s() > 6.01, "whole segments: computed ahead");
+    let applied = sim
+        .set_from_sample(601, Channel::TorqueDemand, 200.0)
+        .unwrap();
+    assert!((applied - 6.01).abs() < 1e-12);
     sim.advance_to(f64::INFINITY).unwrap();
+    let mut scenario = req.resolved_scenario().unwrap();
+    scenario.steps.push(
+        serde_json::from_value(serde_json::json!({"t_s": applied, "torque_out_demand_nm": 200.0}))
+            .unwrap(),
+    );
+    let replay = simulate(
+        &SimulationRequest::from_json(&serde_json::json!({"scenario": scenario}).to_string())
+            .unwrap(),
+    )
+    .unwrap();
+    assert_eq!(&replay.signals, sim.signals());
+    assert_eq!(replay.diagnostics.stats, *sim.stats());
     let live = finish(
         &sim,
         req.resolved_scenario().unwrap(),
@@ -195,6 +211,21 @@ fn incremental_run_matches_and_live_sets_change_the_trajectory() {
     );
     assert!(t_live < 0.6 * t_whole, "{t_live} vs {t_whole}");
     assert!(sim.set(Channel::Brake, 3.0).is_err());
+
+    // Stopped at sample 800: the run ends there, integrated exactly to 7.99 s, as a
+    // scenario ending there would.
+    let mut sim = req.start().unwrap();
+    sim.keep_restarts();
+    sim.advance_to(8.5).unwrap();
+    sim.end_at_sample(800).unwrap();
+    assert!(sim.is_done() && sim.signals().len() == 800);
+    assert!((sim.time_s() - 7.99).abs() < 1e-12);
+    let short = simulate(
+        &SimulationRequest::from_json(r#"{"scenario": "paper_fig8", "t_end_s": 7.99}"#).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(&short.signals, sim.signals());
+    assert_eq!(short.diagnostics.stats, *sim.stats());
 }
 
 #[test]

@@ -19,7 +19,7 @@ use tokio::sync::mpsc;
 use super::error::ErrorBody;
 use super::{ApiError, AppState};
 use crate::error::ValidationError;
-use crate::scenario::{BrakeValue, Channel, CustomScenario, SetpointStep};
+use crate::scenario::{BrakeValue, Channel, CustomScenario, MAX_SCENARIO_STEPS, SetpointStep};
 use crate::sim::run::{Diagnostics, Summary, finish};
 use crate::sim::signals::Signals;
 use crate::sim::{Simulation, SimulationRequest};
@@ -253,44 +253,69 @@ struct Run {
 impl Run {
     fn drive(mut self) {
         let started = Instant::now();
+        self.sim.keep_restarts();
+        let dt = self.sim.sample_interval_s();
+        let t_end = self.sim.t_end_s();
+        // Time of the last sample the client has (the run may be computed ahead of it).
+        let shown = |sent: usize| sent.saturating_sub(1) as f64 * dt;
         let (mut sent, mut paused) = (0usize, false);
         // Pacing reference: simulated time `clock.1` at wall instant `clock.0`.
-        let mut clock = (Instant::now(), self.sim.time_s());
+        let mut clock = (Instant::now(), 0.0);
         loop {
             if self.cancelled.load(Ordering::Relaxed) {
                 return;
             }
-            match self.take_commands(&mut paused) {
-                Some(true) => break,
-                Some(false) => clock = (Instant::now(), self.sim.time_s()),
+            match self.take_commands(&mut paused, sent) {
+                Some(true) => {
+                    // Stopped: the run ends at the last sample sent, integrated exactly to
+                    // it, and the recorded scenario ends there too (without the steps it
+                    // never reached).
+                    if let Err(e) = self.sim.end_at_sample(sent) {
+                        self.emit(ServerMessage::error(e.into()));
+                        return;
+                    }
+                    let t_end = self.sim.t_end_s();
+                    self.scenario.t_end_s = t_end;
+                    self.scenario.steps.retain(|s| s.t_s <= t_end);
+                    break;
+                }
+                Some(false) => clock = (Instant::now(), shown(sent)),
                 None => {}
             }
             if paused {
                 std::thread::sleep(PACED_TICK);
-                clock = (Instant::now(), self.sim.time_s());
+                clock = (Instant::now(), shown(sent));
                 continue;
             }
-            let now = self.sim.time_s();
             let target = match self.pace {
                 Some(p) => clock.1 + clock.0.elapsed().as_secs_f64() * p,
-                None => now + FRAME_SPAN_S,
-            };
-            if let Err(e) = self.sim.advance_to(target.min(self.sim.t_end_s())) {
+                None => shown(sent) + FRAME_SPAN_S,
+            }
+            .min(t_end);
+            if let Err(e) = self.sim.advance_to(target) {
                 self.emit(ServerMessage::error(e.into()));
                 return;
             }
-            if self.sim.signals().len() > sent {
-                let frame = self.sim.signals().tail(sent);
-                sent = self.sim.signals().len();
+            // Send the samples due by `target`, not what was computed ahead.
+            let computed = self.sim.signals().len();
+            let due = if target >= t_end {
+                computed
+            } else {
+                computed.min((target / dt + 1e-9).floor() as usize + 1)
+            };
+            if due > sent {
+                let frame = self.sim.signals().range(sent, due);
+                sent = due;
+                self.sim.forget_restarts_before(shown(sent));
                 let progress = ServerMessage::Progress {
-                    simulated_s: self.sim.time_s(),
-                    t_end_s: self.sim.t_end_s(),
+                    simulated_s: shown(sent),
+                    t_end_s: t_end,
                 };
                 if !self.emit(ServerMessage::Frame { signals: frame }) || !self.emit(progress) {
                     return;
                 }
             }
-            if self.sim.is_done() {
+            if self.sim.is_done() && sent >= computed {
                 break;
             }
             if self.pace.is_some() {
@@ -309,8 +334,9 @@ impl Run {
         });
     }
 
-    /// Applies pending commands; `Some(true)` on stop, `Some(false)` on resume.
-    fn take_commands(&mut self, paused: &mut bool) -> Option<bool> {
+    /// Applies pending commands; `Some(true)` on stop, `Some(false)` on resume. Changes
+    /// apply from sample `sent`, the first the client has not had.
+    fn take_commands(&mut self, paused: &mut bool, sent: usize) -> Option<bool> {
         let mut outcome = None;
         while let Ok(cmd) = self.commands.try_recv() {
             match cmd {
@@ -321,7 +347,7 @@ impl Run {
                     outcome = Some(false);
                 }
                 Command::Set(v) => {
-                    if let Err(e) = self.apply(v) {
+                    if let Err(e) = self.apply(v, sent) {
                         self.emit(ServerMessage::error(e.into()));
                     }
                 }
@@ -330,8 +356,15 @@ impl Run {
         outcome
     }
 
-    /// Applies a `set` at the next sample and records it as a step of the scenario.
-    fn apply(&mut self, v: SetValues) -> Result<(), ValidationError> {
+    /// Applies a `set` from sample `sent` on and records it as a step of the scenario.
+    fn apply(&mut self, v: SetValues, sent: usize) -> Result<(), ValidationError> {
+        // The recorded scenario must stay a valid request to run again.
+        if self.scenario.steps.len() >= MAX_SCENARIO_STEPS {
+            return Err(ValidationError::new(
+                "set",
+                format!("is one change too many: a run records at most {MAX_SCENARIO_STEPS} steps"),
+            ));
+        }
         let changes = [
             (Channel::EngineSpeed, v.engine_speed_setpoint_rad_s),
             (Channel::TorqueDemand, v.torque_out_demand_nm),
@@ -343,7 +376,7 @@ impl Run {
             let Some(value) = value else { continue };
             let t_s = self
                 .sim
-                .set(ch, value)
+                .set_from_sample(sent, ch, value)
                 .map_err(|e| ValidationError::new(ch.name(), e.message))?;
             let s = step.get_or_insert(SetpointStep {
                 t_s,
@@ -362,7 +395,20 @@ impl Run {
         }
         if let Some(s) = step {
             let at = self.scenario.steps.partition_point(|x| x.t_s <= s.t_s);
-            self.scenario.steps.insert(at, s);
+            match at.checked_sub(1).map(|i| &mut self.scenario.steps[i]) {
+                // Several changes before one sample: one step, the last value of each
+                // field holding (as the schedule keeps them).
+                Some(last) if last.t_s == s.t_s && last.ramp_s == 0.0 => {
+                    last.engine_speed_setpoint_rad_s = s
+                        .engine_speed_setpoint_rad_s
+                        .or(last.engine_speed_setpoint_rad_s);
+                    last.torque_out_demand_nm =
+                        s.torque_out_demand_nm.or(last.torque_out_demand_nm);
+                    last.brake = s.brake.or(last.brake);
+                    last.slip_setpoint = s.slip_setpoint.or(last.slip_setpoint);
+                }
+                _ => self.scenario.steps.insert(at, s),
+            }
         }
         Ok(())
     }

@@ -186,7 +186,25 @@ const MAX_STEPS_BASE: usize = 2_000;
 const MAX_STEPS_PER_SIMULATED_S: f64 = 1_000.0;
 const MAX_STEPS_PER_NOISE_SAMPLE: f64 = 4.0;
 
+/// Where one integration segment started: enough to integrate it again from there.
+#[derive(Debug, Clone)]
+struct Restart {
+    t: f64,
+    x: State,
+    mode: Mode,
+    stats: Stats,
+    events: usize,
+    samples: usize,
+}
+
 /// An incremental simulation run.
+///
+/// It always integrates whole segments (setpoint breakpoint to breakpoint, or to a mode
+/// event), so running it in pieces with [`Simulation::advance_to`] takes exactly the steps
+/// a run in one piece takes. A live run ([`Simulation::keep_restarts`]) may therefore be
+/// computed ahead of what its client has been shown; a setpoint change at the client's next
+/// sample goes back to the start of the segment holding that sample and integrates it
+/// again up to the change, which is what the recorded scenario's replay does.
 pub struct Simulation {
     model: Model,
     schedule: Schedule,
@@ -202,6 +220,8 @@ pub struct Simulation {
     stats: Stats,
     events: Vec<ModeEvent>,
     cancel: Option<Arc<AtomicBool>>,
+    /// Segment starts still reachable by a live change (live runs only).
+    restarts: Option<Vec<Restart>>,
 }
 
 impl Simulation {
@@ -232,6 +252,7 @@ impl Simulation {
             stats: Stats::default(),
             events: Vec::new(),
             cancel: None,
+            restarts: None,
         };
         sim.emit_sample(0.0, &x, 0.0);
         sim
@@ -304,15 +325,106 @@ impl Simulation {
         self.signals.len() as f64 * self.dt
     }
 
-    /// Change a setpoint from the next output sample on (live mode).
+    /// Change a setpoint from the next output sample not yet computed on.
     pub fn set(
         &mut self,
         channel: Channel,
         value: f64,
     ) -> Result<f64, crate::error::ValidationError> {
-        let t = self.next_sample_time_s().max(self.t);
+        self.set_from_sample(self.signals.len(), channel, value)
+    }
+
+    /// Change a setpoint from output sample `k` on (live mode: the first sample its client
+    /// has not been sent). If the run has been computed past that sample it goes back to
+    /// the start of the segment holding it; without the restarts for that (not a live run)
+    /// the change applies from the next sample not yet computed. Returns the time it
+    /// applies from.
+    pub fn set_from_sample(
+        &mut self,
+        k: usize,
+        channel: Channel,
+        value: f64,
+    ) -> Result<f64, crate::error::ValidationError> {
+        let mut t = k as f64 * self.dt;
+        if t < self.t && self.restart_before(t).is_none() {
+            t = self.next_sample_time_s().max(self.t);
+        }
         self.schedule.set(t, channel, value)?;
+        if t < self.t {
+            self.rewind_to(t);
+        }
         Ok(t)
+    }
+
+    /// End the run with its first `n` samples (a live run stopped by its client): the
+    /// last sample becomes the end of the run, integrated exactly to it.
+    pub fn end_at_sample(&mut self, n: usize) -> Result<(), SimulationError> {
+        let n = n.clamp(1, self.n_samples);
+        let t_stop = (n - 1) as f64 * self.dt;
+        if self.t > t_stop && !self.rewind_to(t_stop) {
+            self.signals.truncate(n);
+            self.n_samples = n;
+            return Ok(());
+        }
+        self.schedule.t_end_s = t_stop;
+        self.n_samples = n;
+        self.advance_to(t_stop)
+    }
+
+    /// Keep the segment starts a live change may go back to (see [`Simulation`]).
+    pub fn keep_restarts(&mut self) {
+        self.restarts.get_or_insert_with(Vec::new);
+    }
+
+    /// Live runs: forget the segment starts that no change can go back to any more, every
+    /// sample up to `t` having been sent.
+    pub fn forget_restarts_before(&mut self, t: f64) {
+        if let Some(rs) = &mut self.restarts {
+            let k = rs.partition_point(|r| r.t <= t);
+            if k > 1 {
+                rs.drain(..k - 1);
+            }
+        }
+    }
+
+    fn restart_before(&self, t: f64) -> Option<usize> {
+        let rs = self.restarts.as_ref()?;
+        rs.partition_point(|r| r.t <= t).checked_sub(1)
+    }
+
+    /// Go back to the last segment start at or before `t`, dropping what was computed
+    /// after it; `false` if there is none.
+    fn rewind_to(&mut self, t: f64) -> bool {
+        let Some(k) = self.restart_before(t) else {
+            return false;
+        };
+        let Some(rs) = self.restarts.as_mut() else {
+            return false;
+        };
+        // It is noted again when the integration resumes from it.
+        let Some(r) = rs.drain(k..).next() else {
+            return false;
+        };
+        self.t = r.t;
+        self.x = r.x;
+        self.mode = r.mode;
+        self.stats = r.stats;
+        self.events.truncate(r.events);
+        self.signals.truncate(r.samples);
+        true
+    }
+
+    fn note_restart(&mut self) {
+        if let Some(rs) = &mut self.restarts {
+            rs.push(Restart {
+                t: self.t,
+                x: self.x,
+                mode: self.mode,
+                stats: self.stats.clone(),
+                events: self.events.len(),
+                samples: self.signals.len(),
+            });
+        }
     }
 
     /// Setpoints in force at `t`.
@@ -320,15 +432,17 @@ impl Simulation {
         self.schedule.at(t)
     }
 
-    /// Integrate up to `t_target` (clamped to the end of the run), emitting every output
-    /// sample on the way.
+    /// Integrate at least up to `t_target` (clamped to the end of the run), emitting every
+    /// output sample on the way. Whole segments: the run may end up past `t_target`, up to
+    /// the end of the segment that holds it.
     pub fn advance_to(&mut self, t_target: f64) -> Result<(), SimulationError> {
         let t_target = t_target.min(self.schedule.t_end_s);
         while self.t < t_target && !self.is_done() {
-            let seg_end = self.schedule.next_breakpoint_after(self.t).min(t_target);
+            self.note_restart();
+            let seg_end = self.schedule.next_breakpoint_after(self.t);
             self.integrate_segment(seg_end)?;
         }
-        if t_target >= self.schedule.t_end_s {
+        if self.t >= self.schedule.t_end_s {
             // The grid's last sample may sit a rounding error past the final step.
             while !self.is_done() {
                 let (t, x) = (self.next_sample_time_s(), self.x);
@@ -365,10 +479,16 @@ impl Simulation {
         let (rtol, atol) = (self.model.params.solver.rtol, self.model.params.solver.atol);
         // The crate's own cap stays above the run budget, which is checked per step below.
         let n = 2 * self.max_steps() + 16;
+        // A first step that does not depend on where the segment ends (the crate's own
+        // estimate is capped by the segment's length, and at rest in equilibrium it is that
+        // length): a segment integrated again up to a live change then takes the steps it
+        // took the first time, so a live client's earlier frames stay the run's samples.
+        let h0 = self.dt.min(t_end - self.t);
         match self.method {
             Method::Dopri5 => self.integrate_with(
                 ExplicitRungeKutta::dopri5()
                     .rtol(rtol)
+                    .h0(h0)
                     .atol(atol)
                     .max_steps(n),
                 t_end,
@@ -376,6 +496,7 @@ impl Simulation {
             Method::Dop853 => self.integrate_with(
                 ExplicitRungeKutta::dop853()
                     .rtol(rtol)
+                    .h0(h0)
                     .atol(atol)
                     .max_steps(n),
                 t_end,
@@ -383,6 +504,7 @@ impl Simulation {
             Method::Rkf45 => self.integrate_with(
                 ExplicitRungeKutta::rkf45()
                     .rtol(rtol)
+                    .h0(h0)
                     .atol(atol)
                     .max_steps(n),
                 t_end,
@@ -390,6 +512,7 @@ impl Simulation {
             Method::CashKarp => self.integrate_with(
                 ExplicitRungeKutta::cash_karp()
                     .rtol(rtol)
+                    .h0(h0)
                     .atol(atol)
                     .max_steps(n),
                 t_end,
@@ -397,6 +520,7 @@ impl Simulation {
             Method::Radau5 => self.integrate_with(
                 ImplicitRungeKutta::radau5()
                     .rtol(rtol)
+                    .h0(h0)
                     .atol(atol)
                     .max_steps(n),
                 t_end,

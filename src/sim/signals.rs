@@ -173,13 +173,24 @@ impl Signals {
 
     /// Samples `from..` as a new set of columns (a live frame).
     pub fn tail(&self, from: usize) -> Signals {
-        let from = from.min(self.len);
-        let mut out = Signals::with_capacity(self.len - from);
-        for (i, to) in out.data.chunks_exact_mut(out.stride).enumerate() {
-            to[..self.len - from].copy_from_slice(&self.column(i)[from..]);
+        self.range(from, self.len)
+    }
+
+    /// Samples `from..to` (clamped to what there is) as a new set of columns.
+    pub fn range(&self, from: usize, to: usize) -> Signals {
+        let to = to.min(self.len);
+        let from = from.min(to);
+        let mut out = Signals::with_capacity(to - from);
+        for (i, dst) in out.data.chunks_exact_mut(out.stride).enumerate() {
+            dst[..to - from].copy_from_slice(&self.column(i)[from..to]);
         }
-        out.len = self.len - from;
+        out.len = to - from;
         out
+    }
+
+    /// Drops the samples from `len` on.
+    pub fn truncate(&mut self, len: usize) {
+        self.len = self.len.min(len);
     }
 
     pub fn columns(&self) -> impl Iterator<Item = (&'static str, &[f64])> {
@@ -265,6 +276,13 @@ mod tests {
         assert_eq!(tail.len(), 2);
         assert_eq!(tail.get("torque_out_nm").unwrap(), &[-3.0, -4.0]);
         assert!(s.tail(9).is_empty());
+        assert_eq!(s.range(1, 3).get("torque_out_nm").unwrap(), &[-1.0, -2.0]);
+        assert!(s.range(4, 2).is_empty());
+        let mut cut = s.clone();
+        cut.truncate(2);
+        assert_eq!(cut, s.range(0, 2));
+        cut.push(0.02, &point(2));
+        assert_eq!(cut, s.range(0, 3));
         assert_eq!(s.columns().count(), SIGNAL_NAMES.len());
         assert!(s.columns().all(|(_, c)| c.len() == 5));
 
