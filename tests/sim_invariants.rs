@@ -180,8 +180,12 @@ fn incremental_run_matches_and_live_sets_change_the_trajectory() {
     // where the scenario with that step written in it does.
     let mut sim = req.start().unwrap();
     sim.keep_restarts();
-    sim.advance_to(6.0).unwrap();
-    assert!(sim.time_s() > 6.01, "whole segments: computed ahead");
+    sim.advance_to(6.005).unwrap();
+    assert_eq!(
+        sim.time_s(),
+        7.0,
+        "whole segments (at most 1 s): computed ahead"
+    );
     let applied = sim
         .set_from_sample(601, Channel::TorqueDemand, 200.0)
         .unwrap();

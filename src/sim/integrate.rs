@@ -186,6 +186,11 @@ const MAX_STEPS_BASE: usize = 2_000;
 const MAX_STEPS_PER_SIMULATED_S: f64 = 1_000.0;
 const MAX_STEPS_PER_NOISE_SAMPLE: f64 = 4.0;
 
+/// Longest integration segment: segments also end at every multiple of this, in every run,
+/// so a live run computes at most this far ahead of its client (and a silent client's run
+/// stops there) while REST and live runs still take the same steps.
+const SEGMENT_MAX_S: f64 = 1.0;
+
 /// Where one integration segment started: enough to integrate it again from there.
 #[derive(Debug, Clone)]
 struct Restart {
@@ -439,7 +444,8 @@ impl Simulation {
         let t_target = t_target.min(self.schedule.t_end_s);
         while self.t < t_target && !self.is_done() {
             self.note_restart();
-            let seg_end = self.schedule.next_breakpoint_after(self.t);
+            let chunk_end = ((self.t / SEGMENT_MAX_S).floor() + 1.0) * SEGMENT_MAX_S;
+            let seg_end = self.schedule.next_breakpoint_after(self.t).min(chunk_end);
             self.integrate_segment(seg_end)?;
         }
         if self.t >= self.schedule.t_end_s {
