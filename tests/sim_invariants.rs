@@ -42,6 +42,14 @@ fn invariants_hold_on_every_sample() {
                 sig(&r, "power_brake_w")[i] >= 0.0,
                 "the brake never accelerates"
             );
+            // The ratio stops are hard: a ratio that leaves a stop and is pushed straight
+            // back meets it again (it once ran through the OD stop to 3.19 in reverse_launch).
+            let ratio = sig(&r, "ratio_geometric")[i];
+            let v = &r.parameters.variator;
+            assert!(
+                ratio >= v.ratio_min - 1e-12 && ratio <= v.ratio_max + 1e-12,
+                "{name}: r_G = {ratio} at sample {i}"
+            );
             for (name, col) in r.signals.columns() {
                 assert!(col[i].is_finite(), "{name} at {i}");
             }

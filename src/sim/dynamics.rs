@@ -105,6 +105,8 @@ pub struct Point {
     pub event_unhold: f64,
     /// Unconstrained shift rate (positive towards OD).
     pub ratio_rate_free_per_s: f64,
+    /// The slip controller's shift thrust before the stop drops it (positive towards OD).
+    pub shift_thrust_n: f64,
     pub derivative: State,
 }
 
@@ -174,7 +176,8 @@ impl Model {
             k.clamp_force_max_n,
         );
         let s_target = control::slip_sign(sp.torque_out_demand_nm, s_meas) * sp.slip_setpoint;
-        let thrust = control::shift_thrust_n(s_target, s_meas, k.slip_gain_n);
+        let thrust_wanted = control::shift_thrust_n(s_target, s_meas, k.slip_gain_n);
+        let thrust = thrust_wanted;
         // On a ratio stop the controller drops the thrust that pushes into the stop: it
         // cannot shift further, and holding it would only over-clamp one pulley.
         let thrust = match mode.ratio {
@@ -298,6 +301,7 @@ impl Model {
             power_brake_w: p_brake,
             event_unhold,
             ratio_rate_free_per_s: rate_free,
+            shift_thrust_n: thrust_wanted,
             derivative: d,
         }
     }

@@ -134,16 +134,21 @@ impl<'a> Segment<'a> {
                 p.ratio_geometric - self.model.ratio_min,
                 self.model.ratio_max - p.ratio_geometric,
             ),
-            // The ratio leaves a stop once the forces shift it away at a real rate: with
-            // the thrust into the stop dropped, the forces settle on equilibrium and the
-            // free rate creeps to zero, and a zero threshold would chatter on it.
+            // The ratio leaves a stop once the forces shift it away at a real rate (with
+            // the thrust into the stop dropped, the forces settle on equilibrium and the free
+            // rate creeps to zero, and a zero threshold would chatter on it) and the slip
+            // controller no longer pushes into the stop. While it still does, leaving would
+            // give the thrust back, shift the ratio straight into the stop again and chatter:
+            // the ratio rests on the stop (the sliding mode of the two).
             RatioStop::AtMin => (
-                RATIO_RATE_LEAVE_STOP_PER_S - p.ratio_rate_free_per_s,
+                (RATIO_RATE_LEAVE_STOP_PER_S - p.ratio_rate_free_per_s)
+                    .max(-p.shift_thrust_n * THRUST_GUARD_SCALE_PER_N),
                 f64::INFINITY,
             ),
             RatioStop::AtMax => (
                 f64::INFINITY,
-                RATIO_RATE_LEAVE_STOP_PER_S + p.ratio_rate_free_per_s,
+                (RATIO_RATE_LEAVE_STOP_PER_S + p.ratio_rate_free_per_s)
+                    .max(p.shift_thrust_n * THRUST_GUARD_SCALE_PER_N),
             ),
         };
         [motion, lo, hi]
@@ -173,6 +178,9 @@ impl Segment<'_> {
 
 /// Shift rate away from a ratio stop at which the ratio leaves it (1/s).
 const RATIO_RATE_LEAVE_STOP_PER_S: f64 = 1e-3;
+/// Puts the controller's thrust (N) on the scale of a shift rate (1/s) in the stop guards;
+/// only its sign matters to the mode, the scale keeps the guard's root well conditioned.
+const THRUST_GUARD_SCALE_PER_N: f64 = 1e-6;
 
 /// Caps that bound the work of one run.
 pub const MAX_SAMPLES: usize = 200_001;
@@ -595,12 +603,14 @@ impl Simulation {
             let y = *solver.y();
             check_state(&self.model, t, &y).map_err(|r| self.fail(t, r))?;
             let g = seg.event(t, &y);
-            // A standstill with nothing pushing and no friction starts its guard at exactly
-            // zero; it ends once the guard goes negative. (Guards that start at zero because
-            // the mode just began on them — a departure, a ratio just off its stop — do not
-            // count, or the mode would flip back at once.)
-            let held_at_zero = seg.mode.motion == Motion::Held && g_prev == 0.0 && g < 0.0;
-            let crossed = (g_prev > 0.0 && g <= 0.0) || held_at_zero;
+            // A guard that starts at exactly zero (a standstill with nothing pushing, a
+            // departure, a ratio just off its stop) ends the mode once it goes negative, even
+            // within the first step: a ratio that leaves its stop and is pushed back into it
+            // before the step ends must meet the stop again, not run through it unnoticed
+            // (it did: 3.19 against a 2.3 limit in `reverse_launch`). A mode begins only where
+            // its guards point into it (departure in the direction of the net torque, a ratio
+            // leaving at a real rate away from the stop), so this does not flip back at once.
+            let crossed = (g_prev > 0.0 && g <= 0.0) || (g_prev == 0.0 && g < 0.0);
             let t_stop = if crossed {
                 let te = locate_event(&seg, &mut solver, t_prev, t).map_err(|r| self.fail(t, r))?;
                 let ye = solver

@@ -219,6 +219,9 @@ pub struct Invariants {
     pub min_power_loss_slip_w: f64,
     pub min_power_loss_torque_w: f64,
     pub min_power_brake_w: f64,
+    /// How far `ratio_geometric` got outside `[ratio_min, ratio_max]` (0 when it stayed in:
+    /// the stops are hard).
+    pub ratio_outside_limits_max: f64,
     pub ok: bool,
 }
 
@@ -374,6 +377,10 @@ fn invariants(model: &Model, sig: &Signals) -> Invariants {
         min_power_loss_slip_w: min_of("power_loss_slip_w"),
         min_power_loss_torque_w: min_of("power_loss_torque_w"),
         min_power_brake_w: min_of("power_brake_w"),
+        ratio_outside_limits_max: col("ratio_geometric")
+            .iter()
+            .map(|&r| (r - model.ratio_max).max(model.ratio_min - r))
+            .fold(0.0, f64::max),
         ok: false,
     };
     let ok = inv.eq1_max_residual_rad_s < 1e-9 * (1.0 + max_abs(&|i| w_in[i]))
@@ -381,7 +388,8 @@ fn invariants(model: &Model, sig: &Signals) -> Invariants {
         && inv.torque_in_max_residual_nm < 1e-9 * (1.0 + max_abs(&|i| t_pri[i]))
         && inv.min_power_loss_slip_w >= 0.0
         && inv.min_power_loss_torque_w >= 0.0
-        && inv.min_power_brake_w >= 0.0;
+        && inv.min_power_brake_w >= 0.0
+        && inv.ratio_outside_limits_max <= 1e-9 * model.ratio_max;
     Invariants { ok, ..inv }
 }
 
