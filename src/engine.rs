@@ -68,7 +68,14 @@ impl SpeedController {
         t_max_nm: f64,
     ) -> SpeedControlOutput {
         let raw = self.kp_nm_s_per_rad * error_rad_s + integrator_nm;
-        let torque_cmd_nm = raw.clamp(t_min_nm, t_max_nm);
+        // A stage far off the solution (a trial step much too long) can carry NaN speeds and
+        // so NaN limits: pass the NaN on to the integrator's error test, where `clamp`
+        // would panic.
+        let torque_cmd_nm = if t_min_nm <= t_max_nm {
+            raw.clamp(t_min_nm, t_max_nm)
+        } else {
+            f64::NAN
+        };
         let integrator_rate_nm_s = self.ki_nm_per_rad * error_rad_s
             + (torque_cmd_nm - raw) / self.tracking_time_constant_s;
         SpeedControlOutput {
@@ -90,6 +97,21 @@ mod tests {
             drag_torque_per_rad_s: 0.015,
             torque_time_constant_s: 0.05,
         }
+    }
+
+    #[test]
+    fn nan_limits_give_nan_not_a_panic() {
+        let c = SpeedController {
+            kp_nm_s_per_rad: 1.0,
+            ki_nm_per_rad: 1.0,
+            tracking_time_constant_s: 0.1,
+        };
+        assert!(
+            c.control(1.0, 0.0, f64::NAN, f64::NAN)
+                .torque_cmd_nm
+                .is_nan()
+        );
+        assert_eq!(c.control(1.0, 0.0, -5.0, 5.0).torque_cmd_nm, 1.0);
     }
 
     #[test]

@@ -110,6 +110,31 @@ async fn start_streams_every_sample_then_done() {
 }
 
 #[tokio::test]
+async fn a_coarse_grid_streams_too() {
+    // Samples further apart than a frame's span: every frame still moves on.
+    let s = Server::start(Config::default()).await;
+    let mut ws = connect(&s).await;
+    let request = json!({"scenario": "paper_fig8", "sample_interval_s": 1.0});
+    send(
+        &mut ws,
+        json!({"type": "start", "request": request, "pace": null}),
+    )
+    .await;
+    let (t, _, done) = tokio::time::timeout(Duration::from_secs(20), collect(&mut ws))
+        .await
+        .expect("the run finishes");
+    assert_eq!(t, (0..=15).map(f64::from).collect::<Vec<_>>());
+    let rest = gncvt::sim::simulate(
+        &gncvt::sim::SimulationRequest::from_json(&json!(request).to_string()).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(
+        done["summary"],
+        serde_json::to_value(&rest.summary).unwrap()
+    );
+}
+
+#[tokio::test]
 async fn set_changes_the_trajectory_and_is_recorded() {
     let s = Server::start(Config::default()).await;
     let mut ws = connect(&s).await;

@@ -289,7 +289,8 @@ impl Run {
             }
             let target = match self.pace {
                 Some(p) => clock.1 + clock.0.elapsed().as_secs_f64() * p,
-                None => shown(sent) + FRAME_SPAN_S,
+                // At least one sample further, whatever the sample interval.
+                None => shown(sent) + FRAME_SPAN_S.max(dt),
             }
             .min(t_end);
             if let Err(e) = self.sim.advance_to(target) {

@@ -194,6 +194,11 @@ const MAX_STEPS_BASE: usize = 2_000;
 const MAX_STEPS_PER_SIMULATED_S: f64 = 1_000.0;
 const MAX_STEPS_PER_NOISE_SAMPLE: f64 = 4.0;
 
+/// First step of every segment (or the whole segment if shorter): about the step the
+/// micro-slip dynamics allow an explicit method here; the step control shrinks or grows it
+/// within a few steps. Not the sample interval, which may be a second or more.
+const FIRST_STEP_MAX_S: f64 = 1e-2;
+
 /// Longest integration segment: segments also end at every multiple of this, in every run,
 /// so a live run computes at most this far ahead of its client (and a silent client's run
 /// stops there) while REST and live runs still take the same steps.
@@ -497,7 +502,7 @@ impl Simulation {
         // estimate is capped by the segment's length, and at rest in equilibrium it is that
         // length): a segment integrated again up to a live change then takes the steps it
         // took the first time, so a live client's earlier frames stay the run's samples.
-        let h0 = self.dt.min(t_end - self.t);
+        let h0 = FIRST_STEP_MAX_S.min(t_end - self.t);
         match self.method {
             Method::Dopri5 => self.integrate_with(
                 ExplicitRungeKutta::dopri5()
