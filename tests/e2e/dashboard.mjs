@@ -164,12 +164,12 @@ try {
   check('live sliders are enabled during a live run', await slider.isEnabled());
   await slider.focus();
   await slider.fill('250');
-  await page.waitForFunction(() => (window.gncvtDebug.column('torque_out_demand_nm') || []).includes(250), null, { timeout: 10000 });
-  check('moving the demand slider puts 250 N m into the plotted demand', true);
+  const reached = (nm) => page.waitForFunction((v) => (window.gncvtDebug.column('torque_out_demand_nm') || []).includes(v), nm, { timeout: 10000 })
+    .then(() => true, () => false);
+  check('moving the demand slider puts 250 N m into the plotted demand', await reached(250));
   // Keyboard: arrow keys move it too.
   await page.keyboard.press('ArrowUp');
-  await page.waitForFunction(() => (window.gncvtDebug.column('torque_out_demand_nm') || []).includes(260), null, { timeout: 10000 });
-  check('the keyboard moves the demand slider (260 N m)', true);
+  check('the keyboard moves the demand slider (260 N m)', await reached(260));
   const plotted = await page.evaluate(() => {
     const u = document.querySelector('[data-testid="plot-torques"]');
     return u ? window.gncvtDebug.plots().torques['T_out demand'] : 0;
@@ -196,8 +196,10 @@ try {
   expect422 = false;
   await page.locator('[data-field="scenario.steps[0].t_s"]').fill('2');
   await tid('run-rest').click();
-  await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.includes('done'), null, { timeout: 10000 });
-  check('custom scenario runs', true);
+  const customDone = await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.includes('done'), null, { timeout: 10000 })
+    .then(() => true, () => false);
+  const customSteps = await page.evaluate(() => (window.gncvtDebug.column('time_s') || []).length);
+  check('custom scenario runs', customDone && customSteps > 1, String(customSteps));
   await tid('scenario-select').selectOption('paper_fig8');
 
   // ------------------------------------------------------------ narrow screen
