@@ -20,6 +20,7 @@ use super::error::ErrorBody;
 use super::{ApiError, AppState};
 use crate::error::ValidationError;
 use crate::scenario::{BrakeValue, Channel, CustomScenario, MAX_SCENARIO_STEPS, SetpointStep};
+use crate::sim::integrate::samples_through;
 use crate::sim::run::{Diagnostics, Summary, finish};
 use crate::sim::signals::Signals;
 use crate::sim::{Simulation, SimulationRequest};
@@ -302,7 +303,7 @@ impl Run {
             let due = if target >= t_end {
                 computed
             } else {
-                computed.min((target / dt + 1e-9).floor() as usize + 1)
+                computed.min(samples_through(target, dt))
             };
             if due > sent {
                 let frame = self.sim.signals().range(sent, due);

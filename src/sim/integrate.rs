@@ -204,6 +204,12 @@ const FIRST_STEP_MAX_S: f64 = 1e-2;
 /// stops there) while REST and live runs still take the same steps.
 const SEGMENT_MAX_S: f64 = 1.0;
 
+/// Output samples on the grid `0, dt, 2 dt, ...` up to and including `t_s` (a sample a
+/// rounding error past `t_s` counts as on it).
+pub fn samples_through(t_s: f64, dt: f64) -> usize {
+    (t_s / dt + 1e-9).floor() as usize + 1
+}
+
 /// Where one integration segment started: enough to integrate it again from there.
 #[derive(Debug, Clone)]
 struct Restart {
@@ -254,7 +260,7 @@ impl Simulation {
             schedule.t_end_s,
         );
         let (x, mode) = model.initial_state(&schedule.at(0.0));
-        let n_samples = (schedule.t_end_s / sample_interval_s + 1e-9).floor() as usize + 1;
+        let n_samples = samples_through(schedule.t_end_s, sample_interval_s);
         let mut sim = Self {
             model,
             schedule,
@@ -416,11 +422,11 @@ impl Simulation {
         let Some(k) = self.restart_before(t) else {
             return false;
         };
-        let Some(rs) = self.restarts.as_mut() else {
-            return false;
-        };
         // It is noted again when the integration resumes from it.
-        let Some(r) = rs.drain(k..).next() else {
+        let Some(r) = self.restarts.as_mut().and_then(|rs| {
+            rs.truncate(k + 1);
+            rs.pop()
+        }) else {
             return false;
         };
         self.t = r.t;
@@ -503,47 +509,17 @@ impl Simulation {
         // length): a segment integrated again up to a live change then takes the steps it
         // took the first time, so a live client's earlier frames stay the run's samples.
         let h0 = FIRST_STEP_MAX_S.min(t_end - self.t);
+        macro_rules! run {
+            ($method:expr) => {
+                self.integrate_with($method.rtol(rtol).atol(atol).h0(h0).max_steps(n), t_end)
+            };
+        }
         match self.method {
-            Method::Dopri5 => self.integrate_with(
-                ExplicitRungeKutta::dopri5()
-                    .rtol(rtol)
-                    .h0(h0)
-                    .atol(atol)
-                    .max_steps(n),
-                t_end,
-            ),
-            Method::Dop853 => self.integrate_with(
-                ExplicitRungeKutta::dop853()
-                    .rtol(rtol)
-                    .h0(h0)
-                    .atol(atol)
-                    .max_steps(n),
-                t_end,
-            ),
-            Method::Rkf45 => self.integrate_with(
-                ExplicitRungeKutta::rkf45()
-                    .rtol(rtol)
-                    .h0(h0)
-                    .atol(atol)
-                    .max_steps(n),
-                t_end,
-            ),
-            Method::CashKarp => self.integrate_with(
-                ExplicitRungeKutta::cash_karp()
-                    .rtol(rtol)
-                    .h0(h0)
-                    .atol(atol)
-                    .max_steps(n),
-                t_end,
-            ),
-            Method::Radau5 => self.integrate_with(
-                ImplicitRungeKutta::radau5()
-                    .rtol(rtol)
-                    .h0(h0)
-                    .atol(atol)
-                    .max_steps(n),
-                t_end,
-            ),
+            Method::Dopri5 => run!(ExplicitRungeKutta::dopri5()),
+            Method::Dop853 => run!(ExplicitRungeKutta::dop853()),
+            Method::Rkf45 => run!(ExplicitRungeKutta::rkf45()),
+            Method::CashKarp => run!(ExplicitRungeKutta::cash_karp()),
+            Method::Radau5 => run!(ImplicitRungeKutta::radau5()),
         }
     }
 

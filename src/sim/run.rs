@@ -7,7 +7,9 @@ use std::time::Instant;
 use serde::{Deserialize, Deserializer, Serialize};
 
 use super::dynamics::{E_BRAKE, E_ENG, E_ROAD, E_SLIP, E_TLOSS, J_PER_STATE, W_IN, W_OUT};
-use super::integrate::{MAX_DURATION_S, MAX_SAMPLES, ModeEvent, Simulation, Stats};
+use super::integrate::{
+    MAX_DURATION_S, MAX_SAMPLES, ModeEvent, Simulation, Stats, samples_through,
+};
 use super::signals::Signals;
 use crate::error::{SimulationError, ValidationError};
 use crate::model::Model;
@@ -154,7 +156,8 @@ impl SimulationRequest {
             ));
         }
         let schedule = Schedule::new(&sc, &self.parameters, "scenario", MAX_DURATION_S)?;
-        let samples = (schedule.t_end_s / dt).floor() as usize + 1;
+        // The count the run will have (the same rounding as `Simulation::new`).
+        let samples = samples_through(schedule.t_end_s, dt);
         if samples > MAX_SAMPLES {
             return Err(ValidationError::new(
                 "sample_interval_s",
