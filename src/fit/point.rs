@@ -368,6 +368,21 @@ impl PreparedPoint {
         })
     }
 
+    /// `eta_var+` at this point where the traction curve gives `mu` at slip `s`, with the
+    /// no-slip ratio `r_w0` and the Eq. 9 fit (`r_T`, `T_loss`).
+    fn efficiency_at(
+        &self,
+        s: f64,
+        mu: f64,
+        r_w0: f64,
+        r_torque: f64,
+        torque_loss_nm: f64,
+        bench: &BenchVariator,
+    ) -> f64 {
+        let t_sec = torque_sec_nm(self.force_sec_n, mu, self.radius_sec_m, bench.cos_beta);
+        efficiency(s, r_w0, r_torque, t_sec, torque_loss_nm)
+    }
+
     fn curve(
         &self,
         chosen: &FamilyFit,
@@ -386,8 +401,14 @@ impl PreparedPoint {
             .iter()
             .zip(&mu_eff)
             .map(|(&s, &mu)| {
-                let t_sec = torque_sec_nm(self.force_sec_n, mu, self.radius_sec_m, bench.cos_beta);
-                efficiency(s, chosen.r_speed_no_slip, r_torque, t_sec, torque_loss_nm)
+                self.efficiency_at(
+                    s,
+                    mu,
+                    chosen.r_speed_no_slip,
+                    r_torque,
+                    torque_loss_nm,
+                    bench,
+                )
             })
             .collect();
         Curve {
@@ -413,13 +434,8 @@ impl PreparedPoint {
             (lo.min(s.max(1e-6)), hi.max(s))
         });
         let eta = |s: f64| {
-            let t_sec = torque_sec_nm(
-                self.force_sec_n,
-                family.value(s, theta),
-                self.radius_sec_m,
-                bench.cos_beta,
-            );
-            efficiency(s, r_w0, r_torque, t_sec, torque_loss_nm)
+            let mu = family.value(s, theta);
+            self.efficiency_at(s, mu, r_w0, r_torque, torque_loss_nm, bench)
         };
         let (slip_eta_max, eta_max) = maximise_log(eta, s_lo, s_hi.max(s_lo));
         FamilyFit {
