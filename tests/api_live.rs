@@ -37,6 +37,12 @@ async fn next(ws: &mut Ws) -> Value {
     }
 }
 
+/// The same request run the way REST runs it.
+fn rest_run(request: Value) -> gncvt::sim::SimulationResult {
+    let req = gncvt::sim::SimulationRequest::from_json(&request.to_string()).unwrap();
+    gncvt::sim::simulate(&req).unwrap()
+}
+
 /// Every frame's signals, appended in arrival order.
 #[derive(Default)]
 struct Frames(std::collections::BTreeMap<String, Vec<f64>>);
@@ -124,10 +130,7 @@ async fn a_coarse_grid_streams_too() {
         .await
         .expect("the run finishes");
     assert_eq!(t, (0..=15).map(f64::from).collect::<Vec<_>>());
-    let rest = gncvt::sim::simulate(
-        &gncvt::sim::SimulationRequest::from_json(&json!(request).to_string()).unwrap(),
-    )
-    .unwrap();
+    let rest = rest_run(request);
     assert_eq!(
         done["summary"],
         serde_json::to_value(&rest.summary).unwrap()
@@ -168,11 +171,7 @@ async fn set_changes_the_trajectory_and_is_recorded() {
     // sent from inside the integration step that the change cut short (the run went back
     // to that step's segment and integrated it again up to the change), which agree to
     // well within the solver's tolerance.
-    let req = gncvt::sim::SimulationRequest::from_json(
-        &json!({"scenario": done["scenario"]}).to_string(),
-    )
-    .unwrap();
-    let rerun = gncvt::sim::simulate(&req).unwrap();
+    let rerun = rest_run(json!({"scenario": done["scenario"]}));
     assert_eq!(
         done["summary"],
         serde_json::to_value(&rerun.summary).unwrap()
@@ -231,11 +230,7 @@ async fn pause_resume_and_stop() {
         (t_end - (samples - 1) as f64 * 0.01).abs() < 1e-9,
         "{t_end} vs {samples}"
     );
-    let req = gncvt::sim::SimulationRequest::from_json(
-        &json!({"scenario": done["scenario"]}).to_string(),
-    )
-    .unwrap();
-    let rerun = gncvt::sim::simulate(&req).unwrap();
+    let rerun = rest_run(json!({"scenario": done["scenario"]}));
     assert_eq!(
         done["summary"],
         serde_json::to_value(&rerun.summary).unwrap()
