@@ -21,6 +21,31 @@ impl std::ops::Deref for SlipController {
 impl SlipController {
     /// Admissible slip setpoints (here, in scenarios and in live changes).
     pub const SLIP_SETPOINT: Range = Range::new(1e-4, 0.2);
+    /// Admissible shares of the ratio-rate feedforward (0 = none, 1 = the full rate).
+    pub const RATIO_FEEDFORWARD: Range = Range::new(0.0, 1.0);
+    /// Admissible shares of the largest shift rate for the engine's run-up or run-down.
+    pub const ENGINE_RATE_SHIFT_SHARE: Range = Range::new(0.05, 1.0);
+
+    /// Shift thrust that makes the geometric ratio follow a speed ratio changing at
+    /// `ratio_speed_rate_per_s` with the slip held at `slip_target` (`s = 1 - r_w / r_G`,
+    /// so `dr_G/dt = (dr_w/dt) / (1 - s*)`), through the shift model's
+    /// `dr_G/dt = k_r |w_pri| dF`; `share` is the mode's feedforward share.
+    #[inline]
+    pub fn ratio_feedforward_thrust_n(
+        share: f64,
+        ratio_speed_rate_per_s: f64,
+        slip_target: f64,
+        shift_gain_per_n_rad: f64,
+        omega_pri_rad_s: f64,
+    ) -> f64 {
+        if share == 0.0 {
+            return 0.0;
+        }
+        // The engine never runs below its stall speed in a moving car; the floor only keeps
+        // a far-off trial stage finite.
+        share * ratio_speed_rate_per_s
+            / ((1.0 - slip_target) * shift_gain_per_n_rad * omega_pri_rad_s.abs().max(1.0))
+    }
 
     /// The feedforward clamping force for a belt torque demand `T_sec,d`: the secondary
     /// force that carries it at the plateau friction, within `[F_min, F_max]`.
@@ -79,6 +104,10 @@ impl TryFrom<&ControllerParams> for SlipController {
         Self::SLIP_SETPOINT.check("slip_setpoint_high", k.slip_setpoint_high)?;
         Fields::non_negative("zero_demand_threshold_nm", k.zero_demand_threshold_nm)?;
         Fields::positive("slip_gain_n", k.slip_gain_n)?;
+        Self::RATIO_FEEDFORWARD.check("ratio_feedforward_low", k.ratio_feedforward_low)?;
+        Self::RATIO_FEEDFORWARD.check("ratio_feedforward_high", k.ratio_feedforward_high)?;
+        Self::ENGINE_RATE_SHIFT_SHARE
+            .check("engine_rate_shift_share", k.engine_rate_shift_share)?;
         Fields::positive("clamp_force_min_n", k.clamp_force_min_n)?;
         Fields::greater(
             "clamp_force_max_n",
@@ -193,5 +222,29 @@ mod tests {
         // Forward launch with more |slip| than wanted (s = -4 % against -3.5 %): the error
         // is positive, so upshift, which raises s towards -3.5 % since ds/dr_G > 0.
         assert!(shift_thrust_n(-0.035, -0.04, 4e5) > 0.0);
+    }
+
+    #[test]
+    fn the_ratio_feedforward_makes_the_ratio_follow_at_the_slip_target() {
+        use crate::variator::shift::ShiftModel;
+        let m = ShiftModel {
+            gain_per_n_rad: 1.5e-7,
+            kappa_log_coefficient: 0.25,
+        };
+        let (r_g, w_pri, s_target, rate) = (1.3, 150.0, 0.015, -0.4);
+        let thrust_n =
+            SlipController::ratio_feedforward_thrust_n(1.0, rate, s_target, 1.5e-7, w_pri);
+        let kappa = m.kappa(r_g);
+        let (f_pri, f_sec) = interchange_forces_n(5000.0, kappa, thrust_n);
+        // d(r_G)/dt = (d(r_w)/dt) / (1 - s*): the slip s = 1 - r_w/r_G stays put.
+        let r_g_rate = m.rate_with_kappa_per_s(kappa, w_pri, f_pri, f_sec);
+        assert!((r_g_rate - rate / (1.0 - s_target)).abs() < 1e-12);
+        // A share scales it; none is the paper's controller.
+        let half = SlipController::ratio_feedforward_thrust_n(0.5, rate, s_target, 1.5e-7, w_pri);
+        assert!((half - 0.5 * thrust_n).abs() < 1e-9);
+        assert_eq!(
+            SlipController::ratio_feedforward_thrust_n(0.0, rate, s_target, 1.5e-7, w_pri),
+            0.0
+        );
     }
 }

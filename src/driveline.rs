@@ -29,6 +29,15 @@ pub trait PowerPath {
     /// Variator speed ratio `r_w = w_sec / w_pri` from engine and output speeds.
     fn ratio_speed(&self, omega_in_rad_s: f64, omega_out_rad_s: f64) -> f64;
 
+    /// Rate of change of the speed ratio for engine and output accelerations.
+    fn ratio_speed_rate_per_s(
+        &self,
+        omega_in_rad_s: f64,
+        omega_out_rad_s: f64,
+        accel_in_rad_s2: f64,
+        accel_out_rad_s2: f64,
+    ) -> f64;
+
     /// Output speed from engine speed and variator speed ratio (the inverse map).
     fn output_speed_rad_s(&self, omega_in_rad_s: f64, ratio_speed: f64) -> f64;
 
@@ -49,6 +58,12 @@ impl PowerPath for LowMode {
     #[inline(always)]
     fn ratio_speed(&self, omega_in_rad_s: f64, omega_out_rad_s: f64) -> f64 {
         self.gear.ratio_speed(omega_in_rad_s, omega_out_rad_s)
+    }
+
+    /// `r_w = r_GN - rho w_out / w_in`.
+    #[inline(always)]
+    fn ratio_speed_rate_per_s(&self, w_in: f64, w_out: f64, a_in: f64, a_out: f64) -> f64 {
+        -self.gear.planetary_ratio * (a_out * w_in - w_out * a_in) / (w_in * w_in)
     }
 
     #[inline(always)]
@@ -103,6 +118,12 @@ impl PowerPath for HighMode {
         omega_out_rad_s / omega_in_rad_s
     }
 
+    /// `r_w = w_out / w_in`.
+    #[inline(always)]
+    fn ratio_speed_rate_per_s(&self, w_in: f64, w_out: f64, a_in: f64, a_out: f64) -> f64 {
+        (a_out * w_in - w_out * a_in) / (w_in * w_in)
+    }
+
     #[inline(always)]
     fn output_speed_rad_s(&self, omega_in_rad_s: f64, ratio_speed: f64) -> f64 {
         ratio_speed * omega_in_rad_s
@@ -147,6 +168,12 @@ impl PowerPath for OverlapMode {
     #[inline(always)]
     fn ratio_speed(&self, _omega_in_rad_s: f64, _omega_out_rad_s: f64) -> f64 {
         self.gear.chain_ratio
+    }
+
+    /// Both clutches locked: `r_w = r_F`, fixed.
+    #[inline(always)]
+    fn ratio_speed_rate_per_s(&self, _w_in: f64, _w_out: f64, _a_in: f64, _a_out: f64) -> f64 {
+        0.0
     }
 
     #[inline(always)]
@@ -245,6 +272,36 @@ mod tests {
             (a_out - 0.4 * a_in).abs() < 1e-9,
             "{a_out} vs {}",
             0.4 * a_in
+        );
+    }
+
+    #[test]
+    fn the_ratio_rate_is_the_derivative_of_the_speed_ratio() {
+        let (w_in, w_out, a_in, a_out) = (180.0, 95.0, 35.0, -12.0);
+        let h = 1e-6;
+        let low = LowMode {
+            gear: GEAR,
+            c2_nm: 0.0,
+        };
+        let high = HighMode {
+            gear: GEAR,
+            c1_nm: 0.0,
+        };
+        let fd = |p: &dyn Fn(f64, f64) -> f64| {
+            (p(w_in + a_in * h, w_out + a_out * h) - p(w_in - a_in * h, w_out - a_out * h))
+                / (2.0 * h)
+        };
+        let low_fd = fd(&|a, b| low.ratio_speed(a, b));
+        let high_fd = fd(&|a, b| high.ratio_speed(a, b));
+        assert!((low.ratio_speed_rate_per_s(w_in, w_out, a_in, a_out) - low_fd).abs() < 1e-7);
+        assert!((high.ratio_speed_rate_per_s(w_in, w_out, a_in, a_out) - high_fd).abs() < 1e-7);
+        let overlap = OverlapMode {
+            gear: GEAR,
+            c1_nm: 0.0,
+        };
+        assert_eq!(
+            overlap.ratio_speed_rate_per_s(w_in, w_out, a_in, a_out),
+            0.0
         );
     }
 }

@@ -149,7 +149,21 @@ impl SpeedController {
         t_min_nm: f64,
         t_max_nm: f64,
     ) -> SpeedControlOutput {
-        let raw = self.kp_nm_s_per_rad * error_rad_s + integrator_nm;
+        self.control_with_feedforward(error_rad_s, integrator_nm, 0.0, t_min_nm, t_max_nm)
+    }
+
+    /// [`Self::control`] with a torque feedforward (the load the engine is about to see)
+    /// added before the limits; the PI part corrects what it misses.
+    #[inline]
+    pub fn control_with_feedforward(
+        &self,
+        error_rad_s: f64,
+        integrator_nm: f64,
+        feedforward_nm: f64,
+        t_min_nm: f64,
+        t_max_nm: f64,
+    ) -> SpeedControlOutput {
+        let raw = feedforward_nm + self.kp_nm_s_per_rad * error_rad_s + integrator_nm;
         // A stage far off the solution (a trial step much too long) can carry NaN speeds and
         // so NaN limits: pass the NaN on to the integrator's error test, where `clamp`
         // would panic.
@@ -229,5 +243,22 @@ mod tests {
         let (e, t_max) = (10.0, 150.0);
         let i_eq = t_max - 2.0 * e + 4.0 * e * 0.1;
         assert!(c.control(e, i_eq, -10.0, t_max).integrator_rate_nm_s.abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_load_feedforward_adds_before_the_limits() {
+        let c = SpeedController {
+            kp_nm_s_per_rad: 2.0,
+            ki_nm_per_rad: 4.0,
+            tracking_time_constant_s: 0.1,
+        };
+        let plain = c.control(3.0, 10.0, -20.0, 150.0);
+        let ff = c.control_with_feedforward(3.0, 10.0, 40.0, -20.0, 150.0);
+        assert_eq!(ff.torque_cmd_nm, plain.torque_cmd_nm + 40.0);
+        assert_eq!(ff.integrator_rate_nm_s, plain.integrator_rate_nm_s);
+        // Past a limit the integrator is pulled back as without it.
+        let sat = c.control_with_feedforward(3.0, 10.0, 200.0, -20.0, 150.0);
+        assert_eq!(sat.torque_cmd_nm, 150.0);
+        assert!(sat.integrator_rate_nm_s < 0.0);
     }
 }

@@ -313,6 +313,25 @@ pub struct ControllerParams {
     pub slip_gain_n: f64,
     pub clamp_force_min_n: f64,
     pub clamp_force_max_n: f64,
+    /// The product's coordinated driving control (with the operating line's engine speed
+    /// or automatic modes; the paper's runs, explicit speed and Low only, keep Fig. 7's
+    /// controller): a ratio-rate feedforward in the slip controller, a load feedforward in
+    /// the engine's speed controller and an engine torque window the variator can follow.
+    /// Without them the variator shifts only as fast as a slip error drives it, and on
+    /// drive cycles the belt slipped grossly (|s| > 6 %) for 44 s of WLTC (MODEL.md §12).
+    pub coordinated_control: bool,
+    /// Share of the ratio-rate feedforward in Low mode: the shift thrust that makes the
+    /// geometric ratio follow the speed ratio's present rate of change at the slip target
+    /// (`dr_G/dt = (dr_w/dt) / (1 - s*)` through `dr_G/dt = k_r |w_pri| dF`), added to
+    /// the slip P-control.
+    pub ratio_feedforward_low: f64,
+    /// The same in High mode.
+    pub ratio_feedforward_high: f64,
+    /// Share of the variator's largest shift rate (full pressure on one pulley, the
+    /// clamping force on the other) the engine's run-up or run-down may ask of it: the
+    /// engine's torque command stays within what lets the ratio follow; the rest is the
+    /// slip controller's margin.
+    pub engine_rate_shift_share: f64,
 }
 
 impl Default for ControllerParams {
@@ -324,6 +343,10 @@ impl Default for ControllerParams {
             slip_gain_n: 4.0e5,
             clamp_force_min_n: 2_000.0,
             clamp_force_max_n: 45_000.0,
+            coordinated_control: true,
+            ratio_feedforward_low: 1.0,
+            ratio_feedforward_high: 1.0,
+            engine_rate_shift_share: 0.8,
         }
     }
 }

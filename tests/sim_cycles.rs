@@ -1,40 +1,26 @@
 //! Drive cycles with the driver model (MODEL.md §12, issue 10): the shipped traces load with
 //! their published figures, a user's trace is validated element by element, and the GN-CVT
-//! follows WLTC class 3b within the issue's bounds on distance, speed error, time off the
-//! trace and fuel, with its invariants and energy balance.
+//! follows WLTC class 3b, UDDS, HWFET and US06 within the issue's bounds on distance, speed
+//! error, time off the trace, macro slip and fuel, with its invariants and energy balance.
 
+mod cycle_bounds;
+
+use cycle_bounds::{assert_follows_trace, run_cycle};
+use gncvt::params::DrivelineKind;
 use gncvt::sim::signals::Signal;
 use gncvt::sim::{SimulationRequest, simulate};
 use serde_json::json;
 
 #[test]
 fn wltc_class3b_is_followed_on_the_operating_line() {
-    let mut req = SimulationRequest::named("cycle_wltc_class3b");
-    req.sample_interval_s = 0.1;
-    let r = simulate(&req).expect("WLTC class 3b");
+    let r = run_cycle("cycle_wltc_class3b", DrivelineKind::GnCvt);
     let s = &r.summary;
     let trace_m = s.trace_distance_m.unwrap();
     assert!(
         (trace_m - 23_266.0).abs() < 0.001 * 23_266.0,
         "trace {trace_m} m"
     );
-    assert!(
-        (s.distance_m - trace_m).abs() < 0.01 * trace_m,
-        "drove {} m",
-        s.distance_m
-    );
-    let rms_kmh = s.trace_speed_error_rms_m_s.unwrap() * 3.6;
-    assert!(rms_kmh < 1.5, "speed error RMS {rms_kmh} km/h");
-    let off = s.trace_time_off_s.unwrap();
-    assert!(off < 0.03 * 1800.0, "{off} s off the trace");
-    let fuel = s.fuel_l_per_100km.unwrap();
-    assert!((4.0..=9.0).contains(&fuel), "{fuel} L/100 km");
-    assert!(r.diagnostics.energy_residual_rel < 1e-4);
-    assert!(
-        r.diagnostics.invariants.ok,
-        "{:?}",
-        r.diagnostics.invariants
-    );
+    assert_follows_trace("WLTC class 3b", &r);
     // It shifts into High and back on the way, and stands still where the trace does.
     assert!(
         s.shifts_up >= 5 && s.shifts_down >= 5,
@@ -49,6 +35,23 @@ fn wltc_class3b_is_followed_on_the_operating_line() {
     assert_eq!(v[0], 0.0);
     assert_eq!(*v.last().unwrap(), 0.0, "held at the end, as the trace");
     assert!(target.iter().all(|x| (0.0..40.0).contains(x)));
+}
+
+#[test]
+fn udds_is_followed_on_the_operating_line() {
+    assert_follows_trace("UDDS", &run_cycle("cycle_udds", DrivelineKind::GnCvt));
+}
+
+#[test]
+fn hwfet_is_followed_on_the_operating_line() {
+    assert_follows_trace("HWFET", &run_cycle("cycle_hwfet", DrivelineKind::GnCvt));
+}
+
+/// The issue allows US06 to miss the trace where the car lacks power; with the defaults it
+/// does not (1.2 % of the cycle off the trace, all of it on the steepest accelerations).
+#[test]
+fn us06_is_followed_on_the_operating_line() {
+    assert_follows_trace("US06", &run_cycle("cycle_us06", DrivelineKind::GnCvt));
 }
 
 #[test]

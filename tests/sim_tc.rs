@@ -4,6 +4,9 @@
 //! `stall_compare` (the physics, not a preferred winner), and what only the GN-CVT can do
 //! refused by name.
 
+mod cycle_bounds;
+
+use cycle_bounds::{assert_follows_trace, run_cycle};
 use gncvt::params::DrivelineKind;
 use gncvt::sim::compare::compare;
 use gncvt::sim::dynamics::N_STATES;
@@ -74,24 +77,9 @@ fn stall_compare_reports_both_drivelines() {
 
 #[test]
 fn wltc_class3b_on_the_tc_cvt() {
-    let mut req = tc("cycle_wltc_class3b");
-    req.sample_interval_s = 0.1;
-    let r = simulate(&req).unwrap();
+    let r = run_cycle("cycle_wltc_class3b", DrivelineKind::TcCvt);
     let s = &r.summary;
-    let trace_m = s.trace_distance_m.unwrap();
-    assert!((s.distance_m - trace_m).abs() < 0.01 * trace_m);
-    assert!(s.trace_speed_error_rms_m_s.unwrap() * 3.6 < 1.5);
-    let off = s.trace_time_off_s.unwrap();
-    assert!(off < 0.03 * 1800.0, "{off} s off the trace");
-    assert!(s.time_macro_slip_s < 0.5);
-    let fuel = s.fuel_l_per_100km.unwrap();
-    assert!((4.0..=9.0).contains(&fuel), "{fuel} L/100 km");
-    assert!(r.diagnostics.energy_residual_rel < 1e-4);
-    assert!(
-        r.diagnostics.invariants.ok,
-        "{:?}",
-        r.diagnostics.invariants
-    );
+    assert_follows_trace("WLTC class 3b (TC-CVT)", &r);
     assert!(s.energy_loss_converter_j > 0.0);
     // The lock-up engages on every launch that gets past its engage speed (20 km/h):
     // between each departure and the next stop.
@@ -132,6 +120,17 @@ fn wltc_class3b_on_the_tc_cvt() {
         );
     }
     assert!(fast_launches >= 7, "{fast_launches} launches past 22 km/h");
+}
+
+#[test]
+fn udds_hwfet_and_us06_on_the_tc_cvt() {
+    for (name, cycle) in [
+        ("UDDS (TC-CVT)", "cycle_udds"),
+        ("HWFET (TC-CVT)", "cycle_hwfet"),
+        ("US06 (TC-CVT)", "cycle_us06"),
+    ] {
+        assert_follows_trace(name, &run_cycle(cycle, DrivelineKind::TcCvt));
+    }
 }
 
 #[test]

@@ -117,8 +117,23 @@ struct ControlStage {
     force_clamp_n: f64,
     /// Thrust the slip controller asks for, before a stop drops it.
     thrust_wanted_n: f64,
+    /// Engine accelerations the variator can follow (unbounded without coordination).
+    engine_accel_window_rad_s2: (f64, f64),
     pressure_pri_ref_pa: f64,
     pressure_sec_ref_pa: f64,
+}
+
+/// The ratio motion the vehicle and the engine ask for (see `Model::ratio_motion`).
+#[derive(Debug, Clone, Copy)]
+struct RatioMotion {
+    /// `A` in `dr_w/dt = A + B dw_in/dt`.
+    rate_fixed_engine_per_s: f64,
+    /// `B`.
+    rate_per_engine_accel: f64,
+    /// The engine's present acceleration.
+    engine_accel_rad_s2: f64,
+    /// The product's coordinated control in force (`ControllerParams::coordinated_control`).
+    coordinated: bool,
 }
 
 /// The vehicle stage: road load, brake and output acceleration.
@@ -281,22 +296,50 @@ impl Model {
         };
         let belt = self.belt_stage(x, &speeds);
         let demand = self.demand(sp, x, &speeds, mode);
-        let ctl = self.control_stage(sp, &demand, &belt, mode, noise, &speeds);
         let e = &self.engine;
         let t_eng = x[T_ENG];
-        let speed = self.speed_controller.control(
-            demand.engine_speed_rad_s - w_in,
-            x[I_ENG],
-            e.torque_min_nm(w_in),
-            e.torque_max_nm(w_in),
-        );
+        // The shafts and the vehicle depend on the pressures (states), not on this instant's
+        // pressure references, so their accelerations are known to the controller.
         let (shafts, veh) =
             self.shafts_and_vehicle(path, drive, mode.motion, &belt, t_eng, w_out, sp.brake);
-
+        let accel_in_rad_s2 = (t_eng - shafts.in_nm) / e.inertia_kg_m2;
+        let motion = self.ratio_motion(path, sp, &speeds, accel_in_rad_s2, veh.accel_out_rad_s2);
+        let ctl = self.control_stage(sp, &demand, &belt, mode, noise, &speeds, motion);
+        // Coordinated engine control: the torque command within what lets the engine
+        // accelerate inside the controller's window, over a load spanning the shaft's present
+        // torque and its torque at the demand (so the engine can always load a belt that
+        // carries less than the demand; held to the present torque it could not raise the
+        // slip to its target). An unbounded window leaves the engine's own limits.
+        let t_sec_d = crate::driveline::torque_sec_for_output_nm(
+            &self.gear,
+            mode.clutches.flow == PowerFlow::High,
+            demand.torque_out_nm,
+        );
+        let t_in_d = path
+            .torques(
+                torque_pri_nm(x[R_G], t_sec_d, belt.torque_loss_nm, w_in),
+                t_sec_d,
+            )
+            .in_nm;
+        let (t_min, t_max) = (e.torque_min_nm(w_in), e.torque_max_nm(w_in));
+        let (a_lo, a_hi) = ctl.engine_accel_window_rad_s2;
+        let j_e = e.inertia_kg_m2;
+        let (t_min, t_max) = (
+            (shafts.in_nm.min(t_in_d) + j_e * a_lo).clamp(t_min, t_max),
+            (shafts.in_nm.max(t_in_d) + j_e * a_hi).clamp(t_min, t_max),
+        );
+        let load_ff = if motion.coordinated { t_in_d } else { 0.0 };
+        let speed = self.speed_controller.control_with_feedforward(
+            demand.engine_speed_rad_s - w_in,
+            x[I_ENG],
+            load_ff,
+            t_min,
+            t_max,
+        );
         let slip_c = self.clutch_slip_speeds(mode, w_in, w_out, speeds.secondary_rad_s);
         let clutch_loss_w = clutch_loss_w(mode, &cap, &slip_c);
         let mut d = [0.0; N_STATES];
-        d[W_IN] = (t_eng - shafts.in_nm) / e.inertia_kg_m2;
+        d[W_IN] = accel_in_rad_s2;
         d[W_OUT] = veh.accel_out_rad_s2;
         // On a stop the ratio rests until the forces move it away (an event).
         d[R_G] = if mode.ratio == RatioStop::Free {
@@ -335,6 +378,68 @@ impl Model {
             shift_thrust_n: ctl.thrust_wanted_n,
             derivative: d,
         }
+    }
+
+    /// What the ratio must do as the vehicle and the engine move (MODEL.md §12, product
+    /// extension): the speed ratio's rate is affine in the engine's acceleration,
+    /// `dr_w/dt = A + B dw_in/dt`, here at the present accelerations.
+    #[inline(always)]
+    fn ratio_motion<P: PowerPath>(
+        &self,
+        path: P,
+        sp: &Setpoints,
+        w: &Speeds,
+        accel_in_rad_s2: f64,
+        accel_out_rad_s2: f64,
+    ) -> RatioMotion {
+        let (w_in, w_out) = (w.engine_rad_s, w.output_rad_s);
+        let a = path.ratio_speed_rate_per_s(w_in, w_out, 0.0, accel_out_rad_s2);
+        RatioMotion {
+            rate_fixed_engine_per_s: a,
+            rate_per_engine_accel: path.ratio_speed_rate_per_s(w_in, w_out, 1.0, accel_out_rad_s2)
+                - a,
+            engine_accel_rad_s2: accel_in_rad_s2,
+            coordinated: self.slip_controller.coordinated_control
+                && (sp.engine_speed_auto || sp.modes == Modes::Auto),
+        }
+    }
+
+    /// The engine accelerations the variator can follow (see
+    /// `ControllerParams::coordinated_control`): it changes the ratio at most within
+    /// `(1 - s*) k_r |w_pri| [-dF_down, dF_up]` (full pressure on one pulley, the clamping
+    /// force on the other), of which the engine may use `engine_rate_shift_share`.
+    /// Unbounded where the ratio does not depend on the engine's speed (held at geared
+    /// neutral, the overlap) or without coordination.
+    #[inline(always)]
+    fn engine_accel_window_rad_s2(
+        &self,
+        motion: &RatioMotion,
+        w: &Speeds,
+        kappa: f64,
+        force_clamp_n: f64,
+        slip_target: f64,
+    ) -> (f64, f64) {
+        let b = motion.rate_per_engine_accel;
+        if !motion.coordinated || b.is_nan() || b.abs() <= 1e-9 {
+            return (f64::NEG_INFINITY, f64::INFINITY);
+        }
+        let var = &self.variator;
+        let f_pri_max = var
+            .cylinder_pri
+            .force_n(var.pressure_max_pa, w.engine_rad_s);
+        let f_sec_max = var
+            .cylinder_sec
+            .force_n(var.pressure_max_pa, w.secondary_rad_s);
+        let thrust_up = (f_pri_max - kappa * force_clamp_n).max(0.0);
+        let thrust_down = (kappa * (f_sec_max - force_clamp_n)).max(0.0);
+        let per_n = self.slip_controller.engine_rate_shift_share
+            * (1.0 - slip_target)
+            * var.shift.gain_per_n_rad
+            * w.engine_rad_s.abs();
+        let a = motion.rate_fixed_engine_per_s;
+        let a1 = (-per_n * thrust_down - a) / b;
+        let a2 = (per_n * thrust_up - a) / b;
+        (a1.min(a2), a1.max(a2))
     }
 
     /// Rate of clutch `i`'s capacity state towards its command at `t_s` (first-order lag).
@@ -415,7 +520,18 @@ impl Model {
     #[inline(always)]
     fn demand(&self, sp: &Setpoints, x: &State, w: &Speeds, mode: Mode) -> Demand {
         let w_set = if sp.engine_speed_auto {
-            self.auto_engine_speed_rad_s(sp.torque_out_demand_nm, w.output_rad_s, mode, sp)
+            let line =
+                self.auto_engine_speed_rad_s(sp.torque_out_demand_nm, w.output_rad_s, mode, sp);
+            if mode.drive() == DriveState::Overlap {
+                // Both clutches locked tie the engine to the vehicle (`w_out = r_F w_in`):
+                // a setpoint above its present speed would make the speed controller push
+                // the car through the clutches (measured: 200 N m into a braked car while
+                // the shift-rate floor ran the engine up in a downshift). Below it, the
+                // setpoint still holds the engine back (an upshift at top speed).
+                line.min(w.engine_rad_s)
+            } else {
+                line
+            }
         } else {
             sp.engine_speed_setpoint_rad_s
         };
@@ -620,6 +736,7 @@ impl Model {
     /// demand (held at its minimum while the slip has the wrong sign, see
     /// [`control::SlipController::clamp_force_with_sign_n`]), slip P-control, the force
     /// interchanger and the pressure references.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn control_stage(
         &self,
@@ -629,6 +746,7 @@ impl Model {
         mode: Mode,
         noise: f64,
         w: &Speeds,
+        motion: RatioMotion,
     ) -> ControlStage {
         let var = &self.variator;
         let k = &self.slip_controller;
@@ -650,7 +768,25 @@ impl Model {
         } else {
             f_ff
         };
-        let thrust_wanted = control::shift_thrust_n(s_target, s_meas, k.slip_gain_n);
+        let share = match flow {
+            PowerFlow::Low => k.ratio_feedforward_low,
+            PowerFlow::High => k.ratio_feedforward_high,
+        };
+        // The ratio-rate feedforward follows the engine as far as the variator can: within
+        // the window the engine's torque is held to (an engine outside it, run up by the
+        // belt slipping, is not followed further than the variator can shift).
+        let window = self.engine_accel_window_rad_s2(&motion, w, belt.kappa, f_clamp, s_target);
+        let ratio_speed_rate_per_s = motion.rate_fixed_engine_per_s
+            + motion.rate_per_engine_accel * motion.engine_accel_rad_s2.clamp(window.0, window.1);
+        let share = if motion.coordinated { share } else { 0.0 };
+        let thrust_wanted = control::shift_thrust_n(s_target, s_meas, k.slip_gain_n)
+            + control::SlipController::ratio_feedforward_thrust_n(
+                share,
+                ratio_speed_rate_per_s,
+                s_target,
+                var.shift.gain_per_n_rad,
+                w.engine_rad_s,
+            );
         // On a ratio stop the controller drops the thrust that pushes into the stop: it
         // cannot shift further, and holding it would only over-clamp one pulley.
         let thrust = match mode.ratio {
@@ -664,6 +800,7 @@ impl Model {
             slip_target: s_target,
             force_clamp_n: f_clamp,
             thrust_wanted_n: thrust_wanted,
+            engine_accel_window_rad_s2: window,
             pressure_pri_ref_pa: var.pressure_ref_pa(&var.cylinder_pri, f_pri_ref, w.engine_rad_s),
             pressure_sec_ref_pa: var.pressure_ref_pa(
                 &var.cylinder_sec,

@@ -223,7 +223,14 @@ impl Model {
             RatioStop::AtMin => thrust_wanted.max(0.0),
             RatioStop::AtMax => thrust_wanted.min(0.0),
         };
-        let t_into_primary = (ct.turbine_nm + t_lu).abs();
+        // The safety factor covers the torque into the primary and, while the ratio moves,
+        // the torque that moves the primary side's inertia with it (`w_pri = w_out / r_w`
+        // changes at `-w_out/r_G² dr_G/dt` for a given output speed): MODEL.md §13 names
+        // the turbine torque only, and a kickdown's fast downshift then slipped the belt
+        // grossly (1.2 s of US06 above 6 %) while the engine and turbine were run up.
+        let j_primary = if locked { j_e + j_t } else { j_t };
+        let t_shift_inertia = j_primary * (w_out * belt.ratio_rate_free_per_s / (r_g * r_g)).abs();
+        let t_into_primary = (ct.turbine_nm + t_lu).abs() + t_shift_inertia;
         let radius_pri_m = r_g * belt.radius_sec_m;
         let f_clamp = (tc.safety_factor * t_into_primary * var.cos_beta
             / (2.0 * belt.mu_max * radius_pri_m))

@@ -1,0 +1,55 @@
+//! The trace bounds of issue 10, shared by the GN-CVT's and the TC-CVT's cycle tests: distance
+//! within 1 % of the trace's, speed-error RMS < 1.5 km/h, less than 3 % of the cycle more than
+//! 2 km/h off the trace, macro slip (|s| > 6 %) for less than 0.5 s in total, fuel within
+//! 4–9 L/100 km, energy residual < 1e-4 and every invariant on every sample.
+
+use gncvt::params::DrivelineKind;
+use gncvt::sim::{SimulationRequest, SimulationResult, simulate};
+
+/// Runs a shipped cycle on `driveline`, sampled every 0.1 s.
+pub fn run_cycle(name: &str, driveline: DrivelineKind) -> SimulationResult {
+    let mut req = SimulationRequest::named(name);
+    req.parameters.driveline.kind = driveline;
+    req.sample_interval_s = 0.1;
+    simulate(&req).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// Asserts every bound; the message names the cycle and the figure.
+pub fn assert_follows_trace(name: &str, r: &SimulationResult) {
+    let s = &r.summary;
+    let duration_s = *r
+        .signals
+        .column(gncvt::sim::signals::Signal::Time)
+        .last()
+        .unwrap();
+    let trace_m = s.trace_distance_m.unwrap();
+    assert!(
+        (s.distance_m - trace_m).abs() < 0.01 * trace_m,
+        "{name}: drove {} m of {trace_m} m",
+        s.distance_m
+    );
+    let rms_kmh = s.trace_speed_error_rms_m_s.unwrap() * 3.6;
+    assert!(rms_kmh < 1.5, "{name}: speed error RMS {rms_kmh} km/h");
+    let off = s.trace_time_off_s.unwrap();
+    assert!(
+        off < 0.03 * duration_s,
+        "{name}: {off} s of {duration_s} s off the trace"
+    );
+    assert!(
+        s.time_macro_slip_s < 0.5,
+        "{name}: {} s of macro slip",
+        s.time_macro_slip_s
+    );
+    let fuel = s.fuel_l_per_100km.unwrap();
+    assert!((4.0..=9.0).contains(&fuel), "{name}: {fuel} L/100 km");
+    assert!(
+        r.diagnostics.energy_residual_rel < 1e-4,
+        "{name}: residual {}",
+        r.diagnostics.energy_residual_rel
+    );
+    assert!(
+        r.diagnostics.invariants.ok,
+        "{name}: {:?}",
+        r.diagnostics.invariants
+    );
+}
