@@ -309,26 +309,31 @@ impl Model {
         // accelerate inside the controller's window, over a load spanning the shaft's present
         // torque and its torque at the demand (so the engine can always load a belt that
         // carries less than the demand; held to the present torque it could not raise the
-        // slip to its target). An unbounded window leaves the engine's own limits.
-        let t_sec_d = crate::driveline::torque_sec_for_output_nm(
-            &self.gear,
-            mode.clutches.flow == PowerFlow::High,
-            demand.torque_out_nm,
-        );
-        let t_in_d = path
-            .torques(
-                torque_pri_nm(x[R_G], t_sec_d, belt.torque_loss_nm, w_in),
-                t_sec_d,
-            )
-            .in_nm;
+        // slip to its target), plus that load as the speed controller's feedforward.
+        // Without coordination (the paper's runs) the engine's own limits and no feedforward.
         let (t_min, t_max) = (e.torque_min_nm(w_in), e.torque_max_nm(w_in));
-        let (a_lo, a_hi) = ctl.engine_accel_window_rad_s2;
-        let j_e = e.inertia_kg_m2;
-        let (t_min, t_max) = (
-            (shafts.in_nm.min(t_in_d) + j_e * a_lo).clamp(t_min, t_max),
-            (shafts.in_nm.max(t_in_d) + j_e * a_hi).clamp(t_min, t_max),
-        );
-        let load_ff = if motion.coordinated { t_in_d } else { 0.0 };
+        let (t_min, t_max, load_ff) = if motion.coordinated {
+            let t_sec_d = crate::driveline::torque_sec_for_output_nm(
+                &self.gear,
+                mode.clutches.flow == PowerFlow::High,
+                demand.torque_out_nm,
+            );
+            let t_in_d = path
+                .torques(
+                    torque_pri_nm(x[R_G], t_sec_d, belt.torque_loss_nm, w_in),
+                    t_sec_d,
+                )
+                .in_nm;
+            let (a_lo, a_hi) = ctl.engine_accel_window_rad_s2;
+            let j_e = e.inertia_kg_m2;
+            (
+                (shafts.in_nm.min(t_in_d) + j_e * a_lo).clamp(t_min, t_max),
+                (shafts.in_nm.max(t_in_d) + j_e * a_hi).clamp(t_min, t_max),
+                t_in_d,
+            )
+        } else {
+            (t_min, t_max, 0.0)
+        };
         let speed = self.speed_controller.control_with_feedforward(
             demand.engine_speed_rad_s - w_in,
             x[I_ENG],
