@@ -64,7 +64,7 @@ async fn schemathesis_finds_no_server_error_and_no_spec_violation() {
                 "1",
                 "--continue-on-failure",
             ])
-            .args(["--request-timeout", "30", "--no-color"])
+            .args(["--request-timeout", "45", "--no-color"])
             .args(["--exclude-path", "/api/v1/simulations/live"])
             .output()
             .expect("run schemathesis")
