@@ -117,6 +117,8 @@ struct ControlStage {
     force_clamp_n: f64,
     /// Thrust the slip controller asks for, before a stop drops it.
     thrust_wanted_n: f64,
+    /// The belt torque the power flow needs for the demand (what the feedforward clamps).
+    torque_sec_demand_nm: f64,
     /// Engine accelerations the variator can follow (unbounded without coordination).
     engine_accel_window_rad_s2: (f64, f64),
     pressure_pri_ref_pa: f64,
@@ -313,11 +315,7 @@ impl Model {
         // Without coordination (the paper's runs) the engine's own limits and no feedforward.
         let (t_min, t_max) = (e.torque_min_nm(w_in), e.torque_max_nm(w_in));
         let (t_min, t_max, load_ff) = if motion.coordinated {
-            let t_sec_d = crate::driveline::torque_sec_for_output_nm(
-                &self.gear,
-                mode.clutches.flow == PowerFlow::High,
-                demand.torque_out_nm,
-            );
+            let t_sec_d = ctl.torque_sec_demand_nm;
             let t_in_d = path
                 .torques(
                     torque_pri_nm(x[R_G], t_sec_d, belt.torque_loss_nm, w_in),
@@ -346,16 +344,13 @@ impl Model {
         let mut d = [0.0; N_STATES];
         d[W_IN] = accel_in_rad_s2;
         d[W_OUT] = veh.accel_out_rad_s2;
-        // On a stop the ratio rests until the forces move it away (an event).
-        d[R_G] = if mode.ratio == RatioStop::Free {
-            belt.ratio_rate_free_per_s
-        } else {
-            0.0
-        };
-        let tau_p = self.variator.hydraulic_time_constant_s;
-        let (p_pri, p_sec) = (x[P_PRI] * PA_PER_STATE, x[P_SEC] * PA_PER_STATE);
-        d[P_PRI] = pressure_rate_pa_s(p_pri, ctl.pressure_pri_ref_pa, tau_p) / PA_PER_STATE;
-        d[P_SEC] = pressure_rate_pa_s(p_sec, ctl.pressure_sec_ref_pa, tau_p) / PA_PER_STATE;
+        self.variator_rates(
+            &mut d,
+            mode.ratio,
+            &belt,
+            x,
+            (ctl.pressure_pri_ref_pa, ctl.pressure_sec_ref_pa),
+        );
         d[T_ENG] = e.torque_rate_nm_s(t_eng, speed.torque_cmd_nm);
         d[I_ENG] = speed.integrator_rate_nm_s;
         let mut sample = self.sample(x, sp, &speeds, &belt, &ctl, &veh, shafts);
@@ -445,6 +440,29 @@ impl Model {
         let a1 = (-per_n * thrust_down - a) / b;
         let a2 = (per_n * thrust_up - a) / b;
         (a1.min(a2), a1.max(a2))
+    }
+
+    /// The variator's state rates, one rule for both drivelines: on a stop the ratio rests
+    /// until the forces move it away (an event), and each pulley's pressure follows its
+    /// reference with the hydraulic lag.
+    #[inline(always)]
+    pub(super) fn variator_rates(
+        &self,
+        d: &mut State,
+        ratio: RatioStop,
+        belt: &BeltStage,
+        x: &State,
+        (p_pri_ref, p_sec_ref): (f64, f64),
+    ) {
+        d[R_G] = if ratio == RatioStop::Free {
+            belt.ratio_rate_free_per_s
+        } else {
+            0.0
+        };
+        let tau_p = self.variator.hydraulic_time_constant_s;
+        let (p_pri, p_sec) = (x[P_PRI] * PA_PER_STATE, x[P_SEC] * PA_PER_STATE);
+        d[P_PRI] = pressure_rate_pa_s(p_pri, p_pri_ref, tau_p) / PA_PER_STATE;
+        d[P_SEC] = pressure_rate_pa_s(p_sec, p_sec_ref, tau_p) / PA_PER_STATE;
     }
 
     /// Rate of clutch `i`'s capacity state towards its command at `t_s` (first-order lag).
@@ -773,25 +791,30 @@ impl Model {
         } else {
             f_ff
         };
-        let share = match flow {
-            PowerFlow::Low => k.ratio_feedforward_low,
-            PowerFlow::High => k.ratio_feedforward_high,
-        };
         // The ratio-rate feedforward follows the engine as far as the variator can: within
         // the window the engine's torque is held to (an engine outside it, run up by the
-        // belt slipping, is not followed further than the variator can shift).
+        // belt slipping, is not followed further than the variator can shift). Without
+        // coordination (the paper's runs) there is none and the window is unbounded.
         let window = self.engine_accel_window_rad_s2(&motion, w, belt.kappa, f_clamp, s_target);
-        let ratio_speed_rate_per_s = motion.rate_fixed_engine_per_s
-            + motion.rate_per_engine_accel * motion.engine_accel_rad_s2.clamp(window.0, window.1);
-        let share = if motion.coordinated { share } else { 0.0 };
-        let thrust_wanted = control::shift_thrust_n(s_target, s_meas, k.slip_gain_n)
-            + control::SlipController::ratio_feedforward_thrust_n(
+        let thrust_ff = if motion.coordinated {
+            let share = match flow {
+                PowerFlow::Low => k.ratio_feedforward_low,
+                PowerFlow::High => k.ratio_feedforward_high,
+            };
+            let ratio_speed_rate_per_s = motion.rate_fixed_engine_per_s
+                + motion.rate_per_engine_accel
+                    * motion.engine_accel_rad_s2.clamp(window.0, window.1);
+            control::SlipController::ratio_feedforward_thrust_n(
                 share,
                 ratio_speed_rate_per_s,
                 s_target,
                 var.shift.gain_per_n_rad,
                 w.engine_rad_s,
-            );
+            )
+        } else {
+            0.0
+        };
+        let thrust_wanted = control::shift_thrust_n(s_target, s_meas, k.slip_gain_n) + thrust_ff;
         // On a ratio stop the controller drops the thrust that pushes into the stop: it
         // cannot shift further, and holding it would only over-clamp one pulley.
         let thrust = match mode.ratio {
@@ -805,6 +828,7 @@ impl Model {
             slip_target: s_target,
             force_clamp_n: f_clamp,
             thrust_wanted_n: thrust_wanted,
+            torque_sec_demand_nm: t_sec_demand,
             engine_accel_window_rad_s2: window,
             pressure_pri_ref_pa: var.pressure_ref_pa(&var.cylinder_pri, f_pri_ref, w.engine_rad_s),
             pressure_sec_ref_pa: var.pressure_ref_pa(

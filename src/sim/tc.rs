@@ -22,7 +22,6 @@ use crate::control;
 use crate::converter::ConverterTorques;
 use crate::model::Model;
 use crate::scenario::Setpoints;
-use crate::variator::hydraulics::pressure_rate_pa_s;
 use crate::variator::traction::mu_eff_from_torque;
 
 /// The regularisation speed of the variator slip at rest, `s = (r_G w_pri - w_sec) /
@@ -317,17 +316,9 @@ impl Model {
         d[W_IN] = dw_e;
         d[W_TURB] = dw_t;
         d[W_OUT] = veh.accel_out_rad_s2;
-        d[R_G] = if mode.ratio == RatioStop::Free {
-            belt.ratio_rate_free_per_s
-        } else {
-            0.0
-        };
-        let tau_p = var.hydraulic_time_constant_s;
-        let (p_pri, p_sec) = (x[P_PRI] * PA_PER_STATE, x[P_SEC] * PA_PER_STATE);
         let p_pri_ref = var.pressure_ref_pa(&var.cylinder_pri, f_pri_ref, w_t);
         let p_sec_ref = var.pressure_ref_pa(&var.cylinder_sec, f_sec_ref, w_out);
-        d[P_PRI] = pressure_rate_pa_s(p_pri, p_pri_ref, tau_p) / PA_PER_STATE;
-        d[P_SEC] = pressure_rate_pa_s(p_sec, p_sec_ref, tau_p) / PA_PER_STATE;
+        self.variator_rates(&mut d, mode.ratio, &belt, x, (p_pri_ref, p_sec_ref));
         d[T_ENG] = e.torque_rate_nm_s(t_eng, cmd);
         d[I_ENG] = rate_idle;
         d[I_TQ] = rate_tq;
