@@ -133,10 +133,20 @@ impl Trace {
     /// `v_ref(t)` and its slope, linear between points, held after the end.
     #[inline]
     pub fn at(&self, t_s: f64) -> (f64, f64) {
-        if t_s >= self.duration_s() {
+        self.at_since(t_s, t_s)
+    }
+
+    /// [`Trace::at`] on the piece that holds `t_from_s`, extended to `t_s`: within an
+    /// integration segment starting at `t_from_s` (segments end at the points) the target is
+    /// one smooth line up to and including the segment's end, where the next piece's slope
+    /// would otherwise already apply. (It did: every step that ended on a point saw the next
+    /// slope in its last stage, was rejected and halved towards the point, 40 % of all steps.)
+    #[inline]
+    pub fn at_since(&self, t_s: f64, t_from_s: f64) -> (f64, f64) {
+        if t_from_s >= self.duration_s() {
             return (*self.speed_m_s.last().unwrap_or(&0.0), 0.0);
         }
-        let k = self.segment(t_s);
+        let k = self.segment(t_from_s);
         let (t0, t1) = (self.time_s[k], self.time_s[k + 1]);
         let (v0, v1) = (self.speed_m_s[k], self.speed_m_s[k + 1]);
         let slope = (v1 - v0) / (t1 - t0);
@@ -188,6 +198,18 @@ pub fn shipped_infos() -> Vec<CycleInfo> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_segment_keeps_its_piece_up_to_its_end() {
+        let tr = Trace::shipped("udds").unwrap();
+        // Between points: the same as `at`.
+        assert_eq!(tr.at_since(20.5, 20.0), tr.at(20.5));
+        // At the segment's end (the next point) the value is the point's, the slope still
+        // the piece's, where `at` has the next piece's.
+        let (v, slope) = tr.at_since(21.0, 20.0);
+        assert!((v - tr.at(21.0).0).abs() < 1e-12);
+        assert_eq!(slope, tr.at(20.5).1);
+    }
 
     #[test]
     fn shipped_traces_have_their_published_distances() {

@@ -333,7 +333,7 @@ impl Schedule {
             torque_out_demand_nm: self.channels[1].value_since(t, t_from),
             brake: self.channels[2].value_since(t, t_from),
             slip_setpoint: self.channels[3].value_since(t, t_from),
-            speed_target: self.trace.as_ref().map(|tr| tr.at(t)),
+            speed_target: self.trace.as_ref().map(|tr| tr.at_since(t, t_from)),
         }
     }
 
