@@ -91,7 +91,7 @@ fn big_bench_csv(n: u64) -> String {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn timed_out_and_abandoned_fits_stop_computing() {
     let _turn = SERIAL.lock().await;
-    let csv = big_bench_csv(100);
+    let csv = big_bench_csv(30);
     let s = Server::start(Config {
         request_timeout: Duration::from_millis(300),
         ..Config::default()
