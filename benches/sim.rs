@@ -137,25 +137,36 @@ fn methods(c: &mut Criterion) {
 fn cycles(c: &mut Criterion) {
     let mut group = c.benchmark_group("cycles");
     group.sample_size(10);
-    for (name, kind) in [
-        ("cycle_wltc_class3b", DrivelineKind::GnCvt),
-        ("cycle_wltc_class3b", DrivelineKind::TcCvt),
-        ("cycle_udds", DrivelineKind::GnCvt),
-        ("cycle_udds", DrivelineKind::TcCvt),
+    // `rigid`: the micro-slip relaxation off (the paper's rigid belt), for the comparison.
+    for (name, kind, rigid) in [
+        ("cycle_wltc_class3b", DrivelineKind::GnCvt, false),
+        ("cycle_wltc_class3b", DrivelineKind::TcCvt, false),
+        ("cycle_udds", DrivelineKind::GnCvt, false),
+        ("cycle_udds", DrivelineKind::TcCvt, false),
+        ("cycle_wltc_class3b", DrivelineKind::GnCvt, true),
+        ("cycle_wltc_class3b", DrivelineKind::TcCvt, true),
     ] {
         let mut req = SimulationRequest::named(name);
         req.sample_interval_s = 0.1;
         req.parameters.driveline.kind = kind;
+        let variant = if rigid {
+            req.parameters.variator.slip_relaxation_time_s = 0.0;
+            format!("{}/rigid_belt", kind.name())
+        } else {
+            kind.name().to_string()
+        };
         let r = simulate(&req).unwrap();
         eprintln!(
-            "cycles {name} {}: {} steps ({} rejected), {} rhs, {} restarts",
-            kind.name(),
+            "cycles {name} {variant}: fuel {:.4} L/100km, speed-error RMS {:.4} km/h, macro slip {:.2} s; {} steps ({} rejected), {} rhs, {} restarts",
+            r.summary.fuel_l_per_100km.unwrap_or(f64::NAN),
+            3.6 * r.summary.trace_speed_error_rms_m_s.unwrap_or(f64::NAN),
+            r.summary.time_macro_slip_s,
             r.diagnostics.stats.steps,
             r.diagnostics.stats.rejected_steps,
             r.diagnostics.stats.rhs_evaluations,
             r.diagnostics.stats.restarts,
         );
-        group.bench_function(format!("{name}/{}", kind.name()), |b| {
+        group.bench_function(format!("{name}/{variant}"), |b| {
             b.iter(|| simulate(&req).unwrap())
         });
     }

@@ -193,6 +193,11 @@ pub struct VariatorParams {
     pub shift_gain_per_n_rad: f64,
     /// `c` in `kappa(r_G) = 1 + c ln(r_G)`.
     pub kappa_log_coefficient: f64,
+    /// The micro-slip relaxation time (s): where the traction curve is steep the slip
+    /// settles on it at most this fast instead of instantly, which removes a stiff mode
+    /// of a few milliseconds; 0 is the rigid belt of MODEL.md §4 (product extension,
+    /// README "Micro-slip relaxation").
+    pub slip_relaxation_time_s: f64,
 }
 
 impl Default for VariatorParams {
@@ -216,6 +221,7 @@ impl Default for VariatorParams {
             hydraulic_time_constant_s: 0.030,
             shift_gain_per_n_rad: 1.5e-7,
             kappa_log_coefficient: 0.25,
+            slip_relaxation_time_s: 0.01,
         }
     }
 }

@@ -237,6 +237,28 @@ impl Table2 {
         z0 + fx * (z1 - z0)
     }
 
+    /// [`Table2::eval_in_row_cell`] and the slope `dz/dy` of the interpolant there (0 beyond
+    /// the column axis's ends, where the edge values are held).
+    #[inline]
+    pub fn eval_and_slope_y_in_row_cell(&self, (i, fx): (usize, f64), y: f64) -> (f64, f64) {
+        let (j, fy) = self.y.locate(y);
+        let ny = self.y.grid.len();
+        let z00 = self.z[i * ny + j];
+        let z01 = self.z[i * ny + j + 1];
+        let z10 = self.z[(i + 1) * ny + j];
+        let z11 = self.z[(i + 1) * ny + j + 1];
+        let z0 = z00 + fy * (z01 - z00);
+        let z1 = z10 + fy * (z11 - z10);
+        let held = y < self.y.grid[0] || y >= self.y.grid[ny - 1];
+        let slope = if held {
+            0.0
+        } else {
+            let d0 = z01 - z00;
+            (d0 + fx * (z11 - z10 - d0)) * self.y.inv_cell_width[j]
+        };
+        (z0 + fx * (z1 - z0), slope)
+    }
+
     pub fn x(&self) -> &[f64] {
         &self.x.grid
     }

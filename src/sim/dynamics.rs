@@ -19,7 +19,9 @@ use crate::params::DrivelineKind;
 use crate::scenario::{Modes, Setpoints};
 use crate::variator::hydraulics::pressure_rate_pa_s;
 use crate::variator::loss::torque_pri_nm;
-use crate::variator::traction::{slip, torque_sec_nm};
+use crate::variator::traction::{
+    mu_eff_from_torque, relaxed_torque_sec_nm, slip, slip_rate_per_s, torque_sec_nm,
+};
 
 pub const W_IN: usize = 0;
 pub const W_OUT: usize = 1;
@@ -52,6 +54,10 @@ pub const I_TQ: usize = 20;
 /// TC-CVT: converter heat (kJ).
 pub const E_CONV: usize = 21;
 pub const N_STATES: usize = 22;
+
+/// How fast the coordinated control lets an engine below idle speed recover (s): the
+/// acceleration `(w_idle - w_in) / IDLE_RECOVERY_S` is always inside its torque window.
+pub const IDLE_RECOVERY_S: f64 = 0.1;
 
 /// Pressures are integrated in bar so that all states share one absolute tolerance scale.
 pub const PA_PER_STATE: f64 = 1e5;
@@ -107,6 +113,10 @@ pub(super) struct BeltStage {
     pub(super) torque_loss_nm: f64,
     pub(super) torque_pri_nm: f64,
     pub(super) ratio_rate_free_per_s: f64,
+    /// `dT_sec/ds` of the traction curve at the present slip, `K dmu_eff/ds`.
+    pub(super) torque_per_slip_nm: f64,
+    /// What the belt can carry, `K mu_max`.
+    pub(super) capacity_nm: f64,
 }
 
 /// The controller stage (Fig. 7): measured slip, feedforward, thrust and pressure references.
@@ -117,8 +127,6 @@ struct ControlStage {
     force_clamp_n: f64,
     /// Thrust the slip controller asks for, before a stop drops it.
     thrust_wanted_n: f64,
-    /// The belt torque the power flow needs for the demand (what the feedforward clamps).
-    torque_sec_demand_nm: f64,
     /// Engine accelerations the variator can follow (unbounded without coordination).
     engine_accel_window_rad_s2: (f64, f64),
     pressure_pri_ref_pa: f64,
@@ -132,7 +140,8 @@ struct RatioMotion {
     rate_fixed_engine_per_s: f64,
     /// `B`.
     rate_per_engine_accel: f64,
-    /// The engine's present acceleration.
+    /// The engine's acceleration the feedforward follows (with the demand's load under
+    /// coordination, see `Model::point_on`).
     engine_accel_rad_s2: f64,
     /// The product's coordinated control in force (`ControllerParams::coordinated_control`).
     coordinated: bool,
@@ -296,16 +305,77 @@ impl Model {
             secondary_rad_s: r_w * w_in,
             ratio_speed: r_w,
         };
-        let belt = self.belt_stage(x, &speeds);
+        let mut belt = self.belt_stage(x, &speeds);
         let demand = self.demand(sp, x, &speeds, mode);
         let e = &self.engine;
         let t_eng = x[T_ENG];
+        // The slip moves with the shafts only while the vehicle moves outside the overlap
+        // (held at geared neutral or tied by both clutches it is fixed by the ratio).
+        if mode.motion != Motion::Held && drive != DriveState::Overlap {
+            let r_g = x[R_G];
+            let r_g_rate = if mode.ratio == RatioStop::Free {
+                belt.ratio_rate_free_per_s
+            } else {
+                0.0
+            };
+            let trial = belt;
+            self.relax_belt(&mut belt, r_g, w_in, |t_sec| {
+                let mut b = trial;
+                b.torque_sec_nm = t_sec;
+                b.torque_pri_nm = torque_pri_nm(r_g, t_sec, b.torque_loss_nm, w_in);
+                let (shafts, veh) =
+                    self.shafts_and_vehicle(path, drive, mode.motion, &b, t_eng, w_out, sp.brake);
+                let a_in = (t_eng - shafts.in_nm) / e.inertia_kg_m2;
+                let r_w_rate =
+                    path.ratio_speed_rate_per_s(w_in, w_out, a_in, veh.accel_out_rad_s2);
+                slip_rate_per_s(r_w, r_w_rate, r_g, r_g_rate)
+            });
+        }
         // The shafts and the vehicle depend on the pressures (states), not on this instant's
         // pressure references, so their accelerations are known to the controller.
         let (shafts, veh) =
             self.shafts_and_vehicle(path, drive, mode.motion, &belt, t_eng, w_out, sp.brake);
         let accel_in_rad_s2 = (t_eng - shafts.in_nm) / e.inertia_kg_m2;
-        let motion = self.ratio_motion(path, sp, &speeds, accel_in_rad_s2, veh.accel_out_rad_s2);
+        let coordinated = self.slip_controller.coordinated_control
+            && (sp.engine_speed_auto || sp.modes == Modes::Auto);
+        // The belt torque the demand needs and the shafts' torques with it (the coordinated
+        // control's load and ratio-rate estimates).
+        let t_sec_d = crate::driveline::torque_sec_for_output_nm(
+            &self.gear,
+            mode.clutches.flow == PowerFlow::High,
+            demand.torque_out_nm,
+        );
+        let (shafts_d, veh_d) = if coordinated {
+            let mut b = belt;
+            b.torque_sec_nm = t_sec_d;
+            b.torque_pri_nm = torque_pri_nm(x[R_G], t_sec_d, belt.torque_loss_nm, w_in);
+            self.shafts_and_vehicle(path, drive, mode.motion, &b, t_eng, w_out, sp.brake)
+        } else {
+            (shafts, veh)
+        };
+        // The ratio-rate feedforward follows the accelerations the shafts have with the
+        // demand's belt torque: the present ones depend on the clamping force the
+        // feedforward sets (through the belt torque), a loop of gain 10-100 through the
+        // 30 ms hydraulics that made the secondary pressure a stiff mode (eigenvalues to
+        // -4600 1/s on WLTC) and that no controller measuring an acceleration could close.
+        // Measured on the cycles: half the steps, and less macro slip (UDDS 0.43 -> 0.19 s).
+        let motion = if coordinated {
+            self.ratio_motion(
+                path,
+                &speeds,
+                (t_eng - shafts_d.in_nm) / e.inertia_kg_m2,
+                veh_d.accel_out_rad_s2,
+                true,
+            )
+        } else {
+            self.ratio_motion(
+                path,
+                &speeds,
+                accel_in_rad_s2,
+                veh.accel_out_rad_s2,
+                false,
+            )
+        };
         let ctl = self.control_stage(sp, &demand, &belt, mode, noise, &speeds, motion);
         // Coordinated engine control: the torque command within what lets the engine
         // accelerate inside the controller's window, over a load spanning the shaft's present
@@ -315,18 +385,19 @@ impl Model {
         // Without coordination (the paper's runs) the engine's own limits and no feedforward.
         let (t_min, t_max) = (e.torque_min_nm(w_in), e.torque_max_nm(w_in));
         let (t_min, t_max, load_ff) = if motion.coordinated {
-            let t_sec_d = ctl.torque_sec_demand_nm;
-            let t_in_d = path
-                .torques(
-                    torque_pri_nm(x[R_G], t_sec_d, belt.torque_loss_nm, w_in),
-                    t_sec_d,
-                )
-                .in_nm;
+            let t_in_d = shafts_d.in_nm;
             let (a_lo, a_hi) = ctl.engine_accel_window_rad_s2;
+            // Never below idle: where the variator cannot follow even a steady engine (a
+            // stop braked in Low, the ratio racing towards geared neutral) the window would
+            // decelerate the engine with the car, and every rpm lost makes the shift it asks
+            // for faster (`dr_w/dt ~ 1/w_in`): it stalled the engine at WLTC's stop at 567 s.
+            // Below idle the engine may recover at `(w_idle - w_in) / IDLE_RECOVERY_S`
+            // whatever the belt does (it slips rather than stall the engine).
+            let a_hi = a_hi.max((e.idle_speed_rad_s - w_in) / IDLE_RECOVERY_S);
             let j_e = e.inertia_kg_m2;
             (
-                (shafts.in_nm.min(t_in_d) + j_e * a_lo).clamp(t_min, t_max),
-                (shafts.in_nm.max(t_in_d) + j_e * a_hi).clamp(t_min, t_max),
+                (shafts.in_nm.min(t_in_d) + j_e * a_lo).max(t_min).min(t_max),
+                (shafts.in_nm.max(t_in_d) + j_e * a_hi).max(t_min).min(t_max),
                 t_in_d,
             )
         } else {
@@ -382,15 +453,15 @@ impl Model {
 
     /// What the ratio must do as the vehicle and the engine move (MODEL.md §12, product
     /// extension): the speed ratio's rate is affine in the engine's acceleration,
-    /// `dr_w/dt = A + B dw_in/dt`, here at the present accelerations.
+    /// `dr_w/dt = A + B dw_in/dt`, at the given accelerations.
     #[inline(always)]
     fn ratio_motion<P: PowerPath>(
         &self,
         path: P,
-        sp: &Setpoints,
         w: &Speeds,
         accel_in_rad_s2: f64,
         accel_out_rad_s2: f64,
+        coordinated: bool,
     ) -> RatioMotion {
         let (w_in, w_out) = (w.engine_rad_s, w.output_rad_s);
         let a = path.ratio_speed_rate_per_s(w_in, w_out, 0.0, accel_out_rad_s2);
@@ -399,8 +470,7 @@ impl Model {
             rate_per_engine_accel: path.ratio_speed_rate_per_s(w_in, w_out, 1.0, accel_out_rad_s2)
                 - a,
             engine_accel_rad_s2: accel_in_rad_s2,
-            coordinated: self.slip_controller.coordinated_control
-                && (sp.engine_speed_auto || sp.modes == Modes::Auto),
+            coordinated,
         }
     }
 
@@ -716,14 +786,15 @@ impl Model {
         let f_pri = var.cylinder_pri.force_n(p_pri, w_pri);
         let f_sec = var.cylinder_sec.force_n(p_sec, w_sec);
         let radius_sec_m = var.radius.radius_sec_m(r_g);
-        let (mu, mu_max) = var.traction.mu_eff_and_max(r_g, s);
+        let (mu, mu_slope, mu_max) = var.traction.mu_eff_slope_and_max(r_g, s);
         let kappa = var.shift.kappa(r_g);
-        let t_sec = torque_sec_nm(
+        let torque_per_mu = torque_sec_nm(
             clamping_effective_n(f_pri, f_sec, kappa),
-            mu,
+            1.0,
             radius_sec_m,
             var.cos_beta,
         );
+        let t_sec = torque_per_mu * mu;
         let t_loss = var.loss.torque_loss_nm(r_g, f_sec);
         BeltStage {
             slip: s,
@@ -737,22 +808,77 @@ impl Model {
             torque_loss_nm: t_loss,
             torque_pri_nm: torque_pri_nm(r_g, t_sec, t_loss, w_pri),
             ratio_rate_free_per_s: var.shift.rate_with_kappa_per_s(kappa, w_pri, f_pri, f_sec),
+            torque_per_slip_nm: torque_per_mu * mu_slope,
+            capacity_nm: torque_per_mu * mu_max,
         }
     }
 
-    /// The signed slip to hold (MODEL.md §6, §11): neutral (0) below the zero-demand
-    /// threshold; else the sign of the variator's power flow — Low: `s < 0` for a forward
-    /// demand, High: `s > 0` — at the flow's setpoint.
+    /// The belt stage with the micro-slip relaxation applied (see
+    /// [`relaxed_torque_sec_nm`]): `slip_rate(T_sec)` is the slip's rate were the belt to
+    /// carry `T_sec` (affine in it), `w_pri` the primary's speed.
+    #[inline(always)]
+    pub(super) fn relax_belt(
+        &self,
+        belt: &mut BeltStage,
+        r_g: f64,
+        w_pri: f64,
+        slip_rate: impl Fn(f64) -> f64,
+    ) {
+        let var = &self.variator;
+        let tau = var.slip_relaxation_time_s;
+        if tau <= 0.0 {
+            return;
+        }
+        let t = belt.torque_sec_nm;
+        let rate = slip_rate(t);
+        let delta_nm = 1.0 + 1e-3 * t.abs();
+        let per_nm = (slip_rate(t + delta_nm) - rate) / delta_nm;
+        let relaxed = relaxed_torque_sec_nm(
+            t,
+            belt.torque_per_slip_nm,
+            belt.capacity_nm,
+            belt.slip,
+            (rate, per_nm),
+            tau,
+        );
+        if relaxed != t {
+            belt.torque_sec_nm = relaxed;
+            belt.torque_pri_nm = torque_pri_nm(r_g, relaxed, belt.torque_loss_nm, w_pri);
+            belt.mu_eff = mu_eff_from_torque(
+                relaxed,
+                clamping_effective_n(belt.force_pri_n, belt.force_sec_n, belt.kappa),
+                belt.radius_sec_m,
+                var.cos_beta,
+            );
+        }
+    }
+
+    /// The signed slip to hold (MODEL.md §6, §11): the sign of the variator's power flow
+    /// — Low: `s < 0` for a forward demand, High: `s > 0` — at the flow's setpoint; neutral
+    /// (0) at zero demand, and in between the target fades in linearly over the zero-demand
+    /// threshold. MODEL.md §6 switches to neutral below the threshold; a switch makes the
+    /// right-hand side jump, and where a driver's demand settles at the threshold (a slow
+    /// deceleration on a trace, WLTC at 1411 s) the integrator chattered on it for 300 000
+    /// steps. Above the threshold it is the same target.
     #[inline(always)]
     pub fn slip_target(&self, sp: &Setpoints, torque_out_demand_nm: f64, flow: PowerFlow) -> f64 {
         let k = &self.slip_controller;
-        if torque_out_demand_nm.abs() < k.zero_demand_threshold_nm {
-            return 0.0;
-        }
-        match flow {
-            PowerFlow::Low => -torque_out_demand_nm.signum() * sp.slip_setpoint,
-            PowerFlow::High => torque_out_demand_nm.signum() * k.slip_setpoint_high,
-        }
+        let t = torque_out_demand_nm.abs();
+        let weight = if t >= k.zero_demand_threshold_nm {
+            1.0
+        } else {
+            t / k.zero_demand_threshold_nm
+        };
+        let sign = if t == 0.0 {
+            0.0
+        } else {
+            torque_out_demand_nm.signum()
+        };
+        weight
+            * match flow {
+                PowerFlow::Low => -sign * sp.slip_setpoint,
+                PowerFlow::High => sign * k.slip_setpoint_high,
+            }
     }
 
     /// The Fig. 7 controller: feedforward of the belt torque the power flow needs for the
@@ -803,7 +929,7 @@ impl Model {
             };
             let ratio_speed_rate_per_s = motion.rate_fixed_engine_per_s
                 + motion.rate_per_engine_accel
-                    * motion.engine_accel_rad_s2.clamp(window.0, window.1);
+                    * motion.engine_accel_rad_s2.max(window.0).min(window.1);
             control::SlipController::ratio_feedforward_thrust_n(
                 share,
                 ratio_speed_rate_per_s,
@@ -828,7 +954,6 @@ impl Model {
             slip_target: s_target,
             force_clamp_n: f_clamp,
             thrust_wanted_n: thrust_wanted,
-            torque_sec_demand_nm: t_sec_demand,
             engine_accel_window_rad_s2: window,
             pressure_pri_ref_pa: var.pressure_ref_pa(&var.cylinder_pri, f_pri_ref, w.engine_rad_s),
             pressure_sec_ref_pa: var.pressure_ref_pa(
@@ -1003,4 +1128,37 @@ fn clutch_loss_w(mode: Mode, cap: &[f64; 2], slip: &[f64; 2]) -> f64 {
             ClutchState::Locked => 0.0,
         })
         .sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Parameters;
+
+    #[test]
+    fn the_slip_target_fades_in_over_the_zero_demand_threshold() {
+        let m = Model::try_from(&Parameters::default()).unwrap();
+        let sp = Setpoints {
+            engine_speed_setpoint_rad_s: 100.0,
+            engine_speed_auto: false,
+            modes: Modes::Auto,
+            torque_out_demand_nm: 0.0,
+            brake: 0.0,
+            speed_target: None,
+            slip_setpoint: 0.035,
+        };
+        let thr = m.slip_controller.zero_demand_threshold_nm;
+        let target = |t: f64, f| m.slip_target(&sp, t, f);
+        assert_eq!(target(0.0, PowerFlow::Low), 0.0);
+        assert_eq!(target(0.5 * thr, PowerFlow::Low), -0.5 * 0.035);
+        assert_eq!(target(-0.5 * thr, PowerFlow::Low), 0.5 * 0.035);
+        assert_eq!(target(thr, PowerFlow::Low), -0.035);
+        assert_eq!(target(400.0, PowerFlow::Low), -0.035);
+        let high = m.slip_controller.slip_setpoint_high;
+        assert_eq!(target(0.25 * thr, PowerFlow::High), 0.25 * high);
+        assert_eq!(target(-400.0, PowerFlow::High), -high);
+        // Continuous through the threshold.
+        let eps = 1e-9;
+        assert!((target(thr - eps, PowerFlow::Low) - target(thr, PowerFlow::Low)).abs() < 1e-9);
+    }
 }

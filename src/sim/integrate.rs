@@ -191,6 +191,11 @@ impl Simulation {
         &self.x
     }
 
+    /// The discrete mode the run is in.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
     /// A flag that, once raised, stops the run at its next integration step with
     /// [`SimulationError::Cancelled`] (a request that timed out or whose client left).
     pub fn set_cancel_flag(&mut self, flag: Arc<AtomicBool>) {

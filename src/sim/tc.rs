@@ -22,6 +22,7 @@ use crate::control;
 use crate::converter::ConverterTorques;
 use crate::model::Model;
 use crate::scenario::Setpoints;
+use crate::variator::loss::torque_pri_nm;
 use crate::variator::traction::mu_eff_from_torque;
 
 /// The regularisation speed of the variator slip at rest, `s = (r_G w_pri - w_sec) /
@@ -40,6 +41,28 @@ pub fn lockup_open(mode: Mode, cap_nm: f64) -> bool {
     mode.clutches.command[0] == CapacityCommand::Zero
         && mode.clutches.c1 != ClutchState::Locked
         && cap_nm < LOCKUP_OPEN_NM
+}
+
+/// Rate of the regularised slip `s = (r_G w_t - w_out) / max(r_G |w_t|, W_REG)` as the
+/// ratio, the turbine and the output move.
+#[inline(always)]
+pub fn regularised_slip_rate_per_s(
+    r_g: f64,
+    r_g_rate_per_s: f64,
+    w_t: f64,
+    a_t: f64,
+    w_out: f64,
+    a_out: f64,
+) -> f64 {
+    let n = r_g * w_t - w_out;
+    let dn = r_g_rate_per_s * w_t + r_g * a_t - a_out;
+    let d_raw = r_g * w_t.abs();
+    if d_raw > SLIP_REGULARISATION_RAD_S {
+        let dd = (r_g_rate_per_s * w_t + r_g * a_t) * w_t.signum();
+        (dn * d_raw - n * dd) / (d_raw * d_raw)
+    } else {
+        dn / SLIP_REGULARISATION_RAD_S
+    }
 }
 
 /// The speeds of the three shafts in a mode.
@@ -165,11 +188,33 @@ impl Model {
                 var.cos_beta,
             );
         }
+        let (j_e, j_t) = (e.inertia_kg_m2, cv.turbine_inertia_kg_m2);
+        if !held {
+            // The micro-slip relaxation (as for the GN-CVT, see `Model::relax_belt`): the
+            // turbine's 0.05 kg m² on a steep traction curve was the TC-CVT's stiff mode.
+            let r_g_rate = if mode.ratio == RatioStop::Free {
+                belt.ratio_rate_free_per_s
+            } else {
+                0.0
+            };
+            let loss = belt.torque_loss_nm;
+            self.relax_belt(&mut belt, r_g, w_t, |t_sec| {
+                let t_pri = torque_pri_nm(r_g, t_sec, loss, w_t);
+                let a_out = self
+                    .vehicle_stage(mode.motion, t_sec, w_out, sp.brake)
+                    .accel_out_rad_s2;
+                let a_t = if locked {
+                    (t_eng - ct.pump_nm + ct.turbine_nm - t_pri) / (j_e + j_t)
+                } else {
+                    (ct.turbine_nm + coulomb_lu - t_pri) / j_t
+                };
+                regularised_slip_rate_per_s(r_g, r_g_rate, w_t, a_t, w_out, a_out)
+            });
+        }
         let (t_pri, t_sec) = (belt.torque_pri_nm, belt.torque_sec_nm);
         let veh = self.vehicle_stage(mode.motion, t_sec, w_out, sp.brake);
 
         // Shaft accelerations and the lock-up torque.
-        let (j_e, j_t) = (e.inertia_kg_m2, cv.turbine_inertia_kg_m2);
         let (dw_e, dw_t, t_lu) = match (locked, held) {
             (false, false) => (
                 (t_eng - ct.pump_nm - coulomb_lu) / j_e,
@@ -367,5 +412,27 @@ impl Model {
         let probe = self.point(0.0, &x, sp, mode, 0.0);
         mode.motion = self.motion_from_standstill(&probe);
         (x, mode)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn regularised_slip(r_g: f64, w_t: f64, w_out: f64) -> f64 {
+        (r_g * w_t - w_out) / (r_g * w_t.abs()).max(SLIP_REGULARISATION_RAD_S)
+    }
+
+    #[test]
+    fn the_regularised_slip_rate_matches_a_finite_difference() {
+        // Moving (r_G w_t above the regularisation speed) and creeping (below it).
+        for (r_g, w_t, w_out) in [(0.8, 120.0, 95.0), (0.4, 1.5, 0.5)] {
+            let (dr, a_t, a_out) = (0.3, -20.0, 4.0);
+            let s_at = |t: f64| regularised_slip(r_g + dr * t, w_t + a_t * t, w_out + a_out * t);
+            let h = 1e-7;
+            let fd = (s_at(h) - s_at(-h)) / (2.0 * h);
+            let rate = regularised_slip_rate_per_s(r_g, dr, w_t, a_t, w_out, a_out);
+            assert!((rate - fd).abs() < 1e-6 * fd.abs().max(1.0), "{rate} {fd}");
+        }
     }
 }

@@ -30,6 +30,8 @@ pub struct Variator {
     pub pressure_max_pa: f64,
     pub hydraulic_time_constant_s: f64,
     pub shift: ShiftModel,
+    /// See [`traction::relaxed_torque_sec_nm`]; 0 is the rigid belt.
+    pub slip_relaxation_time_s: f64,
 }
 
 impl Variator {
@@ -37,6 +39,8 @@ impl Variator {
     pub const SHEAVE_HALF_ANGLE_RAD: Range = Range::new(0.01, 0.5);
     /// Admissible hydraulic time constant.
     pub const HYDRAULIC_TIME_CONSTANT_S: Range = Range::new(1e-3, 10.0);
+    /// Admissible micro-slip relaxation time (0: the paper's rigid belt).
+    pub const SLIP_RELAXATION_TIME_S: Range = Range::new(0.0, 0.5);
     /// Admissible shift gain `k_r`.
     pub const SHIFT_GAIN_PER_N_RAD: Range = Range::new(1e-12, 1e-3);
     /// Smallest thrust ratio `kappa` the shift model may reach within the ratio range.
@@ -147,6 +151,8 @@ impl TryFrom<&VariatorParams> for Variator {
             hydraulic_time_constant_s: Self::HYDRAULIC_TIME_CONSTANT_S
                 .check("hydraulic_time_constant_s", v.hydraulic_time_constant_s)?,
             shift: shift_model(v, ratio_min, ratio_max)?,
+            slip_relaxation_time_s: Self::SLIP_RELAXATION_TIME_S
+                .check("slip_relaxation_time_s", v.slip_relaxation_time_s)?,
         })
     }
 }

@@ -33,6 +33,73 @@ pub fn slip(ratio_speed: f64, ratio_geometric: f64) -> f64 {
     1.0 - ratio_speed / ratio_geometric
 }
 
+/// Rate of the slip of Eq. 11, `s = 1 - r_w / r_G`, as the speed ratio and the geometric
+/// ratio move: `ds/dt = (r_w (dr_G/dt) / r_G - dr_w/dt) / r_G`.
+#[inline]
+pub fn slip_rate_per_s(
+    ratio_speed: f64,
+    ratio_speed_rate_per_s: f64,
+    ratio_geometric: f64,
+    ratio_geometric_rate_per_s: f64,
+) -> f64 {
+    (ratio_speed * ratio_geometric_rate_per_s / ratio_geometric - ratio_speed_rate_per_s)
+        / ratio_geometric
+}
+
+/// The belt torque with the micro-slip relaxation (product extension; MODEL.md §4 assumes
+/// an infinitely stiff variator, `s` algebraic in the shaft speeds).
+///
+/// The slip moves as `ds/dt = a + b T_sec` (the shafts' accelerations are affine in the
+/// belt torque; `b < 0`: the torque slows the faster side), and the traction curve gives
+/// `T_sec = K mu_eff(s)`. Where the curve is steep (micro-slip, `K dmu/ds` up to
+/// 10^5 N m per unit slip) the slip settles on its quasi-static value at a rate
+/// `lambda = b K dmu/ds` of several hundred to thousands per second: a stiff mode that held
+/// the explicit integrator to millisecond steps on every drive cycle (BENCHMARKS.md) and is
+/// far faster than anything a driveline simulation resolves — a real belt's compliance
+/// does not follow it either. Here the slip relaxes towards the curve at most at
+/// `1 / tau`: with the rigid torque `T_r = T - (ds/dt)(T) / b` (the torque that keeps the
+/// slip where it is) the belt carries `T_r + phi (T - T_r)` with `phi = 1 / (tau |lambda|)`,
+/// so `ds/dt = phi b (T - T_r)` decays at exactly `1 / tau`. Where `|lambda| <= 1 / tau`
+/// (the intermediate and macro slip of a slip-controlled belt, the curve's plateau) the
+/// torque is the curve's own, and `tau = 0` is the paper's rigid model everywhere.
+///
+/// The torque lags its quasi-static value by about `tau`; energy is conserved for any
+/// belt torque (the slip power is computed from the shaft speeds, MODEL.md §3). The torque
+/// stays within the belt's capacity `K mu_max` and never opposes the slip, so
+/// `P_slip >= 0` holds: when the rigid torque has the other sign the belt carries nothing
+/// until the slip has crossed zero.
+///
+/// `slip_rate` is `(ds/dt at T, d(ds/dt)/dT)`.
+#[inline]
+pub fn relaxed_torque_sec_nm(
+    torque_sec_nm: f64,
+    torque_per_slip_nm: f64,
+    capacity_nm: f64,
+    slip: f64,
+    (slip_rate_per_s, slip_rate_per_nm_s): (f64, f64),
+    time_constant_s: f64,
+) -> f64 {
+    let lambda_per_s = slip_rate_per_nm_s * torque_per_slip_nm;
+    // `!(...)` also keeps the curve's torque for a NaN trial stage.
+    if !(lambda_per_s * time_constant_s < -1.0) {
+        return torque_sec_nm;
+    }
+    let phi = -1.0 / (time_constant_s * lambda_per_s);
+    let relaxed = torque_sec_nm - (1.0 - phi) * slip_rate_per_s / slip_rate_per_nm_s;
+    if relaxed.is_nan() {
+        // A trial stage far off the solution: its NaN reaches the error test.
+        return relaxed;
+    }
+    let cap = capacity_nm.abs().max(torque_sec_nm.abs());
+    if slip > 0.0 {
+        relaxed.max(0.0).min(cap)
+    } else if slip < 0.0 {
+        relaxed.max(-cap).min(0.0)
+    } else {
+        relaxed.max(-cap).min(cap)
+    }
+}
+
 /// The traction table as it travels in requests and fit documents.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
@@ -113,6 +180,15 @@ impl TractionMap {
     #[inline]
     fn mu_max_in_cell(&self, (i, f): (usize, f64)) -> f64 {
         self.mu_max[i] + f * (self.mu_max[i + 1] - self.mu_max[i])
+    }
+
+    /// `(mu_eff(r_G, s), dmu_eff/ds, mu_max(r_G))` with one look-up of the ratio (the
+    /// slope is even in `s`, 0 beyond the table's last slip).
+    #[inline]
+    pub fn mu_eff_slope_and_max(&self, ratio_geometric: f64, slip: f64) -> (f64, f64, f64) {
+        let cell = self.table.locate_x(ratio_geometric);
+        let (mu, slope) = self.table.eval_and_slope_y_in_row_cell(cell, slip.abs());
+        (mu.copysign(slip), slope, self.mu_max_in_cell(cell))
     }
 
     /// `(mu_eff(r_G, s), mu_max(r_G))` with one look-up of the ratio (the right-hand side
@@ -200,6 +276,70 @@ mod tests {
         let t = torque_sec_nm(10_000.0, 0.09, 0.05, cb);
         assert!((t - 2.0 * 10_000.0 * 0.09 * 0.05 / cb).abs() < 1e-12);
         assert!((mu_eff_from_torque(t, 10_000.0, 0.05, cb) - 0.09).abs() < 1e-15);
+    }
+
+    #[test]
+    fn slip_rate_matches_a_finite_difference() {
+        // r_w(t) = 0.98 + 0.3 t, r_G(t) = 1.0 - 0.2 t around t = 0.
+        let s_at = |t: f64| slip(0.98 + 0.3 * t, 1.0 - 0.2 * t);
+        let h = 1e-6;
+        let fd = (s_at(h) - s_at(-h)) / (2.0 * h);
+        assert!((slip_rate_per_s(0.98, 0.3, 1.0, -0.2) - fd).abs() < 1e-8);
+    }
+
+    #[test]
+    fn relaxation_slows_the_slip_to_its_time_constant() {
+        // ds/dt = a + b T with b = -0.05 1/(N m s); the curve T = K mu(s) has a slope of
+        // 2e4 N m per unit slip: lambda = -1000 1/s, faster than 1/tau = 100 1/s.
+        let (b, k_slope, tau) = (-0.05, 2.0e4, 0.01);
+        let (s0, t_curve) = (0.004, 80.0);
+        let t_rigid = 60.0; // the torque that holds the slip: a = -b T_rigid
+        let a = -b * t_rigid;
+        let rate = |t: f64| a + b * t;
+        let t = relaxed_torque_sec_nm(t_curve, k_slope, 500.0, s0, (rate(t_curve), b), tau);
+        // The relaxed torque lies between the rigid and the curve's, and the slip's rate
+        // with it is (T_curve - T_rigid) b phi with phi = 1 / (tau |lambda|).
+        assert!(t > t_rigid && t < t_curve);
+        let phi = 1.0 / (tau * (b * k_slope).abs());
+        assert!((rate(t) - phi * b * (t_curve - t_rigid)).abs() < 1e-12);
+        // Linearised, s relaxes at exactly 1/tau: ds/dt = -(s - s*) / tau.
+        let s_star = s0 - (t_curve - t_rigid) / k_slope;
+        assert!((rate(t) + (s0 - s_star) / tau).abs() < 1e-12);
+    }
+
+    #[test]
+    fn relaxation_keeps_the_curve_where_it_is_slow_and_never_opposes_the_slip() {
+        let b = -0.05;
+        // Plateau (slope 100 N m per unit slip: lambda = -5 1/s): the curve's torque.
+        assert_eq!(relaxed_torque_sec_nm(80.0, 100.0, 500.0, 0.03, (1.0, b), 0.01), 80.0);
+        // tau = 0: the rigid belt.
+        assert_eq!(relaxed_torque_sec_nm(80.0, 2e4, 500.0, 0.004, (1.0, b), 0.0), 80.0);
+        // A NaN trial stage passes through.
+        assert!(relaxed_torque_sec_nm(f64::NAN, 2e4, 500.0, 0.004, (1.0, b), 0.01).is_nan());
+        // The rigid torque has the other sign: the belt carries nothing (P_slip >= 0).
+        let rigid = -40.0;
+        let t = relaxed_torque_sec_nm(10.0, 2e4, 500.0, 0.0005, (-b * rigid + b * 10.0, b), 0.01);
+        assert_eq!(t, 0.0);
+        // ... and never more than its capacity.
+        let rigid = 900.0;
+        let t = relaxed_torque_sec_nm(100.0, 2e4, 500.0, 0.004, (-b * rigid + b * 100.0, b), 0.01);
+        assert_eq!(t, 500.0);
+        let t = relaxed_torque_sec_nm(-100.0, 2e4, 500.0, -0.004, (b * rigid + b * -100.0, b), 0.01);
+        assert_eq!(t, -500.0);
+    }
+
+    #[test]
+    fn the_map_slope_is_the_tables_and_zero_beyond_it() {
+        let map = TractionMap::new(&TractionTruth::table()).unwrap();
+        for (r, s) in [(0.45, 0.00317), (1.3, -0.01234), (2.2, 0.02071)] {
+            let (mu, slope, mu_max) = map.mu_eff_slope_and_max(r, s);
+            assert_eq!((mu, mu_max), map.mu_eff_and_max(r, s));
+            let h = 1e-7;
+            let fd = (map.mu_eff(r, s + h) - map.mu_eff(r, s - h)) / (2.0 * h);
+            assert!((slope - fd).abs() < 1e-6 * fd.abs().max(1.0), "{r} {s}: {slope} {fd}");
+        }
+        let last = *TractionTruth::table().slip.last().unwrap();
+        assert_eq!(map.mu_eff_slope_and_max(1.0, last + 0.1).1, 0.0);
     }
 
     #[test]
