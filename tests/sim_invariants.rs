@@ -318,3 +318,24 @@ fn a_free_vehicle_with_no_friction_leaves_standstill_when_torque_comes() {
     assert!(*w.last().unwrap() > 1.0, "{:?}", r.diagnostics.mode_events);
     assert!(r.diagnostics.energy_residual_rel < 1e-4);
 }
+
+/// The loosest tolerances a request may set give a result or a numerical error naming the
+/// time, never a panic: a trial stage far off the solution carries NaN speeds, and the
+/// right-hand side's bounds must pass them to the error test (a `clamp` on NaN bounds
+/// panicked).
+#[test]
+fn the_loosest_tolerances_never_panic() {
+    for kind in ["gn_cvt", "tc_cvt"] {
+        let json = format!(
+            r#"{{"scenario": "cycle_us06", "t_end_s": 300, "sample_interval_s": 1,
+                "parameters": {{"driveline": {{"kind": "{kind}"}},
+                                "solver": {{"rtol": 1e-2, "atol": 1e-2}}}}}}"#
+        );
+        let req = SimulationRequest::from_json(&json).unwrap();
+        match std::panic::catch_unwind(|| simulate(&req)) {
+            Ok(Ok(r)) => assert!(r.diagnostics.energy_residual_rel.is_finite()),
+            Ok(Err(e)) => assert!(e.to_string().contains("t ="), "{kind}: {e}"),
+            Err(_) => panic!("{kind}: the run panicked"),
+        }
+    }
+}
