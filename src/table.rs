@@ -226,30 +226,30 @@ impl Table2 {
     /// [`Table2::eval`] with the row-axis cell already located (see [`Table2::locate_x`]).
     #[inline]
     pub fn eval_in_row_cell(&self, (i, fx): (usize, f64), y: f64) -> f64 {
-        let (j, fy) = self.y.locate(y);
-        let ny = self.y.grid.len();
-        let z00 = self.z[i * ny + j];
-        let z01 = self.z[i * ny + j + 1];
-        let z10 = self.z[(i + 1) * ny + j];
-        let z11 = self.z[(i + 1) * ny + j + 1];
+        let (_, fy, [z00, z01, z10, z11]) = self.corners(i, y);
         let z0 = z00 + fy * (z01 - z00);
         let z1 = z10 + fy * (z11 - z10);
         z0 + fx * (z1 - z0)
+    }
+
+    /// The column cell of `y`, the fraction in it and the cell's four corner values in rows
+    /// `i` and `i + 1`.
+    #[inline]
+    fn corners(&self, i: usize, y: f64) -> (usize, f64, [f64; 4]) {
+        let (j, fy) = self.y.locate(y);
+        let ny = self.y.grid.len();
+        let (r0, r1) = (i * ny + j, (i + 1) * ny + j);
+        (j, fy, [self.z[r0], self.z[r0 + 1], self.z[r1], self.z[r1 + 1]])
     }
 
     /// [`Table2::eval_in_row_cell`] and the slope `dz/dy` of the interpolant there (0 beyond
     /// the column axis's ends, where the edge values are held).
     #[inline]
     pub fn eval_and_slope_y_in_row_cell(&self, (i, fx): (usize, f64), y: f64) -> (f64, f64) {
-        let (j, fy) = self.y.locate(y);
-        let ny = self.y.grid.len();
-        let z00 = self.z[i * ny + j];
-        let z01 = self.z[i * ny + j + 1];
-        let z10 = self.z[(i + 1) * ny + j];
-        let z11 = self.z[(i + 1) * ny + j + 1];
+        let (j, fy, [z00, z01, z10, z11]) = self.corners(i, y);
         let z0 = z00 + fy * (z01 - z00);
         let z1 = z10 + fy * (z11 - z10);
-        let held = y < self.y.grid[0] || y >= self.y.grid[ny - 1];
+        let held = y < self.y.grid[0] || y >= self.y.grid[self.y.grid.len() - 1];
         let slope = if held {
             0.0
         } else {
