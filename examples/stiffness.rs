@@ -6,7 +6,10 @@ use nalgebra::DMatrix;
 
 fn main() {
     let path = std::env::args().nth(1).expect("request file");
-    let every: f64 = std::env::args().nth(2).map(|s| s.parse().unwrap()).unwrap_or(1.0);
+    let every: f64 = std::env::args()
+        .nth(2)
+        .map(|s| s.parse().unwrap())
+        .unwrap_or(1.0);
     let req = SimulationRequest::from_json(&std::fs::read_to_string(path).unwrap()).unwrap();
     let mut sim = req.start().unwrap();
     let mut t = 0.0;
@@ -36,8 +39,16 @@ fn main() {
         println!(
             "t {ts:7.2} {:?} ev {} diag {}",
             mode.drive(),
-            ev.iter().take(3).map(|e| format!("{:.0}{:+.0}i", e.re, e.im)).collect::<Vec<_>>().join(" "),
-            diag.iter().take(3).map(|(i, d)| format!("x{i}:{d:.0}")).collect::<Vec<_>>().join(" ")
+            ev.iter()
+                .take(3)
+                .map(|e| format!("{:.0}{:+.0}i", e.re, e.im))
+                .collect::<Vec<_>>()
+                .join(" "),
+            diag.iter()
+                .take(3)
+                .map(|(i, d)| format!("x{i}:{d:.0}"))
+                .collect::<Vec<_>>()
+                .join(" ")
         );
     }
 }

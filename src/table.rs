@@ -239,7 +239,11 @@ impl Table2 {
         let (j, fy) = self.y.locate(y);
         let ny = self.y.grid.len();
         let (r0, r1) = (i * ny + j, (i + 1) * ny + j);
-        (j, fy, [self.z[r0], self.z[r0 + 1], self.z[r1], self.z[r1 + 1]])
+        (
+            j,
+            fy,
+            [self.z[r0], self.z[r0 + 1], self.z[r1], self.z[r1 + 1]],
+        )
     }
 
     /// [`Table2::eval_in_row_cell`] and the slope `dz/dy` of the interpolant there (0 beyond

@@ -119,6 +119,28 @@ pub(super) struct BeltStage {
     pub(super) capacity_nm: f64,
 }
 
+impl BeltStage {
+    /// The stage with the belt carrying `t_sec` (and the primary the torque that goes with
+    /// it at ratio `r_g` and primary speed `w_pri`).
+    #[inline(always)]
+    pub(super) fn with_torque_sec(mut self, t_sec: f64, r_g: f64, w_pri: f64) -> Self {
+        self.torque_sec_nm = t_sec;
+        self.torque_pri_nm = torque_pri_nm(r_g, t_sec, self.torque_loss_nm, w_pri);
+        self
+    }
+
+    /// The geometric ratio's rate: the free shift rate, 0 while the ratio rests on a stop
+    /// (it leaves the stop by an event).
+    #[inline(always)]
+    pub(super) fn ratio_rate_per_s(&self, ratio: RatioStop) -> f64 {
+        if ratio == RatioStop::Free {
+            self.ratio_rate_free_per_s
+        } else {
+            0.0
+        }
+    }
+}
+
 /// The controller stage (Fig. 7): measured slip, feedforward, thrust and pressure references.
 #[derive(Debug, Clone, Copy)]
 struct ControlStage {
@@ -313,21 +335,14 @@ impl Model {
         // (held at geared neutral or tied by both clutches it is fixed by the ratio).
         if mode.motion != Motion::Held && drive != DriveState::Overlap {
             let r_g = x[R_G];
-            let r_g_rate = if mode.ratio == RatioStop::Free {
-                belt.ratio_rate_free_per_s
-            } else {
-                0.0
-            };
+            let r_g_rate = belt.ratio_rate_per_s(mode.ratio);
             let trial = belt;
             self.relax_belt(&mut belt, r_g, w_in, |t_sec| {
-                let mut b = trial;
-                b.torque_sec_nm = t_sec;
-                b.torque_pri_nm = torque_pri_nm(r_g, t_sec, b.torque_loss_nm, w_in);
+                let b = trial.with_torque_sec(t_sec, r_g, w_in);
                 let (shafts, veh) =
                     self.shafts_and_vehicle(path, drive, mode.motion, &b, t_eng, w_out, sp.brake);
                 let a_in = (t_eng - shafts.in_nm) / e.inertia_kg_m2;
-                let r_w_rate =
-                    path.ratio_speed_rate_per_s(w_in, w_out, a_in, veh.accel_out_rad_s2);
+                let r_w_rate = path.ratio_speed_rate_per_s(w_in, w_out, a_in, veh.accel_out_rad_s2);
                 slip_rate_per_s(r_w, r_w_rate, r_g, r_g_rate)
             });
         }
@@ -338,44 +353,31 @@ impl Model {
         let accel_in_rad_s2 = (t_eng - shafts.in_nm) / e.inertia_kg_m2;
         let coordinated = self.slip_controller.coordinated_control
             && (sp.engine_speed_auto || sp.modes == Modes::Auto);
-        // The belt torque the demand needs and the shafts' torques with it (the coordinated
-        // control's load and ratio-rate estimates).
-        let t_sec_d = crate::driveline::torque_sec_for_output_nm(
-            &self.gear,
-            mode.clutches.flow == PowerFlow::High,
-            demand.torque_out_nm,
-        );
-        let (shafts_d, veh_d) = if coordinated {
-            let mut b = belt;
-            b.torque_sec_nm = t_sec_d;
-            b.torque_pri_nm = torque_pri_nm(x[R_G], t_sec_d, belt.torque_loss_nm, w_in);
+        // Under coordination: the shafts' torques and the vehicle with the belt torque the
+        // demand needs (the engine's load and the ratio-rate feedforward's accelerations).
+        let at_demand = coordinated.then(|| {
+            let t_sec_d = crate::driveline::torque_sec_for_output_nm(
+                &self.gear,
+                mode.clutches.flow == PowerFlow::High,
+                demand.torque_out_nm,
+            );
+            let b = belt.with_torque_sec(t_sec_d, x[R_G], w_in);
             self.shafts_and_vehicle(path, drive, mode.motion, &b, t_eng, w_out, sp.brake)
-        } else {
-            (shafts, veh)
-        };
+        });
         // The ratio-rate feedforward follows the accelerations the shafts have with the
         // demand's belt torque: the present ones depend on the clamping force the
         // feedforward sets (through the belt torque), a loop of gain 10-100 through the
         // 30 ms hydraulics that made the secondary pressure a stiff mode (eigenvalues to
         // -4600 1/s on WLTC) and that no controller measuring an acceleration could close.
         // Measured on the cycles: half the steps, and less macro slip (UDDS 0.43 -> 0.19 s).
-        let motion = if coordinated {
-            self.ratio_motion(
-                path,
-                &speeds,
+        let (accel_in_ff, accel_out_ff) = match &at_demand {
+            Some((shafts_d, veh_d)) => (
                 (t_eng - shafts_d.in_nm) / e.inertia_kg_m2,
                 veh_d.accel_out_rad_s2,
-                true,
-            )
-        } else {
-            self.ratio_motion(
-                path,
-                &speeds,
-                accel_in_rad_s2,
-                veh.accel_out_rad_s2,
-                false,
-            )
+            ),
+            None => (accel_in_rad_s2, veh.accel_out_rad_s2),
         };
+        let motion = self.ratio_motion(path, &speeds, accel_in_ff, accel_out_ff, coordinated);
         let ctl = self.control_stage(sp, &demand, &belt, mode, noise, &speeds, motion);
         // Coordinated engine control: the torque command within what lets the engine
         // accelerate inside the controller's window, over a load spanning the shaft's present
@@ -384,7 +386,7 @@ impl Model {
         // slip to its target), plus that load as the speed controller's feedforward.
         // Without coordination (the paper's runs) the engine's own limits and no feedforward.
         let (t_min, t_max) = (e.torque_min_nm(w_in), e.torque_max_nm(w_in));
-        let (t_min, t_max, load_ff) = if motion.coordinated {
+        let (t_min, t_max, load_ff) = if let Some((shafts_d, _)) = at_demand {
             let t_in_d = shafts_d.in_nm;
             let (a_lo, a_hi) = ctl.engine_accel_window_rad_s2;
             // Never below idle: where the variator cannot follow even a steady engine (a
@@ -396,8 +398,12 @@ impl Model {
             let a_hi = a_hi.max((e.idle_speed_rad_s - w_in) / IDLE_RECOVERY_S);
             let j_e = e.inertia_kg_m2;
             (
-                (shafts.in_nm.min(t_in_d) + j_e * a_lo).max(t_min).min(t_max),
-                (shafts.in_nm.max(t_in_d) + j_e * a_hi).max(t_min).min(t_max),
+                (shafts.in_nm.min(t_in_d) + j_e * a_lo)
+                    .max(t_min)
+                    .min(t_max),
+                (shafts.in_nm.max(t_in_d) + j_e * a_hi)
+                    .max(t_min)
+                    .min(t_max),
                 t_in_d,
             )
         } else {
@@ -524,11 +530,7 @@ impl Model {
         x: &State,
         (p_pri_ref, p_sec_ref): (f64, f64),
     ) {
-        d[R_G] = if ratio == RatioStop::Free {
-            belt.ratio_rate_free_per_s
-        } else {
-            0.0
-        };
+        d[R_G] = belt.ratio_rate_per_s(ratio);
         let tau_p = self.variator.hydraulic_time_constant_s;
         let (p_pri, p_sec) = (x[P_PRI] * PA_PER_STATE, x[P_SEC] * PA_PER_STATE);
         d[P_PRI] = pressure_rate_pa_s(p_pri, p_pri_ref, tau_p) / PA_PER_STATE;
@@ -842,8 +844,7 @@ impl Model {
             tau,
         );
         if relaxed != t {
-            belt.torque_sec_nm = relaxed;
-            belt.torque_pri_nm = torque_pri_nm(r_g, relaxed, belt.torque_loss_nm, w_pri);
+            *belt = belt.with_torque_sec(relaxed, r_g, w_pri);
             belt.mu_eff = mu_eff_from_torque(
                 relaxed,
                 clamping_effective_n(belt.force_pri_n, belt.force_sec_n, belt.kappa),

@@ -43,6 +43,12 @@ pub fn lockup_open(mode: Mode, cap_nm: f64) -> bool {
         && cap_nm < LOCKUP_OPEN_NM
 }
 
+/// The regularised variator slip `s = (r_G w_t - w_out) / max(r_G |w_t|, W_REG)`.
+#[inline(always)]
+pub fn regularised_slip(r_g: f64, w_t: f64, w_out: f64) -> f64 {
+    (r_g * w_t - w_out) / (r_g * w_t.abs()).max(SLIP_REGULARISATION_RAD_S)
+}
+
 /// Rate of the regularised slip `s = (r_G w_t - w_out) / max(r_G |w_t|, W_REG)` as the
 /// ratio, the turbine and the output move.
 #[inline(always)]
@@ -97,8 +103,7 @@ impl Model {
         if mode.motion == Motion::Held {
             return 0.0;
         }
-        (r_g * w.turbine_rad_s - w.output_rad_s)
-            / (r_g * w.turbine_rad_s.abs()).max(SLIP_REGULARISATION_RAD_S)
+        regularised_slip(r_g, w.turbine_rad_s, w.output_rad_s)
     }
 
     /// The capacity the lock-up clutch is commanded to at `t_s`.
@@ -189,26 +194,26 @@ impl Model {
             );
         }
         let (j_e, j_t) = (e.inertia_kg_m2, cv.turbine_inertia_kg_m2);
+        // The turbine's acceleration while the car moves, for a torque `t_pri` into the
+        // primary: with the engine while locked, on its own while the lock-up slips.
+        let accel_turbine = |t_pri: f64| {
+            if locked {
+                (t_eng - ct.pump_nm + ct.turbine_nm - t_pri) / (j_e + j_t)
+            } else {
+                (ct.turbine_nm + coulomb_lu - t_pri) / j_t
+            }
+        };
         if !held {
             // The micro-slip relaxation (as for the GN-CVT, see `Model::relax_belt`): the
             // turbine's 0.05 kg m² on a steep traction curve was the TC-CVT's stiff mode.
-            let r_g_rate = if mode.ratio == RatioStop::Free {
-                belt.ratio_rate_free_per_s
-            } else {
-                0.0
-            };
+            let r_g_rate = belt.ratio_rate_per_s(mode.ratio);
             let loss = belt.torque_loss_nm;
             self.relax_belt(&mut belt, r_g, w_t, |t_sec| {
                 let t_pri = torque_pri_nm(r_g, t_sec, loss, w_t);
                 let a_out = self
                     .vehicle_stage(mode.motion, t_sec, w_out, sp.brake)
                     .accel_out_rad_s2;
-                let a_t = if locked {
-                    (t_eng - ct.pump_nm + ct.turbine_nm - t_pri) / (j_e + j_t)
-                } else {
-                    (ct.turbine_nm + coulomb_lu - t_pri) / j_t
-                };
-                regularised_slip_rate_per_s(r_g, r_g_rate, w_t, a_t, w_out, a_out)
+                regularised_slip_rate_per_s(r_g, r_g_rate, w_t, accel_turbine(t_pri), w_out, a_out)
             });
         }
         let (t_pri, t_sec) = (belt.torque_pri_nm, belt.torque_sec_nm);
@@ -218,12 +223,12 @@ impl Model {
         let (dw_e, dw_t, t_lu) = match (locked, held) {
             (false, false) => (
                 (t_eng - ct.pump_nm - coulomb_lu) / j_e,
-                (ct.turbine_nm + coulomb_lu - t_pri) / j_t,
+                accel_turbine(t_pri),
                 coulomb_lu,
             ),
             (false, true) => ((t_eng - ct.pump_nm - coulomb_lu) / j_e, 0.0, coulomb_lu),
             (true, false) => {
-                let a = (t_eng - ct.pump_nm + ct.turbine_nm - t_pri) / (j_e + j_t);
+                let a = accel_turbine(t_pri);
                 (a, a, t_eng - ct.pump_nm - j_e * a)
             }
             // Locked on a held car: the engine is held with it.
@@ -418,10 +423,6 @@ impl Model {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn regularised_slip(r_g: f64, w_t: f64, w_out: f64) -> f64 {
-        (r_g * w_t - w_out) / (r_g * w_t.abs()).max(SLIP_REGULARISATION_RAD_S)
-    }
 
     #[test]
     fn the_regularised_slip_rate_matches_a_finite_difference() {

@@ -311,9 +311,15 @@ mod tests {
     fn relaxation_keeps_the_curve_where_it_is_slow_and_never_opposes_the_slip() {
         let b = -0.05;
         // Plateau (slope 100 N m per unit slip: lambda = -5 1/s): the curve's torque.
-        assert_eq!(relaxed_torque_sec_nm(80.0, 100.0, 500.0, 0.03, (1.0, b), 0.01), 80.0);
+        assert_eq!(
+            relaxed_torque_sec_nm(80.0, 100.0, 500.0, 0.03, (1.0, b), 0.01),
+            80.0
+        );
         // tau = 0: the rigid belt.
-        assert_eq!(relaxed_torque_sec_nm(80.0, 2e4, 500.0, 0.004, (1.0, b), 0.0), 80.0);
+        assert_eq!(
+            relaxed_torque_sec_nm(80.0, 2e4, 500.0, 0.004, (1.0, b), 0.0),
+            80.0
+        );
         // A NaN trial stage passes through.
         assert!(relaxed_torque_sec_nm(f64::NAN, 2e4, 500.0, 0.004, (1.0, b), 0.01).is_nan());
         // The rigid torque has the other sign: the belt carries nothing (P_slip >= 0).
@@ -324,7 +330,14 @@ mod tests {
         let rigid = 900.0;
         let t = relaxed_torque_sec_nm(100.0, 2e4, 500.0, 0.004, (-b * rigid + b * 100.0, b), 0.01);
         assert_eq!(t, 500.0);
-        let t = relaxed_torque_sec_nm(-100.0, 2e4, 500.0, -0.004, (b * rigid + b * -100.0, b), 0.01);
+        let t = relaxed_torque_sec_nm(
+            -100.0,
+            2e4,
+            500.0,
+            -0.004,
+            (b * rigid + b * -100.0, b),
+            0.01,
+        );
         assert_eq!(t, -500.0);
     }
 
@@ -336,7 +349,10 @@ mod tests {
             assert_eq!((mu, mu_max), map.mu_eff_and_max(r, s));
             let h = 1e-7;
             let fd = (map.mu_eff(r, s + h) - map.mu_eff(r, s - h)) / (2.0 * h);
-            assert!((slope - fd).abs() < 1e-6 * fd.abs().max(1.0), "{r} {s}: {slope} {fd}");
+            assert!(
+                (slope - fd).abs() < 1e-6 * fd.abs().max(1.0),
+                "{r} {s}: {slope} {fd}"
+            );
         }
         let last = *TractionTruth::table().slip.last().unwrap();
         assert_eq!(map.mu_eff_slope_and_max(1.0, last + 0.1).1, 0.0);
