@@ -48,6 +48,25 @@ struct Row {
     speed_m_s: f64,
 }
 
+/// One linear piece of a trace: `v_ref(t) = v0 + slope (t - t0)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TracePiece {
+    pub t0_s: f64,
+    pub v0_m_s: f64,
+    pub slope_m_s2: f64,
+}
+
+impl TracePiece {
+    /// `v_ref(t)` and its slope.
+    #[inline]
+    pub fn at(&self, t_s: f64) -> (f64, f64) {
+        (
+            self.v0_m_s + self.slope_m_s2 * (t_s - self.t0_s),
+            self.slope_m_s2,
+        )
+    }
+}
+
 impl Trace {
     /// Most points a trace may have (bounds a request's work and memory).
     pub const MAX_POINTS: usize = 100_000;
@@ -143,14 +162,29 @@ impl Trace {
     /// slope in its last stage, was rejected and halved towards the point, 40 % of all steps.)
     #[inline]
     pub fn at_since(&self, t_s: f64, t_from_s: f64) -> (f64, f64) {
+        self.piece_since(t_from_s).at(t_s)
+    }
+
+    /// The line the target follows from `t_from_s` on (to the next point): what an
+    /// integration segment evaluates, looked up once for the segment instead of at every
+    /// evaluation of the right-hand side (the search was an eighth of a cycle's run time).
+    pub fn piece_since(&self, t_from_s: f64) -> TracePiece {
         if t_from_s >= self.duration_s() {
-            return (*self.speed_m_s.last().unwrap_or(&0.0), 0.0);
+            let v = *self.speed_m_s.last().unwrap_or(&0.0);
+            return TracePiece {
+                t0_s: t_from_s,
+                v0_m_s: v,
+                slope_m_s2: 0.0,
+            };
         }
         let k = self.segment(t_from_s);
         let (t0, t1) = (self.time_s[k], self.time_s[k + 1]);
         let (v0, v1) = (self.speed_m_s[k], self.speed_m_s[k + 1]);
-        let slope = (v1 - v0) / (t1 - t0);
-        (v0 + slope * (t_s - t0), slope)
+        TracePiece {
+            t0_s: t0,
+            v0_m_s: v0,
+            slope_m_s2: (v1 - v0) / (t1 - t0),
+        }
     }
 
     /// Trapezoidal distance up to `t_s`.

@@ -337,14 +337,14 @@ impl Schedule {
         }
     }
 
-    /// Whether a ramp runs on from `t` (so the setpoints change before the next breakpoint).
+    /// Whether a channel's ramp runs on from `t` (so its setpoint changes before the next
+    /// breakpoint). A trace's target changes all the time too, but along one line up to
+    /// the next breakpoint ([`crate::cycles::Trace::piece_since`]).
     pub fn ramping_at(&self, t: f64) -> bool {
-        // A trace changes the target speed all the time.
-        self.trace.is_some()
-            || self.channels.iter().any(|ch| {
-                let k = ch.changes.partition_point(|c| c.t_s <= t);
-                k > 0 && t < ch.changes[k - 1].t_s + ch.changes[k - 1].ramp_s
-            })
+        self.channels.iter().any(|ch| {
+            let k = ch.changes.partition_point(|c| c.t_s <= t);
+            k > 0 && t < ch.changes[k - 1].t_s + ch.changes[k - 1].ramp_s
+        })
     }
 
     /// Live change at `t_s` (a step, as if the scenario had it; see

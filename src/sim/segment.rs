@@ -9,6 +9,7 @@ use differential_equations::prelude::*;
 
 use super::dynamics::{Mode, Motion, Point, RatioStop, State};
 use super::mode::{CapacityCommand, ClutchState};
+use crate::cycles::TracePiece;
 use crate::model::Model;
 use crate::params::DrivelineKind;
 use crate::scenario::Modes;
@@ -85,6 +86,8 @@ pub struct Segment<'a> {
     t0_s: f64,
     /// The setpoints when no ramp runs in the segment (they then hold until its end).
     fixed: Option<Setpoints>,
+    /// The trace's piece the target follows in the segment, if the run follows a trace.
+    trace_piece: Option<TracePiece>,
     /// Whether the run may shift modes (fixed for the run).
     modes: Modes,
 }
@@ -98,6 +101,7 @@ impl<'a> Segment<'a> {
         t0_s: f64,
     ) -> Self {
         let fixed = (!schedule.ramping_at(t0_s)).then(|| schedule.at(t0_s));
+        let trace_piece = schedule.trace().map(|tr| tr.piece_since(t0_s));
         Self {
             modes: schedule.modes(),
             model,
@@ -106,6 +110,7 @@ impl<'a> Segment<'a> {
             mode,
             t0_s,
             fixed,
+            trace_piece,
         }
     }
 
@@ -118,9 +123,12 @@ impl<'a> Segment<'a> {
     /// The model at `t_s` with this segment's setpoints, in `mode`.
     #[inline]
     pub fn point_in(&self, mode: Mode, t_s: f64, y: &State) -> Point {
-        let sp = self
+        let mut sp = self
             .fixed
             .unwrap_or_else(|| self.schedule.at_since(t_s, self.t0_s));
+        if let Some(piece) = &self.trace_piece {
+            sp.speed_target = Some(piece.at(t_s));
+        }
         self.model.point(t_s, y, &sp, mode, self.noise.at(t_s))
     }
 
