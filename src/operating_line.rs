@@ -5,6 +5,7 @@
 use crate::engine::Engine;
 use crate::error::{Range, ValidationError};
 use crate::params::OperatingLineParams;
+use crate::table::Table1;
 
 /// The validated operating line with its power envelope precomputed.
 #[derive(Debug, Clone)]
@@ -13,11 +14,9 @@ pub struct OperatingLine {
     pub driveline_efficiency: f64,
     pub power_cap_fraction: f64,
     pub run_up_time_s: f64,
-    /// Engine speeds from idle to the top setpoint and, at each, the most power the line's
-    /// fraction of full load gives at that speed or below (non-decreasing, so "the lowest
-    /// speed that delivers P" is its inverse).
-    speed_rad_s: Vec<f64>,
-    power_envelope_w: Vec<f64>,
+    /// The lowest speed that delivers a power: the inverse of the envelope (the most power
+    /// the line's fraction of full load gives at a speed or below), see [`Self::new`].
+    speed_for_power: Table1,
 }
 
 impl OperatingLine {
@@ -36,13 +35,14 @@ impl OperatingLine {
             .map(|k| lo + (hi - lo) * k as f64 / (Self::GRID - 1) as f64)
             .collect();
         let mut best = 0.0f64;
-        let power_envelope_w = speed_rad_s
+        let power_envelope_w: Vec<f64> = speed_rad_s
             .iter()
             .map(|&w| {
                 best = best.max(full_load_fraction * engine.torque_max_nm(w) * w);
                 best
             })
             .collect();
+        let speed_for_power = inverse_envelope(&speed_rad_s, &power_envelope_w);
         Ok(Self {
             full_load_fraction,
             driveline_efficiency: Self::DRIVELINE_EFFICIENCY
@@ -50,27 +50,14 @@ impl OperatingLine {
             power_cap_fraction: Self::POWER_CAP_FRACTION
                 .check("power_cap_fraction", p.power_cap_fraction)?,
             run_up_time_s: Self::RUN_UP_TIME_S.check("run_up_time_s", p.run_up_time_s)?,
-            speed_rad_s,
-            power_envelope_w,
+            speed_for_power,
         })
     }
 
     /// The lowest engine speed at which the line delivers `power_w` (idle for none, the
     /// maximum-power speed where no speed can).
     pub fn speed_for_power_rad_s(&self, power_w: f64) -> f64 {
-        let env = &self.power_envelope_w;
-        let k = env.partition_point(|&p| p < power_w);
-        if k == 0 {
-            return self.speed_rad_s[0];
-        }
-        if k == env.len() {
-            // The speed where the envelope first reaches its top: maximum power.
-            let top = env[env.len() - 1];
-            return self.speed_rad_s[env.partition_point(|&p| p < top)];
-        }
-        let (p0, p1) = (env[k - 1], env[k]);
-        let (w0, w1) = (self.speed_rad_s[k - 1], self.speed_rad_s[k]);
-        w0 + (w1 - w0) * (power_w - p0) / (p1 - p0)
+        self.speed_for_power.eval(power_w)
     }
 
     /// The operating-line speed for an output-torque demand at output speed `w_out`
@@ -100,6 +87,43 @@ impl OperatingLine {
             / omega_out_rad_s.abs())
         .max(0.0)
     }
+}
+
+/// The envelope `P(w)` (non-decreasing on the grid `w`) inverted as a table `w(P)`, linear
+/// between its points, as the lowest speed delivering a power: below the first power the
+/// first speed, above the top the speed where the envelope first reaches it. A flat run
+/// inside (power that does not grow with speed) is a step of the inverse, from the run's
+/// first speed at its power to its last one a nanowatt above (the table's axis must
+/// increase). A table, because a search of the envelope was a twelfth of a drive cycle's
+/// run time (the table locates by bucket, see [`Table1`]).
+fn inverse_envelope(speed_rad_s: &[f64], power_envelope_w: &[f64]) -> Table1 {
+    let n = power_envelope_w.len().min(speed_rad_s.len());
+    let top = power_envelope_w[..n].last().copied().unwrap_or(0.0);
+    let mut power = Vec::with_capacity(n + 8);
+    let mut speed = Vec::with_capacity(n + 8);
+    let mut i = 0;
+    while i < n {
+        let p = power_envelope_w[i];
+        let mut j = i;
+        while j + 1 < n && power_envelope_w[j + 1] <= p {
+            j += 1;
+        }
+        power.push(p);
+        speed.push(speed_rad_s[i]);
+        if j > i && p < top {
+            let next = power_envelope_w[j + 1];
+            power.push(p + (1e-9 + 1e-12 * p.abs()).min(0.5 * (next - p)));
+            speed.push(speed_rad_s[j]);
+        }
+        i = j + 1;
+    }
+    if power.len() < 2 {
+        // A flat envelope: every power maps to the first speed.
+        let (p0, w0) = (power[0], speed[0]);
+        power = vec![p0, p0 + 1.0];
+        speed = vec![w0, w0];
+    }
+    Table1::new(power, speed).expect("an increasing, finite envelope")
 }
 
 #[cfg(test)]
@@ -144,5 +168,57 @@ mod tests {
         let cap = line.torque_cap_nm(&engine, w_in, w_in, 100.0);
         assert!((cap - 0.9 * 190.0 * w_in / 100.0).abs() < 1e-9);
         assert_eq!(line.torque_cap_nm(&engine, w_in, w_in, 0.0), f64::INFINITY);
+    }
+
+    /// The search the table replaces: the first envelope point at or above the power.
+    fn search(speed: &[f64], env: &[f64], power_w: f64) -> f64 {
+        let k = env.partition_point(|&p| p < power_w);
+        if k == 0 {
+            return speed[0];
+        }
+        if k == env.len() {
+            let top = env[env.len() - 1];
+            return speed[env.partition_point(|&p| p < top)];
+        }
+        let (p0, p1) = (env[k - 1], env[k]);
+        speed[k - 1] + (speed[k] - speed[k - 1]) * (power_w - p0) / (p1 - p0)
+    }
+
+    #[test]
+    fn the_inverse_table_is_the_envelope_search() {
+        // An envelope with an interior flat run (a power dip) and a flat top.
+        let speed: Vec<f64> = (0..12).map(|k| 100.0 + 50.0 * k as f64).collect();
+        let env = [
+            10.0, 20.0, 30.0, 30.0, 30.0, 45.0, 60.0, 70.0, 80.0, 80.0, 80.0, 80.0,
+        ]
+        .map(|p| p * 1e3);
+        let table = inverse_envelope(&speed, &env);
+        for k in 0..=1000 {
+            let p = k as f64 * 100.0;
+            let (a, b) = (table.eval(p), search(&speed, &env, p));
+            assert!((a - b).abs() < 1e-9, "{p} W: {a} vs {b}");
+        }
+        // The default engine's envelope too.
+        let pr = Parameters::default();
+        let engine = Engine::try_from(&pr.engine).unwrap();
+        let line = OperatingLine::new(&pr.operating_line, &engine).unwrap();
+        let (lo, hi) = (engine.idle_speed_rad_s, engine.speed_max_rad_s);
+        let n = OperatingLine::GRID;
+        let speed: Vec<f64> = (0..n)
+            .map(|k| lo + (hi - lo) * k as f64 / (n - 1) as f64)
+            .collect();
+        let mut best = 0.0f64;
+        let env: Vec<f64> = speed
+            .iter()
+            .map(|&w| {
+                best = best.max(pr.operating_line.full_load_fraction * engine.torque_max_nm(w) * w);
+                best
+            })
+            .collect();
+        for k in 0..=2000 {
+            let p = k as f64 * 50.0;
+            let (a, b) = (line.speed_for_power_rad_s(p), search(&speed, &env, p));
+            assert!((a - b).abs() < 1e-9, "{p} W: {a} vs {b}");
+        }
     }
 }
