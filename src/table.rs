@@ -246,19 +246,39 @@ impl Table2 {
         )
     }
 
-    /// [`Table2::eval_in_row_cell`] and the slope `dz/dy` of the interpolant there (0 beyond
-    /// the column axis's ends, where the edge values are held).
+    /// [`Table2::eval_in_row_cell`] and a slope `dz/dy` that is continuous in `y`: the
+    /// interpolant's slope at the middle of each cell, joined linearly between the middles
+    /// (within the first and the last half cell the cell's own; 0 beyond the column axis's
+    /// ends, where the edge values are held). The interpolant's own slope is piecewise
+    /// constant and jumps at every knot; what reads it as a stiffness (the micro-slip
+    /// relaxation) then jumps there too, and the integrator rejected its steps at the
+    /// traction table's knots.
     #[inline]
     pub fn eval_and_slope_y_in_row_cell(&self, (i, fx): (usize, f64), y: f64) -> (f64, f64) {
         let (j, fy, [z00, z01, z10, z11]) = self.corners(i, y);
         let z0 = z00 + fy * (z01 - z00);
         let z1 = z10 + fy * (z11 - z10);
-        let held = y < self.y.grid[0] || y >= self.y.grid[self.y.grid.len() - 1];
+        let ny = self.y.grid.len();
+        let held = y < self.y.grid[0] || y >= self.y.grid[ny - 1];
         let slope = if held {
             0.0
         } else {
-            let d0 = z01 - z00;
-            (d0 + fx * (z11 - z10 - d0)) * self.y.inv_cell_width[j]
+            let cell_slope = |j: usize| {
+                let (r0, r1) = (i * ny + j, (i + 1) * ny + j);
+                let d0 = self.z[r0 + 1] - self.z[r0];
+                let d1 = self.z[r1 + 1] - self.z[r1];
+                (d0 + fx * (d1 - d0)) * self.y.inv_cell_width[j]
+            };
+            let here = cell_slope(j);
+            if fy < 0.5 && j > 0 {
+                let w = 0.5 + fy;
+                w * here + (1.0 - w) * cell_slope(j - 1)
+            } else if fy > 0.5 && j + 2 < ny {
+                let w = 1.5 - fy;
+                w * here + (1.0 - w) * cell_slope(j + 1)
+            } else {
+                here
+            }
         };
         (z0 + fx * (z1 - z0), slope)
     }

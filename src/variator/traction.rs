@@ -342,19 +342,38 @@ mod tests {
     }
 
     #[test]
-    fn the_map_slope_is_the_tables_and_zero_beyond_it() {
-        let map = TractionMap::new(&TractionTruth::table()).unwrap();
-        for (r, s) in [(0.45, 0.00317), (1.3, -0.01234), (2.2, 0.02071)] {
-            let (mu, slope, mu_max) = map.mu_eff_slope_and_max(r, s);
-            assert_eq!((mu, mu_max), map.mu_eff_and_max(r, s));
-            let h = 1e-7;
-            let fd = (map.mu_eff(r, s + h) - map.mu_eff(r, s - h)) / (2.0 * h);
-            assert!(
-                (slope - fd).abs() < 1e-6 * fd.abs().max(1.0),
-                "{r} {s}: {slope} {fd}"
-            );
+    fn the_map_slope_is_the_tables_continuous_and_zero_beyond_it() {
+        let spec = TractionTruth::table();
+        let map = TractionMap::new(&spec).unwrap();
+        let slip_rate = |r: f64, a: f64, b: f64| (map.mu_eff(r, b) - map.mu_eff(r, a)) / (b - a);
+        for r in [0.45, 1.3, 2.2] {
+            for (k, w) in spec.slip.windows(2).enumerate() {
+                let mid = 0.5 * (w[0] + w[1]);
+                let (mu, slope, mu_max) = map.mu_eff_slope_and_max(r, mid);
+                assert_eq!((mu, mu_max), map.mu_eff_and_max(r, mid));
+                // At a cell's middle: the interpolant's slope there (the cell's).
+                let fd = slip_rate(r, w[0] + 1e-9, w[1] - 1e-9);
+                assert!(
+                    (slope - fd).abs() < 1e-6 * fd.abs().max(1.0),
+                    "{r} cell {k}: {slope} {fd}"
+                );
+                // Across a knot: continuous, between the two cells' slopes.
+                if k + 2 < spec.slip.len() {
+                    let knot = w[1];
+                    let lo = map.mu_eff_slope_and_max(r, knot - 1e-12).1;
+                    let hi = map.mu_eff_slope_and_max(r, knot + 1e-12).1;
+                    assert!(
+                        (lo - hi).abs() < 1e-6 * lo.abs().max(1.0),
+                        "{r} {knot}: {lo} {hi}"
+                    );
+                    let next = slip_rate(r, knot + 1e-9, spec.slip[k + 2] - 1e-9);
+                    assert!((hi - 0.5 * (fd + next)).abs() < 1e-6 * hi.abs().max(1.0));
+                }
+                // Even in the slip.
+                assert_eq!(map.mu_eff_slope_and_max(r, -mid).1, slope);
+            }
         }
-        let last = *TractionTruth::table().slip.last().unwrap();
+        let last = *spec.slip.last().unwrap();
         assert_eq!(map.mu_eff_slope_and_max(1.0, last + 0.1).1, 0.0);
     }
 
