@@ -100,8 +100,8 @@ async fn timed_out_and_abandoned_fits_stop_computing() {
     let resp = s.post_fit_csv(&csv, "auto").await;
     let body = resp.json().await;
     assert_eq!(body["error"]["code"], "timeout", "{body}");
-    // A fit checks its flag between operating points, so give it one point's work to see
-    // it; a fit that went on would burn most of the two cores (about 1.2 CPU s here).
+    // A fit checks its flag at every pass over an operating point's data; a fit that went
+    // on would burn most of the two cores (about 1.2 CPU s here).
     tokio::time::sleep(Duration::from_millis(300)).await;
     let burnt = cpu_over(Duration::from_millis(600)).await;
     assert!(
@@ -118,8 +118,8 @@ async fn timed_out_and_abandoned_fits_stop_computing() {
         .send()
         .await;
     assert!(gave_up.is_err_and(|e| e.is_timeout()));
-    // A fit checks its flag between operating points, so give it one point's work to see
-    // it; a fit that went on would burn most of the two cores (about 1.2 CPU s here).
+    // A fit checks its flag at every pass over an operating point's data; a fit that went
+    // on would burn most of the two cores (about 1.2 CPU s here).
     tokio::time::sleep(Duration::from_millis(300)).await;
     let burnt = cpu_over(Duration::from_millis(600)).await;
     assert!(

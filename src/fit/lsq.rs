@@ -3,6 +3,7 @@
 //! R² and AICc.
 
 use std::cell::RefCell;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt, TerminationReason};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
@@ -20,6 +21,9 @@ pub enum CurveFitError {
     NotConverged { reason: String },
     #[error("the parameters are not identifiable from these data (JᵀJ is singular)")]
     Singular,
+    /// The caller's cancel flag was raised during the fit.
+    #[error("the fit was cancelled")]
+    Cancelled,
 }
 
 /// The least-squares problem of one curve: residuals `f(x_i; p) - y_i`, Jacobian `df/dp`.
@@ -34,11 +38,17 @@ struct Problem<'a, M> {
     p: DVector<f64>,
     /// The Jacobian at `p` from the last `residuals` call, if `p` has not moved since.
     jacobian_at_p: RefCell<Option<DMatrix<f64>>>,
+    /// Raised by the caller: every later evaluation fails, which stops the minimiser.
+    cancel: &'a AtomicBool,
 }
 
 impl<M: CurveModel> Problem<'_, M> {
-    /// Residuals and Jacobian at `p` in one pass; `None` if any is not finite.
+    /// Residuals and Jacobian at `p` in one pass; `None` if any is not finite or the fit
+    /// was cancelled.
     fn evaluate(&self) -> Option<(DVector<f64>, DMatrix<f64>)> {
+        if self.cancel.load(Ordering::Relaxed) {
+            return None;
+        }
         let n = self.p.len();
         let mut r = DVector::zeros(self.x.len());
         let mut jac = DMatrix::zeros(self.x.len(), n);
@@ -153,6 +163,20 @@ pub fn fit_curve<M: CurveModel>(
     y: &[f64],
     start: &[f64],
 ) -> Result<CurveFit, CurveFitError> {
+    static NEVER: AtomicBool = AtomicBool::new(false);
+    fit_curve_cancellable(model, x, y, start, &NEVER)
+}
+
+/// [`fit_curve`] that stops with [`CurveFitError::Cancelled`] at the first evaluation after
+/// `cancel` is raised (one pass over the data, not a whole fit: a large bench file's family
+/// fit ran on for seconds after its request had timed out).
+pub fn fit_curve_cancellable<M: CurveModel>(
+    model: &M,
+    x: &[f64],
+    y: &[f64],
+    start: &[f64],
+    cancel: &AtomicBool,
+) -> Result<CurveFit, CurveFitError> {
     let n = start.len();
     // One more point than parameters leaves a residual variance to scale the covariance by.
     if x.len() <= n {
@@ -167,8 +191,12 @@ pub fn fit_curve<M: CurveModel>(
         y,
         p: DVector::from_column_slice(start),
         jacobian_at_p: RefCell::new(None),
+        cancel,
     };
     let (problem, report) = LevenbergMarquardt::new().minimize(problem);
+    if cancel.load(Ordering::Relaxed) {
+        return Err(CurveFitError::Cancelled);
+    }
     if !report.termination.was_successful() {
         return Err(CurveFitError::NotConverged {
             reason: stop_reason(&report.termination),
@@ -255,6 +283,54 @@ mod tests {
             );
         }
         assert!(student_t_975(0).is_nan());
+    }
+
+    /// A line whose evaluation raises the cancel flag after `after` points.
+    struct RaisesCancel<'a> {
+        flag: &'a AtomicBool,
+        after: usize,
+        evaluated: std::cell::Cell<usize>,
+    }
+
+    impl CurveModel for RaisesCancel<'_> {
+        fn param_names(&self) -> Vec<&'static str> {
+            Line.param_names()
+        }
+        fn eval(&self, x: f64, p: &[f64], grad: &mut [f64]) -> f64 {
+            let n = self.evaluated.get() + 1;
+            self.evaluated.set(n);
+            if n == self.after {
+                self.flag.store(true, Ordering::Relaxed);
+            }
+            // A curve the line cannot fit in one step, so the minimiser iterates.
+            grad[0] = 1.0;
+            grad[1] = x;
+            p[0] + p[1] * x
+        }
+    }
+
+    #[test]
+    fn a_raised_flag_stops_the_minimiser_within_one_evaluation() {
+        let x: Vec<f64> = (0..50).map(|i| i as f64 / 10.0).collect();
+        let y: Vec<f64> = x.iter().map(|&v| (3.0 * v).sin() + 0.5 * v).collect();
+        let flag = AtomicBool::new(false);
+        let model = RaisesCancel {
+            flag: &flag,
+            after: 75,
+            evaluated: std::cell::Cell::new(0),
+        };
+        let e = fit_curve_cancellable(&model, &x, &y, &[10.0, -5.0], &flag).unwrap_err();
+        assert_eq!(e, CurveFitError::Cancelled);
+        // The pass that raised it finishes, then nothing more is evaluated.
+        assert_eq!(model.evaluated.get(), 100);
+        // Unraised, the same fit converges.
+        let flag = AtomicBool::new(false);
+        let model = RaisesCancel {
+            flag: &flag,
+            after: 0,
+            evaluated: std::cell::Cell::new(0),
+        };
+        assert!(fit_curve_cancellable(&model, &x, &y, &[10.0, -5.0], &flag).is_ok());
     }
 
     #[test]

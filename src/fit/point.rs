@@ -10,7 +10,7 @@ use super::document::{
 };
 use super::error::FitError;
 use super::input::PointRows;
-use super::lsq::{CurveFit, fit_curve};
+use super::lsq::{CurveFit, CurveFitError, fit_curve, fit_curve_cancellable};
 use super::maximise::maximise_log;
 use super::models::{Family, Line, NoSlipJoint};
 use crate::error::ValidationError;
@@ -202,13 +202,15 @@ impl PreparedPoint {
             }
             let mut start = vec![self.r_w0_start];
             start.extend(family.start(self.mu_top, self.slope_start_per_slip));
-            match fit_curve(
+            match fit_curve_cancellable(
                 &NoSlipJoint(family),
                 &self.ratio_speed,
                 &self.mu_eff,
                 &start,
+                cancel,
             ) {
                 Ok(fit) => fitted.push(self.family_fit(family, &fit, bench)),
+                Err(CurveFitError::Cancelled) => return Err(FitError::Cancelled),
                 Err(e) => failed.push(FamilyFailure {
                     model: family,
                     reason: e.to_string(),
