@@ -30,18 +30,7 @@ impl OperatingLine {
     pub fn new(p: &OperatingLineParams, engine: &Engine) -> Result<Self, ValidationError> {
         let full_load_fraction =
             Self::FULL_LOAD_FRACTION.check("full_load_fraction", p.full_load_fraction)?;
-        let (lo, hi) = (engine.idle_speed_rad_s, engine.speed_max_rad_s);
-        let speed_rad_s: Vec<f64> = (0..Self::GRID)
-            .map(|k| lo + (hi - lo) * k as f64 / (Self::GRID - 1) as f64)
-            .collect();
-        let mut best = 0.0f64;
-        let power_envelope_w: Vec<f64> = speed_rad_s
-            .iter()
-            .map(|&w| {
-                best = best.max(full_load_fraction * engine.torque_max_nm(w) * w);
-                best
-            })
-            .collect();
+        let (speed_rad_s, power_envelope_w) = Self::power_envelope(engine, full_load_fraction);
         let speed_for_power = inverse_envelope(&speed_rad_s, &power_envelope_w);
         Ok(Self {
             full_load_fraction,
@@ -52,6 +41,25 @@ impl OperatingLine {
             run_up_time_s: Self::RUN_UP_TIME_S.check("run_up_time_s", p.run_up_time_s)?,
             speed_for_power,
         })
+    }
+
+    /// Engine speeds from idle to the top setpoint and, at each, the most power the line's
+    /// fraction of full load gives at that speed or below (non-decreasing, so "the lowest
+    /// speed that delivers P" is its inverse).
+    fn power_envelope(engine: &Engine, full_load_fraction: f64) -> (Vec<f64>, Vec<f64>) {
+        let (lo, hi) = (engine.idle_speed_rad_s, engine.speed_max_rad_s);
+        let speed_rad_s: Vec<f64> = (0..Self::GRID)
+            .map(|k| lo + (hi - lo) * k as f64 / (Self::GRID - 1) as f64)
+            .collect();
+        let mut best = 0.0f64;
+        let power_envelope_w = speed_rad_s
+            .iter()
+            .map(|&w| {
+                best = best.max(full_load_fraction * engine.torque_max_nm(w) * w);
+                best
+            })
+            .collect();
+        (speed_rad_s, power_envelope_w)
     }
 
     /// The lowest engine speed at which the line delivers `power_w` (idle for none, the
@@ -202,19 +210,8 @@ mod tests {
         let pr = Parameters::default();
         let engine = Engine::try_from(&pr.engine).unwrap();
         let line = OperatingLine::new(&pr.operating_line, &engine).unwrap();
-        let (lo, hi) = (engine.idle_speed_rad_s, engine.speed_max_rad_s);
-        let n = OperatingLine::GRID;
-        let speed: Vec<f64> = (0..n)
-            .map(|k| lo + (hi - lo) * k as f64 / (n - 1) as f64)
-            .collect();
-        let mut best = 0.0f64;
-        let env: Vec<f64> = speed
-            .iter()
-            .map(|&w| {
-                best = best.max(pr.operating_line.full_load_fraction * engine.torque_max_nm(w) * w);
-                best
-            })
-            .collect();
+        let (speed, env) =
+            OperatingLine::power_envelope(&engine, pr.operating_line.full_load_fraction);
         for k in 0..=2000 {
             let p = k as f64 * 50.0;
             let (a, b) = (line.speed_for_power_rad_s(p), search(&speed, &env, p));

@@ -81,6 +81,7 @@ pub fn relaxed_torque_sec_nm(
 ) -> f64 {
     let lambda_per_s = slip_rate_per_nm_s * torque_per_slip_nm;
     // `!(...)` also keeps the curve's torque for a NaN trial stage.
+    #[allow(clippy::neg_cmp_op_on_partial_ord)]
     if !(lambda_per_s * time_constant_s < -1.0) {
         return torque_sec_nm;
     }
