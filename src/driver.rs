@@ -1,7 +1,12 @@
 //! The driver model that follows a speed trace (MODEL.md §12): wheel force from the
 //! trace's acceleration and road load (feedforward) plus PI on the speed error with a
 //! clamped, back-calculated integral; a positive force is an output-torque demand, a
-//! negative one the friction brake; at a standstill of the trace the brake holds the car.
+//! negative one the friction brake. At a standstill of the trace the brake holds the car once
+//! it is at rest (MODEL.md: "`v_ref = 0` and `v` ≈ 0 → brake held"); a car still rolling when
+//! the trace has stopped (it lags the trace by a few km/h at most) is braked to rest at
+//! `stop_decel_m_s2`, not with the full brake: the hold's full application at walking speed
+//! decelerated it at 12–13 m/s² at every stop of the cycles, which was every cycle's peak
+//! deceleration.
 
 use crate::error::{Fields, Range, ValidationError};
 use crate::params::DriverParams;
@@ -14,6 +19,7 @@ pub struct Driver {
     pub ki_n_per_m: f64,
     pub integral_max_n: f64,
     pub tracking_time_constant_s: f64,
+    pub stop_decel_m_s2: f64,
 }
 
 /// What the driver does at one instant.
@@ -28,29 +34,40 @@ pub struct DriverOutput {
 
 impl Driver {
     pub const TRACKING_TIME_CONSTANT_S: Range = Range::new(0.01, 100.0);
+    /// Admissible decelerations for braking to rest at a trace standstill (m/s²).
+    pub const STOP_DECEL_M_S2: Range = Range::new(0.1, 10.0);
 
     /// The driver's command for target speed and slope `(v_ref, a_ref)` at vehicle speed
-    /// `v` with the speed-error integral `e_int` (m).
+    /// `v` with the speed-error integral `e_int` (m); `at_rest`: the car stands still (held
+    /// by its brake), not merely passing through zero speed.
     pub fn command(
         &self,
         vehicle: &Vehicle,
         (v_ref, a_ref): (f64, f64),
         v_m_s: f64,
         e_int_m: f64,
+        at_rest: bool,
     ) -> DriverOutput {
         let raw_i = self.ki_n_per_m * e_int_m;
         let i_term = raw_i.clamp(-self.integral_max_n, self.integral_max_n);
         let integral_rate_m_s = (v_ref - v_m_s)
             + (i_term - raw_i) / (self.ki_n_per_m.max(1e-9) * self.tracking_time_constant_s);
+        let m_eff = vehicle.mass_kg + vehicle.wheel_inertia_kg_m2 / vehicle.wheel_radius_m.powi(2);
         if v_ref <= 0.0 && a_ref <= 0.0 {
-            // The trace stands still: the brake holds the car.
+            // The trace stands still: the brake holds the car at rest and brings a car still
+            // rolling to rest at the stop deceleration (the brake opposes the motion either
+            // way); the integral decays, it has nothing to track.
+            let brake = if at_rest {
+                1.0
+            } else {
+                vehicle.brake_for_force(m_eff * self.stop_decel_m_s2)
+            };
             return DriverOutput {
                 torque_out_demand_nm: 0.0,
-                brake: 1.0,
+                brake,
                 integral_rate_m_s: -e_int_m / self.tracking_time_constant_s,
             };
         }
-        let m_eff = vehicle.mass_kg + vehicle.wheel_inertia_kg_m2 / vehicle.wheel_radius_m.powi(2);
         let force_n = m_eff * a_ref
             + vehicle.road_force_n(v_ref)
             + self.kp_n_s_per_m * (v_ref - v_m_s)
@@ -63,15 +80,9 @@ impl Driver {
                 integral_rate_m_s,
             }
         } else {
-            let cap = vehicle.brake_torque_capacity_wheel_nm;
-            let brake = if cap > 0.0 {
-                (-force_n * vehicle.wheel_radius_m / cap).min(1.0)
-            } else {
-                0.0
-            };
             DriverOutput {
                 torque_out_demand_nm: 0.0,
-                brake,
+                brake: vehicle.brake_for_force(-force_n),
                 integral_rate_m_s,
             }
         }
@@ -88,6 +99,7 @@ impl TryFrom<&DriverParams> for Driver {
             integral_max_n: Fields::non_negative("integral_max_n", d.integral_max_n)?,
             tracking_time_constant_s: Self::TRACKING_TIME_CONSTANT_S
                 .check("tracking_time_constant_s", d.tracking_time_constant_s)?,
+            stop_decel_m_s2: Self::STOP_DECEL_M_S2.check("stop_decel_m_s2", d.stop_decel_m_s2)?,
         })
     }
 }
@@ -102,19 +114,28 @@ mod tests {
         let v = Vehicle::try_from(&VehicleParams::default()).unwrap();
         let d = Driver::try_from(&DriverParams::default()).unwrap();
         // On target at 20 m/s, no acceleration: just the road load as demand.
-        let out = d.command(&v, (20.0, 0.0), 20.0, 0.0);
+        let out = d.command(&v, (20.0, 0.0), 20.0, 0.0, false);
         let road = v.road_force_n(20.0);
         assert!((out.torque_out_demand_nm - road * 0.3 / 4.0).abs() < 1e-9);
         assert_eq!(out.brake, 0.0);
         // Decelerating hard: the brake, no demand.
-        let out = d.command(&v, (20.0, -3.0), 20.0, 0.0);
+        let out = d.command(&v, (20.0, -3.0), 20.0, 0.0, false);
         assert_eq!(out.torque_out_demand_nm, 0.0);
         assert!(out.brake > 0.0 && out.brake < 1.0);
-        // The trace stands still: held.
-        let out = d.command(&v, (0.0, 0.0), 0.01, 0.0);
+        // The trace stands still: held at rest ...
+        let out = d.command(&v, (0.0, 0.0), 0.0, 0.0, true);
         assert_eq!((out.torque_out_demand_nm, out.brake), (0.0, 1.0));
+        // ... and a car still rolling is braked to rest at the stop deceleration, whichever
+        // way it rolls: the brake force is the effective mass times it.
+        let m_eff = 1500.0 + 2.0 / 0.09;
+        for v_m_s in [0.7, 0.0, -0.3] {
+            let out = d.command(&v, (0.0, 0.0), v_m_s, 0.0, false);
+            assert_eq!(out.torque_out_demand_nm, 0.0);
+            let force_n = out.brake * v.brake_torque_capacity_wheel_nm / 0.3;
+            assert!((force_n - m_eff * 1.5).abs() < 1e-9, "{v_m_s}: {force_n}");
+        }
         // The integral's term is clamped and its state pulled back.
-        let out = d.command(&v, (20.0, 0.0), 20.0, 100.0);
+        let out = d.command(&v, (20.0, 0.0), 20.0, 100.0, false);
         assert!(out.integral_rate_m_s < 0.0);
         assert!((out.torque_out_demand_nm - (road + 3000.0) * 0.3 / 4.0).abs() < 1e-9);
     }

@@ -438,6 +438,10 @@ pub struct DriverParams {
     pub integral_max_n: f64,
     /// Back-calculation time constant of the integral's anti-windup.
     pub tracking_time_constant_s: f64,
+    /// Deceleration the driver brakes a car still rolling to rest at when the trace has
+    /// stopped (m/s²; the brake force is the effective mass times it). Once at rest the brake
+    /// holds the car fully. The default is WLTC's own largest deceleration.
+    pub stop_decel_m_s2: f64,
 }
 
 impl Default for DriverParams {
@@ -447,6 +451,7 @@ impl Default for DriverParams {
             ki_n_per_m: 150.0,
             integral_max_n: 3000.0,
             tracking_time_constant_s: 1.0,
+            stop_decel_m_s2: 1.5,
         }
     }
 }

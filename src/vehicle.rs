@@ -100,6 +100,18 @@ impl Vehicle {
             + 0.5 * w.air_density_kg_m3 * w.drag_area_m2 * v_m_s * v_m_s
     }
 
+    /// The brake application in `[0, 1]` that gives a braking force `force_n >= 0` at the
+    /// wheels (full application where the brake cannot, none without a brake).
+    #[inline]
+    pub fn brake_for_force(&self, force_n: f64) -> f64 {
+        let cap = self.0.brake_torque_capacity_wheel_nm;
+        if cap > 0.0 {
+            (force_n * self.0.wheel_radius_m / cap).min(1.0)
+        } else {
+            0.0
+        }
+    }
+
     /// Brake capacity at the output shaft for a brake application in `[0, 1]`.
     #[inline]
     pub fn brake_capacity_out_nm(&self, brake: f64) -> f64 {

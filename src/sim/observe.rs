@@ -14,6 +14,9 @@ pub const STALL_SETTLE_S: f64 = 0.5;
 pub const LAUNCH_SPEEDS_KMH: [f64; 3] = [30.0, 50.0, 100.0];
 /// Window of the mean launch acceleration.
 pub const LAUNCH_WINDOW_S: f64 = 2.0;
+/// Below this speed magnitude (m/s) the vehicle has no direction of motion for the peak
+/// acceleration and deceleration (a stop or a start is located to about 1e-12 m/s).
+pub const AT_REST_M_S: f64 = 1e-6;
 
 /// Running integrals over the stall window.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -140,10 +143,14 @@ impl Observed {
         let s = &p.sample;
         self.peak_power_variator_w = self.peak_power_variator_w.max(s.power_secondary_w.abs());
         self.peak_power_engine_w = self.peak_power_engine_w.max(s.power_engine_w);
-        // Speeding up or slowing down, in the direction the vehicle moves.
-        let along = if s.vehicle_speed_m_s < 0.0 { -1.0 } else { 1.0 } * s.vehicle_accel_m_s2;
-        self.peak_accel_m_s2 = self.peak_accel_m_s2.max(along);
-        self.peak_decel_m_s2 = self.peak_decel_m_s2.max(-along);
+        // Speeding up or slowing down, in the direction the vehicle moves. At rest (the
+        // instant a car stops, located on the output speed's zero) there is no direction:
+        // the speed's rounding-error sign made the stop's braking a peak acceleration.
+        if s.vehicle_speed_m_s.abs() > AT_REST_M_S {
+            let along = s.vehicle_speed_m_s.signum() * s.vehicle_accel_m_s2;
+            self.peak_accel_m_s2 = self.peak_accel_m_s2.max(along);
+            self.peak_decel_m_s2 = self.peak_decel_m_s2.max(-along);
+        }
         self.max_abs_slip = self.max_abs_slip.max(s.slip.abs());
         self.trace_error_max_m_s = self.trace_error_max_m_s.max(trace_error_m_s(p));
         self.min_ratio_geometric = self.min_ratio_geometric.min(s.ratio_geometric);

@@ -1,7 +1,10 @@
 //! The trace bounds of issue 10, shared by the GN-CVT's and the TC-CVT's cycle tests: distance
 //! within 1 % of the trace's, speed-error RMS < 1.5 km/h, less than 3 % of the cycle more than
 //! 2 km/h off the trace, macro slip (|s| > 6 %) for less than 0.5 s in total, fuel within
-//! 4–9 L/100 km, energy residual < 1e-4 and every invariant on every sample.
+//! 4–9 L/100 km, energy residual < 1e-4 and every invariant on every sample; and the car
+//! brakes as a driver does, never more than 1 m/s² harder than the trace's steepest
+//! deceleration (a full brake at walking speed at every stop made every cycle's peak
+//! deceleration 12–13 m/s²).
 
 use gncvt::params::DrivelineKind;
 use gncvt::sim::{SimulationRequest, SimulationResult, simulate};
@@ -46,6 +49,18 @@ pub fn assert_follows_trace(name: &str, r: &SimulationResult) {
         r.diagnostics.energy_residual_rel < 1e-4,
         "{name}: residual {}",
         r.diagnostics.energy_residual_rel
+    );
+    let target = r
+        .signals
+        .column(gncvt::sim::signals::Signal::VehicleSpeedTarget);
+    let time = r.signals.column(gncvt::sim::signals::Signal::Time);
+    let trace_decel_m_s2 = (1..time.len())
+        .map(|i| (target[i - 1] - target[i]) / (time[i] - time[i - 1]))
+        .fold(0.0, f64::max);
+    assert!(
+        s.peak_decel_m_s2 < trace_decel_m_s2 + 1.0,
+        "{name}: peak deceleration {} m/s², the trace's {trace_decel_m_s2} m/s²",
+        s.peak_decel_m_s2
     );
     assert!(
         r.diagnostics.invariants.ok,
