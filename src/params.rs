@@ -514,7 +514,8 @@ impl Default for SensorParams {
     }
 }
 
-/// Explicit Runge–Kutta pairs offered (all with dense output).
+/// Integration methods offered (all adaptive, with dense output): four explicit Runge–Kutta
+/// pairs and two implicit methods.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
@@ -533,6 +534,10 @@ pub enum Method {
     CashKarp,
     /// Radau IIA 5 (implicit, L-stable; finite-difference Jacobian).
     Radau5,
+    /// Variable-order BDF 1–5 (implicit; finite-difference Jacobian, kept across steps until
+    /// the Newton iteration needs a new one). Runs every shipped scenario, drive cycles too,
+    /// where radau5 stops at a table kink; 1.5–3x slower than rkf45 there (BENCHMARKS.md).
+    Bdf,
 }
 
 impl Method {
@@ -543,6 +548,7 @@ impl Method {
             Method::Rkf45 => "rkf45",
             Method::CashKarp => "cash_karp",
             Method::Radau5 => "radau5",
+            Method::Bdf => "bdf",
         }
     }
 }

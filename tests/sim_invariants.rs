@@ -86,6 +86,8 @@ fn summary_converges_with_tolerance_and_method() {
         for other in [
             with_solver(name, 1e-8, Method::Rkf45),
             with_solver(name, 1e-8, Method::Dop853),
+            // The implicit BDF (the one that also runs the drive cycles) at the default rtol.
+            with_solver(name, 1e-6, Method::Bdf),
         ] {
             let (a, b) = (&base.summary, &other.summary);
             let pairs = [

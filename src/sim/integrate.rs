@@ -399,14 +399,15 @@ impl Simulation {
             Method::Rkf45 => run!(ExplicitRungeKutta::rkf45()),
             Method::CashKarp => run!(ExplicitRungeKutta::cash_karp()),
             Method::Radau5 => run!(ImplicitRungeKutta::radau5()),
+            Method::Bdf => run!(BackwardDifferentiationFormula::adaptive()),
         }
     }
 
     /// The budget message: an explicit method is pointed to the implicit one.
     fn too_many_steps(&self, t_s: f64) -> SimulationError {
         let hint = match self.model.solver.method {
-            Method::Radau5 => {
-                "the parameters make the run too stiff or too fast-switching even for radau5"
+            Method::Radau5 | Method::Bdf => {
+                "the parameters make the run too stiff or too fast-switching even for an implicit method"
             }
             _ => {
                 "very stiff parameters? try parameters.solver.method = \"radau5\", an implicit method"
@@ -726,7 +727,7 @@ mod tests {
         let mut req = SimulationRequest::named("paper_fig8");
         req.parameters.solver.method = Method::Radau5;
         let e = req.start().unwrap().too_many_steps(0.5).to_string();
-        assert!(e.contains("even for radau5") && !e.contains("try"), "{e}");
+        assert!(e.contains("even for an implicit") && !e.contains("try"), "{e}");
     }
 
     #[test]
