@@ -91,7 +91,7 @@ fn big_bench_csv(n: u64) -> String {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn timed_out_and_abandoned_fits_stop_computing() {
     let _turn = SERIAL.lock().await;
-    let csv = big_bench_csv(30);
+    let csv = big_bench_csv(100);
     let s = Server::start(Config {
         request_timeout: Duration::from_millis(300),
         ..Config::default()
@@ -100,12 +100,14 @@ async fn timed_out_and_abandoned_fits_stop_computing() {
     let resp = s.post_fit_csv(&csv, "auto").await;
     let body = resp.json().await;
     assert_eq!(body["error"]["code"], "timeout", "{body}");
-    // A fit checks its flag at every pass over an operating point's data; a fit that went
-    // on would burn most of the two cores (about 1.2 CPU s here).
+    // A fit checks its flag every few thousand rows read, at every operating point and in
+    // every pass over an operating point's data; a fit that went on would burn most of the
+    // two cores. Reading and grouping did not look at it: 0.06-0.13 CPU s after cancelling
+    // here, now 0-0.01.
     tokio::time::sleep(Duration::from_millis(300)).await;
     let burnt = cpu_over(Duration::from_millis(600)).await;
     assert!(
-        burnt < 0.3,
+        burnt < 0.05,
         "{burnt} CPU s in 0.6 s after the timeout: the fit went on"
     );
 
@@ -118,12 +120,14 @@ async fn timed_out_and_abandoned_fits_stop_computing() {
         .send()
         .await;
     assert!(gave_up.is_err_and(|e| e.is_timeout()));
-    // A fit checks its flag at every pass over an operating point's data; a fit that went
-    // on would burn most of the two cores (about 1.2 CPU s here).
+    // A fit checks its flag every few thousand rows read, at every operating point and in
+    // every pass over an operating point's data; a fit that went on would burn most of the
+    // two cores. Reading and grouping did not look at it: 0.06-0.13 CPU s after cancelling
+    // here, now 0-0.01.
     tokio::time::sleep(Duration::from_millis(300)).await;
     let burnt = cpu_over(Duration::from_millis(600)).await;
     assert!(
-        burnt < 0.3,
+        burnt < 0.05,
         "{burnt} CPU s in 0.6 s after the client left: the fit went on"
     );
     assert_eq!(s.get("/api/v1/health").await.status(), 200);

@@ -2,9 +2,11 @@
 //! cells, physical signs, size limits, and the grouping into operating points.
 
 use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde::{Deserialize, Serialize};
 
+use super::FitError;
 use crate::error::ValidationError;
 
 /// One steady-state bench sample.
@@ -96,8 +98,16 @@ impl Origin<'_> {
     }
 }
 
-/// Reads bench CSV text into rows and the spreadsheet row number of each.
-pub(crate) fn parse_csv(text: &str) -> Result<(Vec<BenchRow>, Vec<u64>), ValidationError> {
+/// Rows read between two looks at the cancel flag (about 2 ms in a release build).
+const CANCEL_CHECK_ROWS: usize = 4096;
+
+/// Reads bench CSV text into rows and the spreadsheet row number of each; stops with
+/// [`FitError::Cancelled`] within [`CANCEL_CHECK_ROWS`] rows of `cancel` being raised (at the
+/// largest size reading takes about 60 ms in a release build, seconds in a debug one).
+pub(crate) fn parse_csv(
+    text: &str,
+    cancel: &AtomicBool,
+) -> Result<(Vec<BenchRow>, Vec<u64>), FitError> {
     // Cells are trimmed where they are parsed and one record is reused: trimming whole
     // records and a record per row made reading most of a small fit's time.
     let mut reader = csv::ReaderBuilder::new()
@@ -114,7 +124,8 @@ pub(crate) fn parse_csv(text: &str) -> Result<(Vec<BenchRow>, Vec<u64>), Validat
                 "are missing: the CSV has no header row; expected {}",
                 COLUMNS.join(", ")
             ),
-        ));
+        )
+        .into());
     }
     let index = column_indices(&header)?;
     let (mut rows, mut lines) = (Vec::new(), Vec::new());
@@ -122,7 +133,10 @@ pub(crate) fn parse_csv(text: &str) -> Result<(Vec<BenchRow>, Vec<u64>), Validat
     while reader.read_record(&mut record).map_err(|e| csv_error(&e))? {
         let line = record.position().map_or(0, |p| p.line());
         if rows.len() == MAX_ROWS {
-            return Err(too_many_rows("csv"));
+            return Err(too_many_rows("csv").into());
+        }
+        if rows.len() % CANCEL_CHECK_ROWS == 0 && cancel.load(Ordering::Relaxed) {
+            return Err(FitError::Cancelled);
         }
         let mut values = [0.0; 6];
         for (k, (&col, name)) in index.iter().zip(COLUMNS).enumerate() {
@@ -356,6 +370,20 @@ pub(crate) fn group(rows: &[BenchRow]) -> Result<Vec<PointRows>, ValidationError
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn reading_stops_at_a_raised_flag() {
+        let mut csv = COLUMNS.join(",");
+        for _ in 0..10 {
+            csv.push_str("\n0.5,3000,150,40,100,60");
+        }
+        let (rows, lines) = parse_csv(&csv, &AtomicBool::new(false)).unwrap();
+        assert_eq!((rows.len(), lines[9]), (10, 11));
+        assert_eq!(
+            parse_csv(&csv, &AtomicBool::new(true)),
+            Err(FitError::Cancelled)
+        );
+    }
 
     #[test]
     fn edit_distance_and_suggestion() {

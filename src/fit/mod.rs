@@ -50,14 +50,15 @@ pub fn fit_rows(rows: &[BenchRow], model: ModelChoice) -> Result<FitDocument, Fi
 }
 
 /// [`fit_csv`] that stops with [`FitError::Cancelled`] soon after `cancel` is raised: the
-/// flag is looked at before each operating point and each family's nonlinear fit.
+/// flag is looked at every few thousand rows read, between the checks and the grouping, for
+/// each operating point prepared and fitted, and in every pass of the nonlinear fits over an
+/// operating point's data.
 pub fn fit_csv_cancellable(
     text: &str,
     model: ModelChoice,
     cancel: &AtomicBool,
 ) -> Result<FitDocument, FitError> {
-    let (rows, lines) = input::parse_csv(text)?;
-    check_cancel(cancel)?;
+    let (rows, lines) = input::parse_csv(text, cancel)?;
     document(fit_located(&rows, Origin::Csv(&lines), model, cancel)?)
 }
 
@@ -92,11 +93,16 @@ fn fit_located(
     model: ModelChoice,
     cancel: &AtomicBool,
 ) -> Result<Vec<OperatingPointFit>, FitError> {
+    check_cancel(cancel)?;
     input::check_rows(rows, origin)?;
+    check_cancel(cancel)?;
     let bench = BenchVariator::default();
     let prepared = input::group(rows)?
         .into_iter()
-        .map(|p| PreparedPoint::new(p, &bench))
+        .map(|p| {
+            check_cancel(cancel)?;
+            PreparedPoint::new(p, &bench)
+        })
         .collect::<Result<Vec<_>, _>>()?;
     // Operating points are independent: fit them on all cores (order is kept).
     prepared
