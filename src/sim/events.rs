@@ -137,26 +137,54 @@ fn motion_event(
     te_s: f64,
     y: &mut State,
 ) -> ModeEventKind {
-    let held = Mode {
-        motion: Motion::Held,
-        ..*next
-    };
     match next.motion {
         Motion::Held => {
-            let at_rest = seg.point_in(held, te_s, y);
-            next.motion = Motion::Moving(model.departure_direction(&at_rest));
+            depart(model, seg, next, te_s, y);
             ModeEventKind::StandstillReleased
         }
         Motion::Moving(_) => {
             y[W_OUT] = 0.0;
-            let at_rest = seg.point_in(held, te_s, y);
-            next.motion = model.motion_from_standstill(&at_rest);
-            if next.motion == Motion::Held {
-                ModeEventKind::Standstill
-            } else {
-                ModeEventKind::DirectionReversed
-            }
+            arrive(model, seg, next, te_s, y)
         }
+    }
+}
+
+/// The car leaves standstill, both drivelines: it moves the way the net torque at rest
+/// pushes it. Returns that point at rest (what the belt carried while the car stood).
+pub(super) fn depart(
+    model: &Model,
+    seg: &Segment,
+    next: &mut Mode,
+    te_s: f64,
+    y: &State,
+) -> super::dynamics::Point {
+    let at_rest = seg.point_in(held(*next), te_s, y);
+    next.motion = Motion::Moving(model.departure_direction(&at_rest));
+    at_rest
+}
+
+/// The car reaches standstill, both drivelines (the caller has put the driveline's output
+/// speeds at 0): held if brake and rolling resistance can hold it, else it reverses.
+pub(super) fn arrive(
+    model: &Model,
+    seg: &Segment,
+    next: &mut Mode,
+    te_s: f64,
+    y: &State,
+) -> ModeEventKind {
+    let at_rest = seg.point_in(held(*next), te_s, y);
+    next.motion = model.motion_from_standstill(&at_rest);
+    if next.motion == Motion::Held {
+        ModeEventKind::Standstill
+    } else {
+        ModeEventKind::DirectionReversed
+    }
+}
+
+fn held(mode: Mode) -> Mode {
+    Mode {
+        motion: Motion::Held,
+        ..mode
     }
 }
 

@@ -3,7 +3,7 @@
 //! slips, reverses its slip or is released.
 
 use super::dynamics::{Mode, Motion, State, W_IN, W_OUT, W_TURB};
-use super::events::{EventError, ModeEventKind, ratio_event};
+use super::events::{EventError, ModeEventKind, arrive, depart, ratio_event};
 use super::mode::{CapacityCommand, ClutchState, Direction};
 use super::segment::{Guard, Segment};
 use super::tc::SLIP_REGULARISATION_RAD_S;
@@ -42,14 +42,9 @@ fn motion_event(
     te_s: f64,
     y: &mut State,
 ) -> ModeEventKind {
-    let held = Mode {
-        motion: Motion::Held,
-        ..*next
-    };
     match next.motion {
         Motion::Held => {
-            let at_rest = seg.point_in(held, te_s, y);
-            next.motion = Motion::Moving(model.departure_direction(&at_rest));
+            let at_rest = depart(model, seg, next, te_s, y);
             y[W_OUT] = 0.0;
             y[W_TURB] = departure_turbine_speed_rad_s(
                 seg,
@@ -67,17 +62,7 @@ fn motion_event(
                 next.clutches.c1 = ClutchState::Slipping(Direction::Forward);
                 next.clutches.command[0] = CapacityCommand::Zero;
             }
-            let held = Mode {
-                motion: Motion::Held,
-                ..*next
-            };
-            let at_rest = seg.point_in(held, te_s, y);
-            next.motion = model.motion_from_standstill(&at_rest);
-            if next.motion == Motion::Held {
-                ModeEventKind::Standstill
-            } else {
-                ModeEventKind::DirectionReversed
-            }
+            arrive(model, seg, next, te_s, y)
         }
     }
 }
