@@ -15,7 +15,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde::Serialize;
 
-use super::dynamics::{Mode, State, W_IN};
+use super::dynamics::{Mode, N_STATES, State, W_IN};
 use super::observe::Observed;
 use super::segment::{Segment, locate_event};
 use super::signals::Signals;
@@ -30,10 +30,22 @@ pub use super::events::{ModeEvent, ModeEventKind};
 /// Integration statistics.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct Stats {
+    /// Accepted steps.
     pub steps: usize,
+    /// Rejected attempts (`bdf` retries inside its step and reports none).
     pub rejected_steps: usize,
+    /// Right-hand-side evaluations, those of the implicit methods' finite-difference
+    /// Jacobians included (`N + 1` for each Jacobian of the `N` states).
     pub rhs_evaluations: usize,
+    /// Integration segments started (setpoint breakpoints, events, the 1 s chunks).
     pub restarts: usize,
+}
+
+/// The right-hand-side evaluations a call of the method made: the crate counts a
+/// finite-difference Jacobian as one Jacobian evaluation, though it evaluates the right-hand
+/// side once at the point and once per state.
+fn rhs_evaluations(evals: &Evals) -> usize {
+    evals.function + evals.jacobian * (N_STATES + 1)
 }
 
 const MAX_EVENTS: usize = 10_000;
@@ -440,7 +452,7 @@ impl Simulation {
         let evals = solver
             .init(&seg, t0_s, t_end_s, &self.x)
             .map_err(|e| self.fail(t0_s, solver_failure(&e)))?;
-        self.stats.rhs_evaluations += evals.function;
+        self.stats.rhs_evaluations += rhs_evaluations(&evals);
         self.stats.restarts += 1;
         self.observed.note_demand(t0_s, &p0);
         let held = self.mode.motion == super::dynamics::Motion::Held;
@@ -456,7 +468,7 @@ impl Simulation {
             let evals = solver
                 .step(&seg)
                 .map_err(|e| self.fail(t_before_s, solver_failure(&e)))?;
-            self.stats.rhs_evaluations += evals.function;
+            self.stats.rhs_evaluations += rhs_evaluations(&evals);
             if self.stats.steps + self.stats.rejected_steps >= self.max_steps() {
                 return Err(self.too_many_steps(solver.t()));
             }
@@ -642,6 +654,14 @@ mod tests {
         let mut req = SimulationRequest::named("paper_fig8");
         req.t_end_s = Some(t_end_s);
         req.start().unwrap()
+    }
+
+    #[test]
+    fn a_finite_difference_jacobian_counts_its_evaluations() {
+        let mut evals = Evals::new();
+        evals.function = 7;
+        evals.jacobian = 2;
+        assert_eq!(rhs_evaluations(&evals), 7 + 2 * (N_STATES + 1));
     }
 
     #[test]
