@@ -263,13 +263,14 @@ impl Table2 {
         let slope = if held {
             0.0
         } else {
+            let slope_of =
+                |d0: f64, d1: f64, j: usize| (d0 + fx * (d1 - d0)) * self.y.inv_cell_width[j];
+            // The neighbouring cells' slopes, from their corners in rows `i` and `i + 1`.
             let cell_slope = |j: usize| {
                 let (r0, r1) = (i * ny + j, (i + 1) * ny + j);
-                let d0 = self.z[r0 + 1] - self.z[r0];
-                let d1 = self.z[r1 + 1] - self.z[r1];
-                (d0 + fx * (d1 - d0)) * self.y.inv_cell_width[j]
+                slope_of(self.z[r0 + 1] - self.z[r0], self.z[r1 + 1] - self.z[r1], j)
             };
-            let here = cell_slope(j);
+            let here = slope_of(z01 - z00, z11 - z10, j);
             if fy < 0.5 && j > 0 {
                 let w = 0.5 + fy;
                 w * here + (1.0 - w) * cell_slope(j - 1)
