@@ -274,7 +274,9 @@ impl Model {
     ) -> (Setpoints, f64) {
         let v = self.vehicle.speed_m_s(self.output_speed_in(mode, x));
         let held = mode.motion == Motion::Held;
-        let out = self.driver.command(&self.vehicle, target, v, x[DRV_INT], held);
+        let out = self
+            .driver
+            .command(&self.vehicle, target, v, x[DRV_INT], held);
         let driven = Setpoints {
             torque_out_demand_nm: out.torque_out_demand_nm,
             brake: out.brake,

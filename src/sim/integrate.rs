@@ -747,7 +747,10 @@ mod tests {
         let mut req = SimulationRequest::named("paper_fig8");
         req.parameters.solver.method = Method::Radau5;
         let e = req.start().unwrap().too_many_steps(0.5).to_string();
-        assert!(e.contains("even for an implicit") && !e.contains("try"), "{e}");
+        assert!(
+            e.contains("even for an implicit") && !e.contains("try"),
+            "{e}"
+        );
     }
 
     #[test]
