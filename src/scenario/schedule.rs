@@ -326,6 +326,18 @@ impl Schedule {
     /// integration segment that starts at `t_from` they are smooth up to and including its
     /// end, where the next change (the segment's end) has not yet happened.
     pub fn at_since(&self, t: f64, t_from: f64) -> Setpoints {
+        let target = self.trace.as_ref().map(|tr| tr.at_since(t, t_from));
+        self.at_since_with_target(t, t_from, target)
+    }
+
+    /// [`Schedule::at_since`] with the trace's target already known (an integration
+    /// segment looks its trace piece up once, [`crate::cycles::Trace::piece_since`]).
+    pub fn at_since_with_target(
+        &self,
+        t: f64,
+        t_from: f64,
+        speed_target: Option<(f64, f64)>,
+    ) -> Setpoints {
         Setpoints {
             engine_speed_setpoint_rad_s: self.channels[0].value_since(t, t_from),
             engine_speed_auto: self.channels[4].value_since(t, t_from) > 0.5,
@@ -333,7 +345,7 @@ impl Schedule {
             torque_out_demand_nm: self.channels[1].value_since(t, t_from),
             brake: self.channels[2].value_since(t, t_from),
             slip_setpoint: self.channels[3].value_since(t, t_from),
-            speed_target: self.trace.as_ref().map(|tr| tr.at_since(t, t_from)),
+            speed_target,
         }
     }
 

@@ -123,12 +123,14 @@ impl<'a> Segment<'a> {
     /// The model at `t_s` with this segment's setpoints, in `mode`.
     #[inline]
     pub fn point_in(&self, mode: Mode, t_s: f64, y: &State) -> Point {
-        let mut sp = self
-            .fixed
-            .unwrap_or_else(|| self.schedule.at_since(t_s, self.t0_s));
-        if let Some(piece) = &self.trace_piece {
-            sp.speed_target = Some(piece.at(t_s));
-        }
+        let target = self.trace_piece.map(|piece| piece.at(t_s));
+        let sp = match self.fixed {
+            Some(fixed) => Setpoints {
+                speed_target: target,
+                ..fixed
+            },
+            None => self.schedule.at_since_with_target(t_s, self.t0_s, target),
+        };
         self.model.point(t_s, y, &sp, mode, self.noise.at(t_s))
     }
 
