@@ -63,6 +63,17 @@ fn stall_compare_reports_both_drivelines() {
         tc_converter_w > gn_variator_w,
         "{tc_converter_w} W vs {gn_variator_w} W"
     );
+    // Slip control clamps at the traction curve's plateau for the belt torque the demand
+    // needs; the TC-CVT clamps at a safety factor over the plateau for the converter's
+    // multiplied turbine torque: over the same run it commands less clamping force.
+    let (gn_clamp_n, tc_clamp_n) = (
+        gn.force_clamp_ref_mean_n.unwrap(),
+        tc.force_clamp_ref_mean_n.unwrap(),
+    );
+    assert!(gn_clamp_n < tc_clamp_n, "{gn_clamp_n} N vs {tc_clamp_n} N");
+    for s in [gn, tc] {
+        assert!(s.force_pulley_max_n >= s.force_secondary_mean_n.unwrap());
+    }
     let d = |name: &str| c.differences.iter().find(|d| d.figure == name).unwrap();
     let heat = d("stall_heat_power_w");
     assert_eq!(heat.difference, Some(tc_converter_w - gn_variator_w));

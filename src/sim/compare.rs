@@ -61,6 +61,9 @@ pub const COMPARED: &[(&str, Figure)] = &[
     ("trace_speed_error_rms_m_s", |s| s.trace_speed_error_rms_m_s),
     ("trace_time_off_s", |s| s.trace_time_off_s),
     ("energy_engine_j", |s| Some(s.energy_engine_j)),
+    ("energy_loss_torque_j", |s| Some(s.energy_loss_torque_j)),
+    ("force_clamp_ref_mean_n", |s| s.force_clamp_ref_mean_n),
+    ("force_secondary_mean_n", |s| s.force_secondary_mean_n),
 ];
 
 /// The difference table of two summaries.

@@ -49,6 +49,31 @@ impl StallIntegrals {
     }
 }
 
+/// Time integrals of the pulley forces over the whole run (trapezoids on the accepted
+/// steps), for their means: what slip control saves on clamping and what the shifts add.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ForceIntegrals {
+    pub duration_s: f64,
+    /// The clamping force the controller commands (`force_clamp_ref_n`).
+    pub clamp_ref_n_s: f64,
+    /// The secondary pulley's force, on which the torque loss depends (MODEL.md §4).
+    pub secondary_n_s: f64,
+}
+
+impl ForceIntegrals {
+    fn add(&mut self, a: &Point, b: &Point, dt_s: f64) {
+        let trap = |f: fn(&Point) -> f64| 0.5 * (f(a) + f(b)) * dt_s;
+        self.duration_s += dt_s;
+        self.clamp_ref_n_s += trap(|p| p.sample.force_clamp_ref_n);
+        self.secondary_n_s += trap(|p| p.sample.force_secondary_n);
+    }
+
+    /// The mean of an integral over the run, if it has any length.
+    pub fn mean(&self, integral: f64) -> Option<f64> {
+        (self.duration_s > 0.0).then(|| integral / self.duration_s)
+    }
+}
+
 /// What the summary needs of the run, updated at every accepted step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Observed {
@@ -70,6 +95,9 @@ pub struct Observed {
     pub peak_decel_m_s2: f64,
     pub max_abs_slip: f64,
     pub min_ratio_geometric: f64,
+    /// Largest force on either pulley.
+    pub force_pulley_max_n: f64,
+    pub forces: ForceIntegrals,
     pub time_macro_slip_s: f64,
     /// Largest `|v - v_ref|` against a speed trace (0 without one).
     pub trace_error_max_m_s: f64,
@@ -100,6 +128,8 @@ impl Default for Observed {
             peak_decel_m_s2: 0.0,
             max_abs_slip: 0.0,
             min_ratio_geometric: f64::INFINITY,
+            force_pulley_max_n: 0.0,
+            forces: ForceIntegrals::default(),
             time_macro_slip_s: 0.0,
             trace_error_max_m_s: 0.0,
             trace_time_off_s: 0.0,
@@ -154,6 +184,10 @@ impl Observed {
         self.max_abs_slip = self.max_abs_slip.max(s.slip.abs());
         self.trace_error_max_m_s = self.trace_error_max_m_s.max(trace_error_m_s(p));
         self.min_ratio_geometric = self.min_ratio_geometric.min(s.ratio_geometric);
+        self.force_pulley_max_n = self
+            .force_pulley_max_n
+            .max(s.force_primary_n)
+            .max(s.force_secondary_n);
     }
 
     /// A demand that turned non-zero in the segment starting at `seg_start_s` (demand
@@ -189,6 +223,7 @@ impl Observed {
         probe: &mut Probe,
     ) {
         self.extremes(b);
+        self.forces.add(a, b, t1 - t0);
         self.torque_crossing(t0, t1, b, probe);
         self.time_macro_slip_s +=
             time_above(t0, a, t1, b, |p| p.sample.slip.abs() - MACRO_SLIP, probe);
@@ -299,4 +334,28 @@ pub fn launch_device_heat_w(p: &Point) -> f64 {
 
 fn p_demand(p: &Point) -> bool {
     p.sample.torque_out_demand_nm != 0.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_force_means_are_trapezoids_over_the_steps() {
+        // A ramp of the secondary force over two steps of unequal length, a constant clamping
+        // reference: the means are the ramp's midpoint and the constant.
+        let at = |f_sec: f64| {
+            let mut p = Point::default();
+            p.sample.force_secondary_n = f_sec;
+            p.sample.force_clamp_ref_n = 3000.0;
+            p
+        };
+        let mut f = ForceIntegrals::default();
+        assert_eq!(f.mean(f.secondary_n_s), None, "no time, no mean");
+        f.add(&at(1000.0), &at(2000.0), 0.25);
+        f.add(&at(2000.0), &at(5000.0), 0.75);
+        assert!((f.duration_s - 1.0).abs() < 1e-15);
+        assert!((f.mean(f.secondary_n_s).unwrap() - (375.0 + 2625.0)).abs() < 1e-9);
+        assert!((f.mean(f.clamp_ref_n_s).unwrap() - 3000.0).abs() < 1e-9);
+    }
 }

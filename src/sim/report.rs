@@ -85,6 +85,15 @@ pub struct Summary {
     pub launch_heat_j: Option<f64>,
     /// TC-CVT: times the lock-up clutch locked.
     pub lockups: usize,
+    /// Largest force on either pulley (clamping plus shift force).
+    pub force_pulley_max_n: f64,
+    /// Time mean over the run of the clamping force the controller commands (slip control:
+    /// the feedforward for the demand; TC-CVT: the safety factor's).
+    pub force_clamp_ref_mean_n: Option<f64>,
+    /// Time mean over the run of the secondary pulley's force: the clamping force plus,
+    /// while the variator shifts towards its low ratio, the shift force. The torque loss
+    /// depends on it (MODEL.md §4).
+    pub force_secondary_mean_n: Option<f64>,
 }
 
 /// Largest deviations from the invariants of MODEL.md §10 over all samples.
@@ -384,5 +393,8 @@ pub fn summarize(sim: &Simulation) -> Summary {
         stall_heat_power_w: st.mean(st.heat_j),
         launch_heat_j: o.launch_s.map(|_| o.launch_heat_j),
         lockups: count(ModeEventKind::LockupLocked),
+        force_pulley_max_n: o.force_pulley_max_n,
+        force_clamp_ref_mean_n: o.forces.mean(o.forces.clamp_ref_n_s),
+        force_secondary_mean_n: o.forces.mean(o.forces.secondary_n_s),
     }
 }

@@ -506,7 +506,7 @@ function drawNow() {
 
 // ---------------------------------------------------------------- summary
 const UNITS = [['_nm', 'N m'], ['_w', 'W'], ['_j', 'J'], ['_m_s2', 'm/s²'], ['_m_s', 'm/s'], ['_kmh_s', 's'], ['_rad_s', 'rad/s'], ['_s', 's'],
-  ['_l_per_100km', 'L/100 km'], ['_g', 'g'], ['_m', 'm']];
+  ['_l_per_100km', 'L/100 km'], ['_g', 'g'], ['_m', 'm'], ['_n', 'N']];
 function unitOf(key) {
   for (const [suf, u] of UNITS) if (key.endsWith(suf)) return u;
   return '';
@@ -547,6 +547,8 @@ const SUMMARY_GROUPS = [
   ['Variator', {
     peak_power_engine_w: 'peak engine power', peak_power_variator_w: 'peak variator power', max_abs_slip: 'max |slip|',
     time_macro_slip_s: 'time in macro slip', min_ratio_geometric: 'min geometric ratio',
+    force_clamp_ref_mean_n: 'mean clamping force', force_secondary_mean_n: 'mean secondary force',
+    force_pulley_max_n: 'peak pulley force',
   }],
   ['Energy', {
     energy_engine_j: 'engine', energy_road_j: 'road', energy_brake_j: 'brake', energy_loss_slip_j: 'slip loss',

@@ -67,4 +67,50 @@ pub fn assert_follows_trace(name: &str, r: &SimulationResult) {
         "{name}: {:?}",
         r.diagnostics.invariants
     );
+    assert_forces_match_the_signals(name, r);
+}
+
+/// The summary's pulley-force figures, taken on the integrator's steps, against the 0.1 s
+/// signals: the means within 4 % of the grid's trapezoid means, the peak at least the
+/// grid's largest force. The grid is the coarser quadrature here: it undersamples the
+/// shift-force pulses of a tenth of a second or two (GN-CVT HWFET: the summary's mean
+/// secondary force 7131.5 N, the 0.1 s grid's 6945.2 N, the 0.01 s grid's 7130.0 N).
+pub fn assert_forces_match_the_signals(name: &str, r: &SimulationResult) {
+    use gncvt::sim::signals::Signal;
+    let s = &r.summary;
+    let time = r.signals.column(Signal::Time);
+    let grid_mean = |sig: Signal| {
+        let y = r.signals.column(sig);
+        let integral: f64 = (1..time.len())
+            .map(|i| 0.5 * (y[i] + y[i - 1]) * (time[i] - time[i - 1]))
+            .sum();
+        integral / (time[time.len() - 1] - time[0])
+    };
+    for (figure, summary_n, sig) in [
+        (
+            "force_clamp_ref_mean_n",
+            s.force_clamp_ref_mean_n,
+            Signal::ForceClampRef,
+        ),
+        (
+            "force_secondary_mean_n",
+            s.force_secondary_mean_n,
+            Signal::ForceSecondary,
+        ),
+    ] {
+        let (mean, grid) = (summary_n.unwrap(), grid_mean(sig));
+        assert!(
+            (mean - grid).abs() < 0.04 * grid,
+            "{name}: {figure} {mean} N, the 0.1 s grid's {grid} N"
+        );
+    }
+    let grid_max = [Signal::ForcePrimary, Signal::ForceSecondary]
+        .iter()
+        .flat_map(|&sig| r.signals.column(sig).iter().copied())
+        .fold(0.0, f64::max);
+    assert!(
+        s.force_pulley_max_n >= 0.99 * grid_max,
+        "{name}: peak pulley force {} N, the grid's {grid_max} N",
+        s.force_pulley_max_n
+    );
 }
