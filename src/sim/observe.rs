@@ -33,7 +33,7 @@ pub struct StallIntegrals {
 
 impl StallIntegrals {
     fn add(&mut self, a: &Point, b: &Point, dt_s: f64) {
-        let trap = |f: fn(&Point) -> f64| 0.5 * (f(a) + f(b)) * dt_s;
+        let trap = |f: fn(&Point) -> f64| trapezoid(a, b, dt_s, f);
         self.duration_s += dt_s;
         self.torque_out_nm_s += trap(|p| p.sample.torque_out_nm);
         self.slip_abs_s += trap(|p| p.sample.slip.abs());
@@ -45,8 +45,18 @@ impl StallIntegrals {
 
     /// The mean of an integral over the window, if it has any length.
     pub fn mean(&self, integral: f64) -> Option<f64> {
-        (self.duration_s > 0.0).then(|| integral / self.duration_s)
+        mean_over(integral, self.duration_s)
     }
+}
+
+/// `f`'s trapezoid over a step of `dt_s` from `a` to `b`.
+fn trapezoid(a: &Point, b: &Point, dt_s: f64, f: impl Fn(&Point) -> f64) -> f64 {
+    0.5 * (f(a) + f(b)) * dt_s
+}
+
+/// An integral's mean over a duration, if it has any length.
+fn mean_over(integral: f64, duration_s: f64) -> Option<f64> {
+    (duration_s > 0.0).then(|| integral / duration_s)
 }
 
 /// Time integrals of the pulley forces over the whole run (trapezoids on the accepted
@@ -62,15 +72,14 @@ pub struct ForceIntegrals {
 
 impl ForceIntegrals {
     fn add(&mut self, a: &Point, b: &Point, dt_s: f64) {
-        let trap = |f: fn(&Point) -> f64| 0.5 * (f(a) + f(b)) * dt_s;
         self.duration_s += dt_s;
-        self.clamp_ref_n_s += trap(|p| p.sample.force_clamp_ref_n);
-        self.secondary_n_s += trap(|p| p.sample.force_secondary_n);
+        self.clamp_ref_n_s += trapezoid(a, b, dt_s, |p| p.sample.force_clamp_ref_n);
+        self.secondary_n_s += trapezoid(a, b, dt_s, |p| p.sample.force_secondary_n);
     }
 
     /// The mean of an integral over the run, if it has any length.
     pub fn mean(&self, integral: f64) -> Option<f64> {
-        (self.duration_s > 0.0).then(|| integral / self.duration_s)
+        mean_over(integral, self.duration_s)
     }
 }
 
@@ -230,8 +239,7 @@ impl Observed {
         self.trace_time_off_s +=
             time_above(t0, a, t1, b, |p| trace_error_m_s(p) - TRACE_OFF_M_S, probe);
         if self.launch_s.is_some() && !self.launch_phase_over {
-            self.launch_heat_j +=
-                0.5 * (launch_device_heat_w(a) + launch_device_heat_w(b)) * (t1 - t0);
+            self.launch_heat_j += trapezoid(a, b, t1 - t0, launch_device_heat_w);
         }
         if let Some(tl) = self.launch_s {
             for (k, &kmh) in LAUNCH_SPEEDS_KMH.iter().enumerate() {
