@@ -2,7 +2,7 @@
 //! K table, the lock-up on every launch of WLTC class 3b within the trace bounds, invariants
 //! and energy balance with the converter heat in it, the comparison with the GN-CVT on
 //! `stall_compare` (the physics, not a preferred winner), and what only the GN-CVT can do
-//! refused by name.
+//! refused by name, and a hill start that the standing variator's friction holds.
 
 mod cycle_bounds;
 
@@ -206,4 +206,47 @@ fn what_only_the_gn_cvt_does_is_refused_by_name() {
     );
     // The GN-CVT runs them.
     assert_eq!(field(json!({"scenario": "paper_fig8"})), None);
+}
+
+#[test]
+fn hill_starts_hold_and_launch_on_both_drivelines() {
+    // Brake released at 5 s on a 0.15 rad (15 %) grade with the engine at idle. The TC-CVT's
+    // creep at idle (about 134 N m at the output) is less than the grade's pull less rolling
+    // resistance (152 N m); the standing variator's static friction (its torque loss) holds
+    // the rest, so the car stands until the engine builds torque, then follows the trace.
+    // It used to depart backwards, meet at once the larger torque a variator turning
+    // backwards passes, stop, depart again, and chatter until the step budget ran out.
+    for kind in ["gn_cvt", "tc_cvt"] {
+        let req = SimulationRequest::from_json(
+            &json!({
+                "scenario": {"speed_trace": {"time_s": [0, 5, 15, 25, 30],
+                                             "speed_m_s": [0, 0, 15, 15, 0]}},
+                "sample_interval_s": 0.01,
+                "parameters": {"driveline": {"kind": kind}, "vehicle": {"grade_rad": 0.15}}
+            })
+            .to_string(),
+        )
+        .unwrap();
+        let r = simulate(&req).unwrap_or_else(|e| panic!("{kind}: {e}"));
+        let (s, d) = (&r.summary, &r.diagnostics);
+        assert!(d.invariants.ok, "{kind}: {:?}", d.invariants);
+        assert!(
+            d.energy_residual_rel < 1e-4,
+            "{kind}: {}",
+            d.energy_residual_rel
+        );
+        let trace_m = s.trace_distance_m.unwrap();
+        assert!(
+            (s.distance_m / trace_m - 1.0).abs() < 0.01,
+            "{kind}: {} m",
+            s.distance_m
+        );
+        assert!(s.trace_speed_error_rms_m_s.unwrap() * 3.6 < 1.5, "{kind}");
+        let v = r.signals.column(Signal::VehicleSpeed);
+        let v_min = v.iter().fold(0.0_f64, |m, &x| m.min(x));
+        // The GN-CVT's geared neutral lets it roll back by millimetres per second while the
+        // slip controller takes the load; the TC-CVT stands.
+        let roll_back_max = if kind == "tc_cvt" { 0.0 } else { 0.05 };
+        assert!(v_min >= -roll_back_max, "{kind} rolled back at {v_min} m/s");
+    }
 }

@@ -71,6 +71,26 @@ pub fn regularised_slip_rate_per_s(
     }
 }
 
+/// The torque a standing variator passes to the output (= secondary) for a torque `t_pri`
+/// into the primary, with the output's grade torque `t_grade` to hold.
+///
+/// Standing, the variator's torque loss `L` is static friction: the primary balances
+/// `r_G T_sec + f` for any `f` in `[-L, L]`, so the output can see any torque in
+/// `[(t_pri - L) / r_G, (t_pri + L) / r_G]`. It takes the one nearest to what holds the car
+/// on its grade; brake and rolling resistance hold the rest (`VehicleStage`), and the car
+/// departs when they cannot. Moving, the loss is kinetic and opposes the primary's
+/// rotation (Eq. 9): forward the output gets the band's lower end, rolling back its upper
+/// end, so the departure condition and the torque after it agree. MODEL.md §13 leaves the
+/// standing variator's loss open; charging it always against the turbine (the band's lower
+/// end) let a car on a 0.15 rad grade depart backwards at the lower end, meet at once the
+/// upper end's larger torque, stop, depart again, and chatter until the step budget ran
+/// out (a hill start with the brake released). On the flat the two rules agree.
+#[inline]
+pub fn held_torque_sec_nm(t_pri: f64, t_loss: f64, r_g: f64, t_grade: f64) -> f64 {
+    let (lo, hi) = ((t_pri - t_loss) / r_g, (t_pri + t_loss) / r_g);
+    t_grade.max(lo).min(hi)
+}
+
 /// The speeds of the three shafts in a mode.
 #[derive(Debug, Clone, Copy)]
 pub struct TcSpeeds {
@@ -178,12 +198,7 @@ impl Model {
                 } else {
                     coulomb_lu
                 };
-            let t_loss = belt.torque_loss_nm;
-            let t_sec = if t_pri.abs() > t_loss {
-                (t_pri - t_loss.copysign(t_pri)) / r_g
-            } else {
-                0.0
-            };
+            let t_sec = held_torque_sec_nm(t_pri, belt.torque_loss_nm, r_g, self.road.grade_nm);
             belt.torque_sec_nm = t_sec;
             belt.torque_pri_nm = t_pri;
             belt.mu_eff = mu_eff_from_torque(
@@ -435,5 +450,22 @@ mod tests {
             let rate = regularised_slip_rate_per_s(r_g, dr, w_t, a_t, w_out, a_out);
             assert!((rate - fd).abs() < 1e-6 * fd.abs().max(1.0), "{rate} {fd}");
         }
+    }
+
+    #[test]
+    fn a_standing_variator_holds_within_its_friction_band() {
+        let (t_loss, r_g) = (11.6, 0.38);
+        let (lo, hi) = ((62.4 - t_loss) / r_g, (62.4 + t_loss) / r_g);
+        // On the flat: the loss against the turbine's push (Eq. 9 as for a forward start),
+        // nothing passed while the push is within the friction, and the mirror image.
+        assert_eq!(held_torque_sec_nm(62.4, t_loss, r_g, 0.0), lo);
+        assert_eq!(held_torque_sec_nm(5.0, t_loss, r_g, 0.0), 0.0);
+        assert_eq!(held_torque_sec_nm(-62.4, t_loss, r_g, 0.0), -lo);
+        // On a grade: what holds the car, up to the band's upper end (the torque a car
+        // rolling back gets, where the loss opposes the primary turning backwards).
+        assert_eq!(held_torque_sec_nm(62.4, t_loss, r_g, 165.0), 165.0);
+        assert_eq!(held_torque_sec_nm(62.4, t_loss, r_g, 400.0), hi);
+        let rolling_back = crate::variator::loss::torque_pri_nm(r_g, hi, t_loss, -1.0);
+        assert!((rolling_back - 62.4).abs() < 1e-12);
     }
 }
