@@ -208,33 +208,55 @@ fn what_only_the_gn_cvt_does_is_refused_by_name() {
     assert_eq!(field(json!({"scenario": "paper_fig8"})), None);
 }
 
+/// A hill start: the trace stands for 5 s and ramps to 15 m/s in 10 s; the brake comes off at
+/// 5 s with the engine at idle.
+fn hill_start(kind: &str, grade_rad: f64) -> gncvt::sim::SimulationResult {
+    let req = SimulationRequest::from_json(
+        &json!({
+            "scenario": {"speed_trace": {"time_s": [0, 5, 15, 25, 30],
+                                         "speed_m_s": [0, 0, 15, 15, 0]}},
+            "sample_interval_s": 0.01,
+            "parameters": {"driveline": {"kind": kind}, "vehicle": {"grade_rad": grade_rad}}
+        })
+        .to_string(),
+    )
+    .unwrap();
+    let r = simulate(&req).unwrap_or_else(|e| panic!("{kind} on {grade_rad} rad: {e}"));
+    let d = &r.diagnostics;
+    assert!(
+        d.invariants.ok,
+        "{kind} on {grade_rad} rad: {:?}",
+        d.invariants
+    );
+    assert!(
+        d.energy_residual_rel < 1e-4,
+        "{kind}: {}",
+        d.energy_residual_rel
+    );
+    r
+}
+
+fn slowest_m_s(r: &gncvt::sim::SimulationResult) -> f64 {
+    let v = r.signals.column(Signal::VehicleSpeed);
+    v.iter().fold(0.0_f64, |m, &x| m.min(x))
+}
+
 #[test]
 fn hill_starts_hold_and_launch_on_both_drivelines() {
-    // Brake released at 5 s on a 0.15 rad (15 %) grade with the engine at idle. The TC-CVT's
-    // creep at idle (about 134 N m at the output) is less than the grade's pull less rolling
-    // resistance (152 N m); the standing variator's static friction (its torque loss) holds
-    // the rest, so the car stands until the engine builds torque, then follows the trace.
-    // It used to depart backwards, meet at once the larger torque a variator turning
-    // backwards passes, stop, depart again, and chatter until the step budget ran out.
-    for kind in ["gn_cvt", "tc_cvt"] {
-        let req = SimulationRequest::from_json(
-            &json!({
-                "scenario": {"speed_trace": {"time_s": [0, 5, 15, 25, 30],
-                                             "speed_m_s": [0, 0, 15, 15, 0]}},
-                "sample_interval_s": 0.01,
-                "parameters": {"driveline": {"kind": kind}, "vehicle": {"grade_rad": 0.15}}
-            })
-            .to_string(),
-        )
-        .unwrap();
-        let r = simulate(&req).unwrap_or_else(|e| panic!("{kind}: {e}"));
-        let (s, d) = (&r.summary, &r.diagnostics);
-        assert!(d.invariants.ok, "{kind}: {:?}", d.invariants);
-        assert!(
-            d.energy_residual_rel < 1e-4,
-            "{kind}: {}",
-            d.energy_residual_rel
-        );
+    // On 0.15 rad (15 %) the TC-CVT's creep at idle (about 134 N m at the output) is less
+    // than the grade's pull less rolling resistance (152 N m); the standing variator's static
+    // friction (its torque loss) holds the rest, so the car stands until the engine builds
+    // torque, then follows the trace. It used to depart backwards, meet at once the larger
+    // torque a variator turning backwards passes, stop, depart again, and chatter until the
+    // step budget ran out. The GN-CVT's geared neutral lets it roll back by millimetres per
+    // second while the slip controller takes the load, on 0.3 rad too.
+    for (kind, grade_rad, roll_back_max_m_s) in [
+        ("gn_cvt", 0.15, 0.05),
+        ("tc_cvt", 0.15, 0.0),
+        ("gn_cvt", 0.3, 0.05),
+    ] {
+        let r = hill_start(kind, grade_rad);
+        let s = &r.summary;
         let trace_m = s.trace_distance_m.unwrap();
         assert!(
             (s.distance_m / trace_m - 1.0).abs() < 0.01,
@@ -242,11 +264,28 @@ fn hill_starts_hold_and_launch_on_both_drivelines() {
             s.distance_m
         );
         assert!(s.trace_speed_error_rms_m_s.unwrap() * 3.6 < 1.5, "{kind}");
-        let v = r.signals.column(Signal::VehicleSpeed);
-        let v_min = v.iter().fold(0.0_f64, |m, &x| m.min(x));
-        // The GN-CVT's geared neutral lets it roll back by millimetres per second while the
-        // slip controller takes the load; the TC-CVT stands.
-        let roll_back_max = if kind == "tc_cvt" { 0.0 } else { 0.05 };
-        assert!(v_min >= -roll_back_max, "{kind} rolled back at {v_min} m/s");
+        let v_min = slowest_m_s(&r);
+        assert!(
+            v_min >= -roll_back_max_m_s,
+            "{kind} rolled back at {v_min} m/s"
+        );
     }
+}
+
+#[test]
+fn an_idling_tc_cvt_rolls_back_on_a_steep_hill_and_then_climbs() {
+    // On 0.25 rad the pull (272 N m less rolling resistance) is more than creep and static
+    // friction can hold (195 N m): the car rolls back until the engine has run up, the
+    // turbine reverses under a slipping belt, and the car climbs, short of the trace with
+    // the lock-up engaged on the lowest ratio. The turbine's reversal with the loss's sign
+    // flip used to stop the integrator.
+    let r = hill_start("tc_cvt", 0.25);
+    let v_min = slowest_m_s(&r);
+    assert!((-0.1..0.0).contains(&v_min), "rolled back at {v_min} m/s");
+    let s = &r.summary;
+    assert!(
+        s.distance_m > 0.9 * s.trace_distance_m.unwrap(),
+        "{} m",
+        s.distance_m
+    );
 }

@@ -16,7 +16,7 @@ use super::dynamics::{
     CAP_C1, I_ENG, I_TQ, N_STATES, NM_PER_STATE, P_PRI, P_SEC, PA_PER_STATE, Point, R_G, State,
     T_ENG, W_IN, W_OUT, W_TURB, clamping_effective_n,
 };
-use super::mode::{CapacityCommand, ClutchState, Clutches, Mode, Motion, RatioStop};
+use super::mode::{CapacityCommand, ClutchState, Clutches, Direction, Mode, Motion, RatioStop};
 use super::signals::Sample;
 use crate::control;
 use crate::converter::ConverterTorques;
@@ -89,6 +89,22 @@ pub fn regularised_slip_rate_per_s(
 pub fn held_torque_sec_nm(t_pri: f64, t_loss: f64, r_g: f64, t_grade: f64) -> f64 {
     let (lo, hi) = ((t_pri - t_loss) / r_g, (t_pri + t_loss) / r_g);
     t_grade.max(lo).min(hi)
+}
+
+/// The share of the variator's torque loss a car rolling back feels at primary speed `w_pri`:
+/// the Coulomb loss `T_loss sign(w_pri)` of Eq. 9, regularised linearly within
+/// [`SLIP_REGULARISATION_RAD_S`] of rest (the slip's own regularisation speed).
+///
+/// Rolling back, the wheels turn the primary backwards while the converter drives it
+/// forwards; once the engine has run up, the 0.05 kg m² turbine reverses while the belt
+/// still slips, and the loss's sign flip there (about 14 N m, 280 rad/s² on the turbine)
+/// is a stick-slip point: the integrator chattered on it until the step budget ran out
+/// (a 0.25 rad hill start). Regularised, it is a mode of `T_loss / (W_REG J_t)`, about
+/// 280 1/s. Forwards the primary does not come to rest while the car moves, and the loss
+/// keeps Eq. 9 exactly. The loss power `T_loss,eff |w_pri|` stays non-negative.
+#[inline]
+pub fn rolling_back_loss_share(w_pri: f64) -> f64 {
+    (w_pri.abs() / SLIP_REGULARISATION_RAD_S).min(1.0)
 }
 
 /// The speeds of the three shafts in a mode.
@@ -184,6 +200,10 @@ impl Model {
         // carries what the turbine gets (the static balance of the standing turbine).
         let s = self.tc_slip(mode, r_g, &w);
         let mut belt = self.belt_at(x, s, w_t, w_out);
+        if mode.motion == Motion::Moving(Direction::Reverse) {
+            belt.torque_loss_nm *= rolling_back_loss_share(w_t);
+            belt.torque_pri_nm = torque_pri_nm(r_g, belt.torque_sec_nm, belt.torque_loss_nm, w_t);
+        }
         // The lock-up clutch: Coulomb torque while slipping, else what keeps the turbine
         // turning with the engine (solved with the accelerations below).
         let coulomb_lu = match mode.clutches.c1 {
@@ -449,6 +469,33 @@ mod tests {
             let fd = (s_at(h) - s_at(-h)) / (2.0 * h);
             let rate = regularised_slip_rate_per_s(r_g, dr, w_t, a_t, w_out, a_out);
             assert!((rate - fd).abs() < 1e-6 * fd.abs().max(1.0), "{rate} {fd}");
+        }
+    }
+
+    #[test]
+    fn a_car_rolling_back_feels_the_loss_regularised_near_rest() {
+        // Continuous through rest (the primary reversing), the full Coulomb loss from the
+        // regularisation speed on, and the loss power `L share |w|` never negative.
+        assert_eq!(rolling_back_loss_share(0.0), 0.0);
+        assert_eq!(rolling_back_loss_share(-SLIP_REGULARISATION_RAD_S), 1.0);
+        assert_eq!(
+            rolling_back_loss_share(3.0 * SLIP_REGULARISATION_RAD_S),
+            1.0
+        );
+        let half = rolling_back_loss_share(0.5 * SLIP_REGULARISATION_RAD_S);
+        assert!((half - 0.5).abs() < 1e-12);
+        for w in [-2.0, -1e-3, 0.0, 1e-3, 0.7] {
+            let t_pri_loss = crate::variator::loss::torque_pri_nm(
+                0.4,
+                0.0,
+                14.0 * rolling_back_loss_share(w),
+                w,
+            );
+            assert!(t_pri_loss * w >= 0.0, "{w}");
+            assert!(
+                (t_pri_loss - 14.0 * (w / SLIP_REGULARISATION_RAD_S).clamp(-1.0, 1.0)).abs()
+                    < 1e-12
+            );
         }
     }
 
