@@ -79,8 +79,9 @@ pub fn regularised_slip_rate_per_s(
 /// `[(t_pri - L) / r_G, (t_pri + L) / r_G]`. It takes the one nearest to what holds the car
 /// on its grade; brake and rolling resistance hold the rest (`VehicleStage`), and the car
 /// departs when they cannot. Moving, the loss is kinetic and opposes the primary's
-/// rotation (Eq. 9): forward the output gets the band's lower end, rolling back its upper
-/// end, so the departure condition and the torque after it agree. MODEL.md §13 leaves the
+/// rotation (Eq. 9): forward the output gets the band's lower end, rolling back at most its
+/// upper end (less within the regularisation speed of rest, [`rolling_back_loss_share`]), so
+/// a car that departs keeps moving the way it departed. MODEL.md §13 leaves the
 /// standing variator's loss open; charging it always against the turbine (the band's lower
 /// end) let a car on a 0.15 rad grade depart backwards at the lower end, meet at once the
 /// upper end's larger torque, stop, depart again, and chatter until the step budget ran
