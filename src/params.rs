@@ -1,8 +1,9 @@
 //! The parameter set: MODEL.md's defaults in SI with units in the names, serde
 //! (de)serialisable, with partial overrides (every field defaults) and no unknown fields.
 //!
-//! A [`Parameters`] value may hold nonsense; [`crate::model::Model::new`] is the only way to
-//! turn it into something the simulator runs, and it validates every field on the way.
+//! A [`Parameters`] value may hold nonsense; [`crate::model::Model`]'s `TryFrom<&Parameters>`
+//! is the only way to turn it into something the simulator runs, and it validates every
+//! field on the way.
 
 use serde::{Deserialize, Serialize};
 

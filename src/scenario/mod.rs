@@ -1,6 +1,6 @@
 //! Scenarios: timed setpoint changes (steps or ramps) for engine speed, output-torque
 //! demand, brake and slip setpoint. The spec types are here; the named reference runs of
-//! MODEL.md §8 in [`named`], the validated time schedule a run follows in [`schedule`].
+//! MODEL.md §8 in [`named`], the validated time schedule a run follows in `schedule`.
 
 mod named;
 mod schedule;

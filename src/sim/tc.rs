@@ -1,13 +1,13 @@
 //! The TC-CVT baseline's right-hand side (MODEL.md §13): engine → torque converter (pump on
 //! the engine shaft, turbine on the primary) with its lock-up clutch → variator → final
 //! drive, `w_out = w_sec`. The same engine, vehicle, variator and hydraulics as the GN-CVT
-//! ([`Model::belt_at`], [`Model::vehicle_stage`]); what differs is this driveline's
+//! (`Model::belt_at`, `Model::vehicle_stage`); what differs is this driveline's
 //! kinematics and its control: a torque-controlled engine (feedforward through the
 //! converter and the ratio, PI on the output torque, idle governor as the floor), ratio
 //! control on the operating line and clamping by a safety factor on the turbine torque.
 //!
 //! Discrete state: the vehicle held or moving, the ratio on a stop, and the lock-up clutch
-//! (slot 0 of [`Clutches`](super::mode::Clutches), see [`Clutches::TC_OPEN`]) locked or
+//! (slot 0 of [`Clutches`], see [`Clutches::TC_OPEN`]) locked or
 //! slipping with its capacity command. While the vehicle is held the belt sticks and the
 //! turbine stands with the output (a braked car at stall: the converter alone slips), so
 //! the stiff regularised slip of MODEL.md §13 is integrated only while the car moves.
