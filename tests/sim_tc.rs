@@ -211,29 +211,53 @@ fn what_only_the_gn_cvt_does_is_refused_by_name() {
 /// A hill start: the trace stands for 5 s and ramps to 15 m/s in 10 s; the brake comes off at
 /// 5 s with the engine at idle.
 fn hill_start(kind: &str, grade_rad: f64) -> gncvt::sim::SimulationResult {
+    hill_start_of(kind, grade_rad, 1500.0, 0.01)
+}
+
+/// The hill start of a car of `mass_kg`, sampled every `sample_interval_s`, with its
+/// invariants and energy balance checked.
+fn hill_start_of(
+    kind: &str,
+    grade_rad: f64,
+    mass_kg: f64,
+    sample_interval_s: f64,
+) -> gncvt::sim::SimulationResult {
     let req = SimulationRequest::from_json(
         &json!({
             "scenario": {"speed_trace": {"time_s": [0, 5, 15, 25, 30],
                                          "speed_m_s": [0, 0, 15, 15, 0]}},
-            "sample_interval_s": 0.01,
-            "parameters": {"driveline": {"kind": kind}, "vehicle": {"grade_rad": grade_rad}}
+            "sample_interval_s": sample_interval_s,
+            "parameters": {"driveline": {"kind": kind},
+                           "vehicle": {"grade_rad": grade_rad, "mass_kg": mass_kg}}
         })
         .to_string(),
     )
     .unwrap();
-    let r = simulate(&req).unwrap_or_else(|e| panic!("{kind} on {grade_rad} rad: {e}"));
+    let what = format!("{kind}, {mass_kg} kg on {grade_rad} rad");
+    let r = simulate(&req).unwrap_or_else(|e| panic!("{what}: {e}"));
     let d = &r.diagnostics;
-    assert!(
-        d.invariants.ok,
-        "{kind} on {grade_rad} rad: {:?}",
-        d.invariants
-    );
+    assert!(d.invariants.ok, "{what}: {:?}", d.invariants);
     assert!(
         d.energy_residual_rel < 1e-4,
-        "{kind}: {}",
+        "{what}: {}",
         d.energy_residual_rel
     );
     r
+}
+
+#[test]
+fn every_grade_a_road_has_runs_on_both_drivelines() {
+    // From 30 % down to 25 % up, a light, the default and a heavy car: each run completes
+    // with its invariants and energy balance (the TC-CVT used to fail from 14 % up). Past
+    // that, a 3000 kg TC-CVT on 30 % stops rolling back with its belt slipping grossly,
+    // which the held mode (a belt that sticks) cannot take (README).
+    for kind in ["gn_cvt", "tc_cvt"] {
+        for mass_kg in [800.0, 1500.0, 3000.0] {
+            for k in -6..=5 {
+                hill_start_of(kind, 0.05 * f64::from(k), mass_kg, 0.1);
+            }
+        }
+    }
 }
 
 fn slowest_m_s(r: &gncvt::sim::SimulationResult) -> f64 {
