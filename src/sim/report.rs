@@ -333,8 +333,9 @@ fn invariants(model: &Model, sig: &Signals) -> Invariants {
 }
 
 /// The summary from the integrator's own figures: quadrature states for the energies,
-/// fuel and distance, and the step-level observations of [`Observed`](super::observe::Observed) for the times,
-/// peaks and stall means, so it does not depend on the output grid.
+/// fuel and distance, and the step-level observations of
+/// [`Observed`](super::observe::Observed) for the times, peaks and stall means, so it does
+/// not depend on the output grid.
 pub fn summarize(sim: &Simulation) -> Summary {
     let x = sim.state();
     let o = sim.observed();

@@ -7,10 +7,10 @@
 //! control on the operating line and clamping by a safety factor on the turbine torque.
 //!
 //! Discrete state: the vehicle held or moving, the ratio on a stop, and the lock-up clutch
-//! (slot 0 of [`Clutches`], see [`Clutches::TC_OPEN`]) locked or
-//! slipping with its capacity command. While the vehicle is held the belt sticks and the
-//! turbine stands with the output (a braked car at stall: the converter alone slips), so
-//! the stiff regularised slip of MODEL.md §13 is integrated only while the car moves.
+//! (slot 0 of [`Clutches`], see [`Clutches::TC_OPEN`]) locked or slipping with its capacity
+//! command. While the vehicle is held the belt sticks and the turbine stands with the output
+//! (a braked car at stall: the converter alone slips), so the stiff regularised slip of
+//! MODEL.md §13 is integrated only while the car moves.
 
 use super::dynamics::{
     CAP_C1, I_ENG, I_TQ, N_STATES, NM_PER_STATE, P_PRI, P_SEC, PA_PER_STATE, Point, R_G, State,
