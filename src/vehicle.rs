@@ -6,7 +6,15 @@ use crate::params::VehicleParams;
 /// The vehicle as the output shaft sees it: its parameter set, validated (only
 /// [`Vehicle::try_from`] makes one, so the fields are physical).
 #[derive(Debug, Clone, PartialEq)]
-pub struct Vehicle(VehicleParams);
+pub struct Vehicle(VehicleParams, GradeTrig);
+
+/// `(cos, sin)` of the grade, taken once: the road load is evaluated at every stage of
+/// every step (the grade's `sin_cos` was 3 % of a drive cycle's profile).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct GradeTrig {
+    cos: f64,
+    sin: f64,
+}
 
 impl std::ops::Deref for Vehicle {
     type Target = VehicleParams;
@@ -44,7 +52,8 @@ impl TryFrom<&VehicleParams> for Vehicle {
             w.brake_torque_capacity_wheel_nm,
         )?;
         Self::GRADE_RAD.check("grade_rad", w.grade_rad)?;
-        Ok(Self(w.clone()))
+        let (sin, cos) = w.grade_rad.sin_cos();
+        Ok(Self(w.clone(), GradeTrig { cos, sin }))
     }
 }
 
@@ -70,17 +79,14 @@ impl Vehicle {
     #[inline]
     pub fn torque_rolling_nm(&self) -> f64 {
         self.force_to_output_nm(
-            self.0.rolling_resistance_coefficient
-                * self.0.mass_kg
-                * GRAVITY_M_S2
-                * self.0.grade_rad.cos(),
+            self.0.rolling_resistance_coefficient * self.0.mass_kg * GRAVITY_M_S2 * self.1.cos,
         )
     }
 
     /// Grade torque at the output shaft (positive uphill: it opposes forward motion).
     #[inline]
     pub fn torque_grade_nm(&self) -> f64 {
-        self.force_to_output_nm(self.0.mass_kg * GRAVITY_M_S2 * self.0.grade_rad.sin())
+        self.force_to_output_nm(self.0.mass_kg * GRAVITY_M_S2 * self.1.sin)
     }
 
     /// Aerodynamic drag torque at the output per output speed squared,
@@ -94,9 +100,7 @@ impl Vehicle {
     /// Road load at the wheels moving forward at `v` (rolling resistance, grade, drag).
     pub fn road_force_n(&self, v_m_s: f64) -> f64 {
         let w = &self.0;
-        w.mass_kg
-            * GRAVITY_M_S2
-            * (w.rolling_resistance_coefficient * w.grade_rad.cos() + w.grade_rad.sin())
+        w.mass_kg * GRAVITY_M_S2 * (w.rolling_resistance_coefficient * self.1.cos + self.1.sin)
             + 0.5 * w.air_density_kg_m3 * w.drag_area_m2 * v_m_s * v_m_s
     }
 

@@ -487,7 +487,7 @@ impl Simulation {
             let (t_s, t_prev_s) = (solver.t(), solver.t_prev());
             let y = *solver.y();
             check_state(&self.model, t_s, &y).map_err(|r| self.fail(t_s, r))?;
-            let p = seg.point(t_s, &y);
+            let p = seg.point_after_step(t_s, &y);
             let g = seg
                 .guards(t_s, &p)
                 .into_iter()

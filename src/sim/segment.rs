@@ -5,6 +5,8 @@
 //! returned event times where the event function was far from zero (seen on a brake
 //! release against a torque step).
 
+use std::cell::Cell;
+
 use differential_equations::prelude::*;
 
 use super::dynamics::{Mode, Motion, Point, RatioStop, State};
@@ -90,6 +92,10 @@ pub struct Segment<'a> {
     trace_piece: Option<TracePiece>,
     /// Whether the run may shift modes (fixed for the run).
     modes: Modes,
+    /// The integrator's last evaluation, `(t, y, point)`: a non-FSAL method evaluates the
+    /// derivative at the end of every accepted step, where the step loop needs the whole
+    /// point (guards, summary) at the same `(t, y)` (see [`Self::point_after_step`]).
+    last: Cell<Option<(f64, State, Point)>>,
 }
 
 impl<'a> Segment<'a> {
@@ -111,6 +117,7 @@ impl<'a> Segment<'a> {
             t0_s,
             fixed,
             trace_piece,
+            last: Cell::new(None),
         }
     }
 
@@ -118,6 +125,21 @@ impl<'a> Segment<'a> {
     #[inline]
     pub fn point(&self, t_s: f64, y: &State) -> Point {
         self.point_in(self.mode, t_s, y)
+    }
+
+    /// [`Self::point`] at the end of an accepted step: the integrator's own evaluation
+    /// there if it made one at exactly `(t_s, y)` (the model is a pure function of them,
+    /// so the result is the same bit for bit), else a new one. Saves one evaluation of
+    /// about seven per step.
+    pub fn point_after_step(&self, t_s: f64, y: &State) -> Point {
+        match self.last.get() {
+            Some((tl, yl, p))
+                if same_bits(tl, t_s) && yl.iter().zip(y).all(|(a, b)| same_bits(*a, *b)) =>
+            {
+                p
+            }
+            _ => self.point(t_s, y),
+        }
     }
 
     /// The model at `t_s` with this segment's setpoints, in `mode`.
@@ -282,9 +304,17 @@ fn min_of(g: [f64; N_GUARDS]) -> f64 {
     g.into_iter().fold(f64::INFINITY, f64::min)
 }
 
+/// Bitwise equality (`-0.0` and `0.0` differ, since `signum` tells them apart).
+#[inline]
+fn same_bits(a: f64, b: f64) -> bool {
+    a.to_bits() == b.to_bits()
+}
+
 impl ODE<f64, State> for Segment<'_> {
     fn diff(&self, t: f64, y: &State, dydt: &mut State) {
-        *dydt = self.point(t, y).derivative;
+        let p = self.point(t, y);
+        *dydt = p.derivative;
+        self.last.set(Some((t, *y, p)));
     }
 }
 
