@@ -6,7 +6,12 @@
 //! the trace has stopped (it lags the trace by a few km/h at most) is braked to rest at
 //! `stop_decel_m_s2`, not with the full brake: the hold's full application at walking speed
 //! decelerated it at 12–13 m/s² at every stop of the cycles, which was every cycle's peak
-//! deceleration.
+//! deceleration. That deceleration is the car's, whatever else acts on it: the brake takes
+//! what the driveline (a torque converter's creep), the grade and the road load leave, as a
+//! driver presses the pedal until the car stops. A fixed application of `m_eff a_stop` (the
+//! rule before) stopped a car on the flat, but on a 6 % descent a TC-CVT's creep (1.6 kN at
+//! the wheels) and the grade (0.9 kN) outweighed it and the car rolled on at 2.3 km/h
+//! through every stop of UDDS (260 s off the trace).
 
 use crate::error::{Fields, Range, ValidationError};
 use crate::params::DriverParams;
@@ -26,8 +31,12 @@ pub struct Driver {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DriverOutput {
     pub torque_out_demand_nm: f64,
-    /// Brake application in `[0, 1]`.
+    /// Brake application in `[0, 1]` (bringing a rolling car to rest: the application
+    /// for the deceleration alone, with nothing else acting).
     pub brake: f64,
+    /// Bringing a car still rolling at a trace standstill to rest: the deceleration the
+    /// brake holds whatever else acts on the car (the vehicle stage sets its application).
+    pub stop_decel_m_s2: Option<f64>,
     /// Rate of the speed-error integral (m/s).
     pub integral_rate_m_s: f64,
 }
@@ -57,14 +66,18 @@ impl Driver {
             // The trace stands still: the brake holds the car at rest and brings a car still
             // rolling to rest at the stop deceleration (the brake opposes the motion either
             // way); the integral decays, it has nothing to track.
-            let brake = if at_rest {
-                1.0
+            let (brake, stop_decel_m_s2) = if at_rest {
+                (1.0, None)
             } else {
-                vehicle.brake_for_force(m_eff * self.stop_decel_m_s2)
+                (
+                    vehicle.brake_for_force(m_eff * self.stop_decel_m_s2),
+                    Some(self.stop_decel_m_s2),
+                )
             };
             return DriverOutput {
                 torque_out_demand_nm: 0.0,
                 brake,
+                stop_decel_m_s2,
                 integral_rate_m_s: -e_int_m / self.tracking_time_constant_s,
             };
         }
@@ -77,12 +90,14 @@ impl Driver {
             DriverOutput {
                 torque_out_demand_nm: force_n * to_out,
                 brake: 0.0,
+                stop_decel_m_s2: None,
                 integral_rate_m_s,
             }
         } else {
             DriverOutput {
                 torque_out_demand_nm: 0.0,
                 brake: vehicle.brake_for_force(-force_n),
+                stop_decel_m_s2: None,
                 integral_rate_m_s,
             }
         }

@@ -224,8 +224,8 @@ fn hill_start_of(
 ) -> gncvt::sim::SimulationResult {
     let req = SimulationRequest::from_json(
         &json!({
-            "scenario": {"speed_trace": {"time_s": [0, 5, 15, 25, 30],
-                                         "speed_m_s": [0, 0, 15, 15, 0]}},
+            "scenario": {"speed_trace": {"time_s": [0, 5, 15, 25, 30, 36],
+                                         "speed_m_s": [0, 0, 15, 15, 0, 0]}},
             "sample_interval_s": sample_interval_s,
             "parameters": {"driveline": {"kind": kind},
                            "vehicle": {"grade_rad": grade_rad, "mass_kg": mass_kg}}
@@ -241,6 +241,24 @@ fn hill_start_of(
         d.energy_residual_rel < 1e-4,
         "{what}: {}",
         d.energy_residual_rel
+    );
+    // The trace stops at 30 s: the driver brakes the car to rest, against the grade and a
+    // converter's creep, and holds it. (The brake used to apply only what the stop
+    // deceleration needs on the flat: on 0.3 rad down both drivelines ran through the
+    // stop to 45 km/h, on 0.15 rad the TC-CVT crept on at 8 km/h.)
+    let (t, v) = (
+        r.signals.column(Signal::Time),
+        r.signals.column(Signal::VehicleSpeed),
+    );
+    let rolling_after_s = t
+        .iter()
+        .zip(v)
+        .filter(|&(_, v)| *v != 0.0)
+        .map(|(t, _)| *t)
+        .fold(0.0_f64, f64::max);
+    assert!(
+        rolling_after_s < 32.0,
+        "{what}: still rolling at {rolling_after_s} s"
     );
     r
 }
@@ -312,4 +330,35 @@ fn an_idling_tc_cvt_rolls_back_on_a_steep_hill_and_then_climbs() {
         "{} m",
         s.distance_m
     );
+}
+
+#[test]
+fn both_drivelines_follow_udds_down_a_6_percent_descent() {
+    // Downhill the grade pulls (0.9 kN at 6 %) and a TC-CVT's converter creeps (1.6 kN at
+    // the wheels at idle): the TC-CVT rolled on at 2.3 km/h through every stop of the trace,
+    // 260 s off it (19 % of the cycle). The driver now brakes to rest at the stop
+    // deceleration against all of it. Within the flat cycles' bounds for the trace (fuel
+    // is lower downhill and not bounded here).
+    for kind in [DrivelineKind::GnCvt, DrivelineKind::TcCvt] {
+        let mut req = SimulationRequest::named("cycle_udds");
+        req.parameters.driveline.kind = kind;
+        req.parameters.vehicle.grade_rad = -0.06;
+        req.sample_interval_s = 0.1;
+        let r = simulate(&req).unwrap();
+        let s = &r.summary;
+        let what = kind.name();
+        let duration_s = *r.signals.column(Signal::Time).last().unwrap();
+        let off_s = s.trace_time_off_s.unwrap();
+        assert!(off_s < 0.03 * duration_s, "{what}: {off_s} s off the trace");
+        let rms_kmh = s.trace_speed_error_rms_m_s.unwrap() * 3.6;
+        assert!(rms_kmh < 1.5, "{what}: RMS {rms_kmh} km/h");
+        let trace_m = s.trace_distance_m.unwrap();
+        assert!(
+            (s.distance_m / trace_m - 1.0).abs() < 0.01,
+            "{what}: {} m",
+            s.distance_m
+        );
+        assert!(r.diagnostics.invariants.ok, "{what}");
+        assert!(r.diagnostics.energy_residual_rel < 1e-4, "{what}");
+    }
 }

@@ -24,6 +24,12 @@ pub struct Setpoints {
     pub torque_out_demand_nm: f64,
     /// Brake application in `[0, 1]` of its capacity.
     pub brake: f64,
+    /// The driver brings a car still rolling at a trace standstill to rest at this
+    /// deceleration (m/s²): the brake then takes whatever the driveline, the grade and the
+    /// road load leave (see [`crate::driver`]); `brake` is its application with nothing
+    /// but the vehicle's inertia, which the controllers read ahead of the driveline.
+    #[serde(skip)]
+    pub stop_decel_m_s2: Option<f64>,
     /// With a speed trace: the target speed and its slope (the driver model sets the
     /// demand and the brake from them).
     pub speed_target: Option<(f64, f64)>,

@@ -344,6 +344,7 @@ impl Schedule {
             modes: self.modes,
             torque_out_demand_nm: self.channels[1].value_since(t, t_from),
             brake: self.channels[2].value_since(t, t_from),
+            stop_decel_m_s2: None,
             slip_setpoint: self.channels[3].value_since(t, t_from),
             speed_target,
         }

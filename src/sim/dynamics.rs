@@ -169,11 +169,35 @@ struct RatioMotion {
     coordinated: bool,
 }
 
+/// What the friction brake is asked for at one instant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum BrakeCommand {
+    /// An application in `[0, 1]` of the brake's capacity.
+    Applied(f64),
+    /// Bring the moving car to rest at `decel_out_rad_s2` (> 0, at the output shaft): the
+    /// brake takes whatever the driveline, grade and road load leave, within its capacity
+    /// (see [`crate::driver`]). `base` is the application for the inertia alone, which
+    /// stands in where the brake is needed before the driveline's torque is known.
+    Stop { decel_out_rad_s2: f64, base: f64 },
+}
+
+impl BrakeCommand {
+    /// The application the controllers read ahead of the driveline.
+    #[inline]
+    pub(super) fn base(self) -> f64 {
+        match self {
+            Self::Applied(b) | Self::Stop { base: b, .. } => b,
+        }
+    }
+}
+
 /// The vehicle stage: road load, brake and output acceleration.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct VehicleStage {
     pub(super) torque_road_nm: f64,
     pub(super) torque_brake_nm: f64,
+    /// The brake's application in `[0, 1]`.
+    pub(super) brake: f64,
     pub(super) accel_out_rad_s2: f64,
     pub(super) unhold_margin_nm: f64,
 }
@@ -280,6 +304,7 @@ impl Model {
         let driven = Setpoints {
             torque_out_demand_nm: out.torque_out_demand_nm,
             brake: out.brake,
+            stop_decel_m_s2: out.stop_decel_m_s2,
             engine_speed_auto: true,
             ..*sp
         };
@@ -342,8 +367,15 @@ impl Model {
             let trial = belt;
             self.relax_belt(&mut belt, r_g, w_in, |t_sec| {
                 let b = trial.with_torque_sec(t_sec, r_g, w_in);
-                let (shafts, veh) =
-                    self.shafts_and_vehicle(path, drive, mode.motion, &b, t_eng, w_out, sp.brake);
+                let (shafts, veh) = self.shafts_and_vehicle(
+                    path,
+                    drive,
+                    mode.motion,
+                    &b,
+                    t_eng,
+                    w_out,
+                    self.brake_command(sp),
+                );
                 let a_in = (t_eng - shafts.in_nm) / e.inertia_kg_m2;
                 let r_w_rate = path.ratio_speed_rate_per_s(w_in, w_out, a_in, veh.accel_out_rad_s2);
                 slip_rate_per_s(r_w, r_w_rate, r_g, r_g_rate)
@@ -351,8 +383,15 @@ impl Model {
         }
         // The shafts and the vehicle depend on the pressures (states), not on this instant's
         // pressure references, so their accelerations are known to the controller.
-        let (shafts, veh) =
-            self.shafts_and_vehicle(path, drive, mode.motion, &belt, t_eng, w_out, sp.brake);
+        let (shafts, veh) = self.shafts_and_vehicle(
+            path,
+            drive,
+            mode.motion,
+            &belt,
+            t_eng,
+            w_out,
+            self.brake_command(sp),
+        );
         let accel_in_rad_s2 = (t_eng - shafts.in_nm) / e.inertia_kg_m2;
         let coordinated = self.slip_controller.coordinated_control
             && (sp.engine_speed_auto || sp.modes == Modes::Auto);
@@ -365,7 +404,15 @@ impl Model {
                 demand.torque_out_nm,
             );
             let b = belt.with_torque_sec(t_sec_d, x[R_G], w_in);
-            self.shafts_and_vehicle(path, drive, mode.motion, &b, t_eng, w_out, sp.brake)
+            self.shafts_and_vehicle(
+                path,
+                drive,
+                mode.motion,
+                &b,
+                t_eng,
+                w_out,
+                self.brake_command(sp),
+            )
         });
         // The ratio-rate feedforward follows the accelerations the shafts have with the
         // demand's belt torque: the present ones depend on the clamping force the
@@ -576,7 +623,7 @@ impl Model {
         belt: &BeltStage,
         t_eng: f64,
         w_out: f64,
-        brake: f64,
+        brake: BrakeCommand,
     ) -> (ShaftTorques, VehicleStage) {
         let (t_pri, t_sec) = (belt.torque_pri_nm, belt.torque_sec_nm);
         if drive != DriveState::Overlap {
@@ -587,6 +634,10 @@ impl Model {
             );
         }
         let moving = Motion::Moving(Direction::of(w_out));
+        // Tied to the engine through both clutches, the car's load is solved with C1's
+        // torque: the brake stays at its base application here (a stop braked within the
+        // 0.2 s overlap decelerates a little less or more than the stop rate).
+        let brake = BrakeCommand::Applied(brake.base());
         let probe = self.vehicle_stage(moving, 0.0, w_out, brake);
         let load = probe.torque_road_nm + probe.torque_brake_nm;
         let c1_nm = OverlapMode::c1_torque_nm(
@@ -744,7 +795,7 @@ impl Model {
             force_clamp_ref_n: ctl.force_clamp_n,
             pressure_primary_pa: x[P_PRI] * PA_PER_STATE,
             pressure_secondary_pa: x[P_SEC] * PA_PER_STATE,
-            brake: sp.brake,
+            brake: veh.brake,
             power_engine_w: t_eng * w_in,
             power_primary_w: belt.torque_pri_nm * w_in,
             power_secondary_w: belt.torque_sec_nm * w.secondary_rad_s,
@@ -968,6 +1019,18 @@ impl Model {
         }
     }
 
+    /// The brake command of the setpoints (the driver's stop deceleration at the output).
+    #[inline(always)]
+    pub(super) fn brake_command(&self, sp: &Setpoints) -> BrakeCommand {
+        match sp.stop_decel_m_s2 {
+            Some(a) => BrakeCommand::Stop {
+                decel_out_rad_s2: a * self.vehicle.final_drive_ratio / self.vehicle.wheel_radius_m,
+                base: sp.brake,
+            },
+            None => BrakeCommand::Applied(sp.brake),
+        }
+    }
+
     /// Road load and brake stiction at the output shaft.
     #[inline(always)]
     pub(super) fn vehicle_stage(
@@ -975,9 +1038,31 @@ impl Model {
         motion: Motion,
         t_out: f64,
         w_out: f64,
-        brake: f64,
+        brake: BrakeCommand,
     ) -> VehicleStage {
-        let brake_cap = self.vehicle.brake_capacity_out_nm(brake);
+        let (brake, brake_cap) = match (brake, motion) {
+            (
+                BrakeCommand::Stop {
+                    decel_out_rad_s2, ..
+                },
+                Motion::Moving(dir),
+            ) => {
+                // The torque that decelerates the car at the stop rate against the rest:
+                // `J_v dw/dt = T_out - T_road - dir T_brake = -dir J_v a`.
+                let full = self.vehicle.brake_capacity_out_nm(1.0);
+                let t_road = self.road.torque_moving_nm(dir.sign(), w_out);
+                let need =
+                    self.inertia_out_kg_m2 * decel_out_rad_s2 + dir.sign() * (t_out - t_road);
+                // `!(need > 0)` also keeps a NaN trial stage's torque out of the brake.
+                #[allow(clippy::neg_cmp_op_on_partial_ord)]
+                let cap = if !(need > 0.0) { 0.0 } else { need.min(full) };
+                (if full > 0.0 { cap / full } else { 0.0 }, cap)
+            }
+            (b, _) => {
+                let b = b.base();
+                (b, self.vehicle.brake_capacity_out_nm(b))
+            }
+        };
         let (t_roll, t_grade) = (self.road.rolling_nm, self.road.grade_nm);
         let (t_road, t_brake, dw_out) = match motion {
             Motion::Held => {
@@ -999,6 +1084,7 @@ impl Model {
         VehicleStage {
             torque_road_nm: t_road,
             torque_brake_nm: t_brake,
+            brake,
             accel_out_rad_s2: dw_out,
             unhold_margin_nm: (t_out - t_grade).abs() - (t_roll + brake_cap),
         }
@@ -1140,6 +1226,53 @@ mod tests {
     use crate::params::Parameters;
 
     #[test]
+    fn a_stop_brakes_at_its_deceleration_against_whatever_else_acts() {
+        let mut p = Parameters::default();
+        p.vehicle.grade_rad = -0.06;
+        let m = Model::try_from(&p).unwrap();
+        let a_out = 1.5 * m.vehicle.final_drive_ratio / m.vehicle.wheel_radius_m;
+        let stop = BrakeCommand::Stop {
+            decel_out_rad_s2: a_out,
+            base: 0.1,
+        };
+        let full = m.vehicle.brake_capacity_out_nm(1.0);
+        let forward = Motion::Moving(Direction::Forward);
+        let backward = Motion::Moving(Direction::Reverse);
+        // Creep and grade push: the brake takes them and the car decelerates at the rate.
+        for (motion, t_out, w_out) in [
+            (forward, 120.0, 8.0),
+            (forward, 0.0, 30.0),
+            (backward, -50.0, -3.0),
+        ] {
+            let v = m.vehicle_stage(motion, t_out, w_out, stop);
+            let dir = if w_out > 0.0 { 1.0 } else { -1.0 };
+            assert!(
+                (v.accel_out_rad_s2 + dir * a_out).abs() < 1e-9,
+                "{t_out}: {v:?}"
+            );
+            assert!(v.brake > 0.0 && v.brake < 1.0);
+            assert!((v.torque_brake_nm - dir * v.brake * full).abs() < 1e-9);
+            assert!(v.torque_brake_nm * w_out >= 0.0);
+        }
+        // More than the brake can hold: full application, the car slows less.
+        let v = m.vehicle_stage(forward, 2.0 * full, 8.0, stop);
+        assert_eq!(v.brake, 1.0);
+        assert!(v.accel_out_rad_s2 > -a_out);
+        // Rolling backwards up a steep descent the grade alone slows the car faster than
+        // the rate: no brake (a brake cannot push).
+        let mut p = Parameters::default();
+        p.vehicle.grade_rad = -0.3;
+        let m = Model::try_from(&p).unwrap();
+        let v = m.vehicle_stage(backward, 0.0, -1.0, stop);
+        assert_eq!((v.brake, v.torque_brake_nm), (0.0, 0.0));
+        assert!(v.accel_out_rad_s2 > a_out);
+        // An application is that application; held, a stop reads its base application.
+        let v = m.vehicle_stage(forward, 100.0, 8.0, BrakeCommand::Applied(0.3));
+        assert_eq!(v.brake, 0.3);
+        assert_eq!(m.vehicle_stage(Motion::Held, 100.0, 0.0, stop).brake, 0.1);
+    }
+
+    #[test]
     fn the_slip_target_fades_in_over_the_zero_demand_threshold() {
         let m = Model::try_from(&Parameters::default()).unwrap();
         let sp = Setpoints {
@@ -1148,6 +1281,7 @@ mod tests {
             modes: Modes::Auto,
             torque_out_demand_nm: 0.0,
             brake: 0.0,
+            stop_decel_m_s2: None,
             speed_target: None,
             slip_setpoint: 0.035,
         };

@@ -247,13 +247,13 @@ impl Model {
             self.relax_belt(&mut belt, r_g, w_t, |t_sec| {
                 let t_pri = torque_pri_nm(r_g, t_sec, loss, w_t);
                 let a_out = self
-                    .vehicle_stage(mode.motion, t_sec, w_out, sp.brake)
+                    .vehicle_stage(mode.motion, t_sec, w_out, self.brake_command(sp))
                     .accel_out_rad_s2;
                 regularised_slip_rate_per_s(r_g, r_g_rate, w_t, accel_turbine(t_pri), w_out, a_out)
             });
         }
         let (t_pri, t_sec) = (belt.torque_pri_nm, belt.torque_sec_nm);
-        let veh = self.vehicle_stage(mode.motion, t_sec, w_out, sp.brake);
+        let veh = self.vehicle_stage(mode.motion, t_sec, w_out, self.brake_command(sp));
 
         // Shaft accelerations and the lock-up torque.
         let (dw_e, dw_t, t_lu) = match (locked, held) {
@@ -369,7 +369,7 @@ impl Model {
             force_clamp_ref_n: f_clamp,
             pressure_primary_pa: x[P_PRI] * PA_PER_STATE,
             pressure_secondary_pa: x[P_SEC] * PA_PER_STATE,
-            brake: sp.brake,
+            brake: veh.brake,
             power_engine_w: t_eng * w_e,
             power_primary_w: t_pri * w_t,
             power_secondary_w: t_sec * w_out,
