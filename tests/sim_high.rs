@@ -298,3 +298,43 @@ fn low_only_holds_low_and_a_parameter_moves_the_shift() {
     let quick = simulate(&req).unwrap();
     assert!(quick.summary.energy_loss_clutch_j < slow.summary.energy_loss_clutch_j);
 }
+
+#[test]
+fn a_demand_beyond_what_c1_carries_is_limited_to_it_and_the_car_launches() {
+    // 3000 N m asked of the output in Low would load C1 with (1 + rho) / rho of it, 4200
+    // N m against its 1500 N m: the run used to end at t = 0 with a 422 (the model has no
+    // mode with C1 slipping and C2 open). The controller now asks at most 80 % of what C1
+    // carries (857 N m at the output), as a transmission controller protects its clutch.
+    let r = run_json(json!({
+        "scenario": {"steps": [{"t_s": 0, "torque_out_demand_nm": 3000,
+                                "engine_speed_setpoint_rad_s": "auto", "brake": 0}],
+                     "t_end_s": 12},
+        "sample_interval_s": 0.01
+    }));
+    assert!(r.diagnostics.invariants.ok);
+    let low: Vec<usize> = (0..r.signals.len())
+        .filter(|&i| col(&r, Signal::Mode)[i] == 0.0)
+        .collect();
+    let demand_max = low
+        .iter()
+        .map(|&i| col(&r, Signal::TorqueOutDemand)[i])
+        .fold(0.0, f64::max);
+    assert!(
+        (demand_max - 0.8 * 2.5 / 3.5 * 1500.0).abs() < 1e-6,
+        "{demand_max}"
+    );
+    let c1_max = col(&r, Signal::TorqueClutchC1)
+        .iter()
+        .fold(0.0_f64, |m, t| m.max(t.abs()));
+    assert!(c1_max < 1500.0, "{c1_max}");
+    let t100 = r.summary.time_0_100_kmh_s.expect("reaches 100 km/h");
+    assert!(t100 < 10.0, "{t100}");
+    // A heavy car on a trace beyond its power (0-100 km/h in 5 s) launches too.
+    let r = run_json(json!({
+        "scenario": {"speed_trace": {"time_s": [0, 1, 6, 20], "speed_m_s": [0, 0, 28, 28]}},
+        "sample_interval_s": 0.1,
+        "parameters": {"vehicle": {"mass_kg": 3000}}
+    }));
+    assert!(r.diagnostics.invariants.ok);
+    assert!(r.summary.distance_m > 300.0, "{}", r.summary.distance_m);
+}

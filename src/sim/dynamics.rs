@@ -55,6 +55,11 @@ pub const I_TQ: usize = 20;
 pub const E_CONV: usize = 21;
 pub const N_STATES: usize = 22;
 
+/// Share of C1's capacity the controller's output-torque demand may load it with in Low
+/// (see `Model::clutch_protected_demand_nm`): the rest covers the slip loop's torque
+/// overshoot over the demand.
+pub const C1_PROTECTION_SHARE: f64 = 0.8;
+
 /// How fast the coordinated control lets an engine below idle speed recover (s): the
 /// acceleration `(w_idle - w_in) / IDLE_RECOVERY_S` is always inside its torque window.
 pub const IDLE_RECOVERY_S: f64 = 0.1;
@@ -695,10 +700,30 @@ impl Model {
             // engine speed, and the integrator's error test must see it, not a panic.
             sp.torque_out_demand_nm.max(-cap).min(cap)
         };
+        let t_d = self.clutch_protected_demand_nm(t_d, x, mode, sp);
         Demand {
             torque_out_nm: t_d,
             engine_speed_rad_s: w_set,
         }
+    }
+
+    /// Clutch protection (product extension; MODEL.md §11 sizes C1 but does not say what a
+    /// demand beyond it does): in Low the locked C1 carries `T_C1 = -(1 + rho) T_sec =
+    /// (1 + rho) / rho T_out` (the geared neutral multiplies the belt's torque onto the
+    /// output), so the controller asks at most [`C1_PROTECTION_SHARE`] of what C1's present
+    /// capacity carries. The model has no mode with C1 slipping while C2 is open (no drive
+    /// path locked), and a demand past it (3000 N m from rest, or a 3000 kg car on a brisk
+    /// trace) ended the run with a 422; a transmission controller limits the torque to
+    /// protect its clutch the same way. Runs without mode shifts (the paper's) have no
+    /// clutch events and keep their demand.
+    #[inline(always)]
+    fn clutch_protected_demand_nm(&self, t_d: f64, x: &State, mode: Mode, sp: &Setpoints) -> f64 {
+        if sp.modes != Modes::Auto || mode.drive() != DriveState::Low {
+            return t_d;
+        }
+        let rho = self.gear.planetary_ratio;
+        let limit = C1_PROTECTION_SHARE * rho / (1.0 + rho) * self.capacities_nm(x)[0];
+        t_d.max(-limit).min(limit)
     }
 
     /// The `"auto"` engine speed (MODEL.md §12): the operating line for the uncapped
@@ -1136,11 +1161,12 @@ impl Model {
         };
         let r_w = self.gear.ratio_geared_neutral();
         let offset = self.sensor.slip_offset;
-        let s_target = self.slip_target(sp, sp.torque_out_demand_nm, clutches.flow);
+        let t_d = self.clutch_protected_demand_nm(sp.torque_out_demand_nm, &x, probe_mode, sp);
+        let s_target = self.slip_target(sp, t_d, clutches.flow);
         // s_meas = s + offset = s_target.
         let r_g = var.clamp_ratio(r_w / (1.0 - (s_target - offset)));
         let f_clamp = self.slip_controller.clamp_force_n(
-            crate::driveline::torque_sec_for_output_nm(&self.gear, false, sp.torque_out_demand_nm),
+            crate::driveline::torque_sec_for_output_nm(&self.gear, false, t_d),
             var.cos_beta,
             var.traction.mu_max(r_g),
             var.radius.radius_sec_m(r_g),
@@ -1224,6 +1250,46 @@ fn clutch_loss_w(mode: Mode, cap: &[f64; 2], slip: &[f64; 2]) -> f64 {
 mod tests {
     use super::*;
     use crate::params::Parameters;
+
+    #[test]
+    fn the_demand_in_low_stays_within_what_c1_carries() {
+        let m = Model::try_from(&Parameters::default()).unwrap();
+        let mut sp = Setpoints {
+            engine_speed_setpoint_rad_s: 100.0,
+            engine_speed_auto: true,
+            modes: Modes::Auto,
+            torque_out_demand_nm: 0.0,
+            brake: 0.0,
+            stop_decel_m_s2: None,
+            speed_target: None,
+            slip_setpoint: 0.035,
+        };
+        let mut x = [0.0; N_STATES];
+        x[CAP_C1] = 1.2; // kN m
+        let limit = C1_PROTECTION_SHARE * 2.5 / 3.5 * 1200.0;
+        let low = Mode {
+            motion: Motion::Held,
+            ratio: RatioStop::Free,
+            clutches: crate::sim::mode::Clutches::LOW,
+        };
+        for (t_d, want) in [(3000.0, limit), (-3000.0, -limit), (400.0, 400.0)] {
+            let got = m.clutch_protected_demand_nm(t_d, &x, low, &sp);
+            assert!((got - want).abs() < 1e-9, "{t_d}: {got}");
+        }
+        // Other modes carry the demand on the variator (High) or on both clutches, and
+        // the paper's runs (no shifts, no clutch events) keep theirs.
+        let high = Mode {
+            clutches: crate::sim::mode::Clutches {
+                c1: ClutchState::Slipping(Direction::Forward),
+                c2: ClutchState::Locked,
+                ..crate::sim::mode::Clutches::LOW
+            },
+            ..low
+        };
+        assert_eq!(m.clutch_protected_demand_nm(3000.0, &x, high, &sp), 3000.0);
+        sp.modes = Modes::LowOnly;
+        assert_eq!(m.clutch_protected_demand_nm(3000.0, &x, low, &sp), 3000.0);
+    }
 
     #[test]
     fn a_stop_brakes_at_its_deceleration_against_whatever_else_acts() {
