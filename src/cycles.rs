@@ -126,6 +126,16 @@ impl Trace {
                 ));
             }
         }
+        // The run starts at rest in equilibrium (MODEL.md §10's start): a trace that starts
+        // moving would be followed from rest, its first seconds not what was asked (a
+        // GN-CVT's C1 could not even carry the driver's demand for it).
+        if speed_m_s.first().is_some_and(|&v| v != 0.0) {
+            return Err(ValidationError::new(
+                "speed_m_s[0]",
+                "must be 0: the car starts at rest (begin the trace with a launch to its \
+                 first speed)",
+            ));
+        }
         if let Some(i) = speed_m_s
             .iter()
             .position(|v| !(v.is_finite() && (0.0..=Self::SPEED_MAX_M_S).contains(v)))
@@ -272,6 +282,8 @@ mod tests {
         let bad = |t: Vec<f64>, v: Vec<f64>| Trace::new(t, v).unwrap_err().field;
         assert_eq!(bad(vec![0.0, 1.0, 1.0], vec![0.0; 3]), "time_s[2]");
         assert_eq!(bad(vec![0.0, 1.0], vec![0.0, -1.0]), "speed_m_s[1]");
+        assert_eq!(bad(vec![0.0, 1.0], vec![20.0, 20.0]), "speed_m_s[0]");
+        assert_eq!(bad(vec![0.0, 1.0], vec![f64::NAN, 0.0]), "speed_m_s[0]");
         assert_eq!(bad(vec![0.0, 1.0], vec![0.0, f64::NAN]), "speed_m_s[1]");
         assert_eq!(bad(vec![1.0, 2.0], vec![0.0, 1.0]), "time_s[0]");
         assert_eq!(bad(vec![0.0], vec![0.0]), "time_s");

@@ -76,6 +76,11 @@ fn a_user_trace_is_validated_and_driven() {
         "scenario.speed_trace.speed_m_s[1]"
     );
     assert_eq!(bad(json!({"cycle": "nedc"})), "scenario.speed_trace.cycle");
+    // The car starts at rest: a trace that starts moving is refused, not followed from rest.
+    assert_eq!(
+        bad(json!({"time_s": [0, 10], "speed_m_s": [20, 20]})),
+        "scenario.speed_trace.speed_m_s[0]"
+    );
     // A short trace: up to 36 km/h and back to rest; the run ends with the trace.
     let req = json!({"scenario": {"speed_trace": {"time_s": [0, 2, 12, 22, 30], "speed_m_s": [0, 0, 10, 10, 0]}},
                      "sample_interval_s": 0.05});

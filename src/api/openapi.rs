@@ -143,6 +143,24 @@ fn refine(doc: &mut Value) {
     schemas["SetpointStep"]["properties"]["ramp_s"] =
         json!({"type": "number", "format": "double", "minimum": 0.0, "default": 0.0});
     schemas["BrakeValue"]["oneOf"][1] = Setpoints::BRAKE.schema();
+    // A trace's points, with the bounds `Trace::new` checks.
+    {
+        use crate::cycles::Trace;
+        let points = &mut schemas["SpeedTraceSpec"]["oneOf"][1]["properties"];
+        for field in ["time_s", "speed_m_s"] {
+            points[field]["minItems"] = json!(2);
+            points[field]["maxItems"] = json!(Trace::MAX_POINTS);
+        }
+        points["time_s"]["description"] =
+            json!("Times of the points (s): from 0, strictly increasing, finite");
+        points["time_s"]["items"]["minimum"] = json!(0.0);
+        points["speed_m_s"]["description"] = json!(format!(
+            "Speeds at the points (m/s), linear between them: the first 0 (the car starts at rest), all within [0, {:.4}] m/s; as many as `time_s`",
+            Trace::SPEED_MAX_M_S
+        ));
+        points["speed_m_s"]["items"]["minimum"] = json!(0.0);
+        points["speed_m_s"]["items"]["maximum"] = json!(Trace::SPEED_MAX_M_S);
+    }
     schemas["FitRequest"]["properties"]["measurements"]["minItems"] = json!(1);
     // utoipa says `int64` for a u64, whose largest values a client may send.
     let seed = &mut schemas["SensorParams"]["properties"]["seed"];
