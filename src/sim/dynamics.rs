@@ -364,6 +364,11 @@ impl Model {
         let demand = self.demand(sp, x, &speeds, mode);
         let e = &self.engine;
         let t_eng = x[T_ENG];
+        let brake = self.brake_command(sp);
+        // The shafts and the vehicle with the belt torque of `b`.
+        let shafts_with = |b: &BeltStage| {
+            self.shafts_and_vehicle(path, drive, mode.motion, b, t_eng, w_out, brake)
+        };
         // The slip moves with the shafts only while the vehicle moves outside the overlap
         // (held at geared neutral or tied by both clutches it is fixed by the ratio).
         if mode.motion != Motion::Held && drive != DriveState::Overlap {
@@ -371,16 +376,7 @@ impl Model {
             let r_g_rate = belt.ratio_rate_per_s(mode.ratio);
             let trial = belt;
             self.relax_belt(&mut belt, r_g, w_in, |t_sec| {
-                let b = trial.with_torque_sec(t_sec, r_g, w_in);
-                let (shafts, veh) = self.shafts_and_vehicle(
-                    path,
-                    drive,
-                    mode.motion,
-                    &b,
-                    t_eng,
-                    w_out,
-                    self.brake_command(sp),
-                );
+                let (shafts, veh) = shafts_with(&trial.with_torque_sec(t_sec, r_g, w_in));
                 let a_in = (t_eng - shafts.in_nm) / e.inertia_kg_m2;
                 let r_w_rate = path.ratio_speed_rate_per_s(w_in, w_out, a_in, veh.accel_out_rad_s2);
                 slip_rate_per_s(r_w, r_w_rate, r_g, r_g_rate)
@@ -388,15 +384,7 @@ impl Model {
         }
         // The shafts and the vehicle depend on the pressures (states), not on this instant's
         // pressure references, so their accelerations are known to the controller.
-        let (shafts, veh) = self.shafts_and_vehicle(
-            path,
-            drive,
-            mode.motion,
-            &belt,
-            t_eng,
-            w_out,
-            self.brake_command(sp),
-        );
+        let (shafts, veh) = shafts_with(&belt);
         let accel_in_rad_s2 = (t_eng - shafts.in_nm) / e.inertia_kg_m2;
         let coordinated = self.slip_controller.coordinated_control
             && (sp.engine_speed_auto || sp.modes == Modes::Auto);
@@ -408,16 +396,7 @@ impl Model {
                 mode.clutches.flow == PowerFlow::High,
                 demand.torque_out_nm,
             );
-            let b = belt.with_torque_sec(t_sec_d, x[R_G], w_in);
-            self.shafts_and_vehicle(
-                path,
-                drive,
-                mode.motion,
-                &b,
-                t_eng,
-                w_out,
-                self.brake_command(sp),
-            )
+            shafts_with(&belt.with_torque_sec(t_sec_d, x[R_G], w_in))
         });
         // The ratio-rate feedforward follows the accelerations the shafts have with the
         // demand's belt torque: the present ones depend on the clamping force the
