@@ -1230,19 +1230,24 @@ mod tests {
     use super::*;
     use crate::params::Parameters;
 
-    #[test]
-    fn the_demand_in_low_stays_within_what_c1_carries() {
-        let m = Model::try_from(&Parameters::default()).unwrap();
-        let mut sp = Setpoints {
+    /// Setpoints at rest with no demand, the engine speed on the operating line or not.
+    fn setpoints(engine_speed_auto: bool) -> Setpoints {
+        Setpoints {
             engine_speed_setpoint_rad_s: 100.0,
-            engine_speed_auto: true,
+            engine_speed_auto,
             modes: Modes::Auto,
             torque_out_demand_nm: 0.0,
             brake: 0.0,
             stop_decel_m_s2: None,
             speed_target: None,
             slip_setpoint: 0.035,
-        };
+        }
+    }
+
+    #[test]
+    fn the_demand_in_low_stays_within_what_c1_carries() {
+        let m = Model::try_from(&Parameters::default()).unwrap();
+        let mut sp = setpoints(true);
         let mut x = [0.0; N_STATES];
         x[CAP_C1] = 1.2; // kN m
         let limit = C1_PROTECTION_SHARE * 2.5 / 3.5 * 1200.0;
@@ -1320,16 +1325,7 @@ mod tests {
     #[test]
     fn the_slip_target_fades_in_over_the_zero_demand_threshold() {
         let m = Model::try_from(&Parameters::default()).unwrap();
-        let sp = Setpoints {
-            engine_speed_setpoint_rad_s: 100.0,
-            engine_speed_auto: false,
-            modes: Modes::Auto,
-            torque_out_demand_nm: 0.0,
-            brake: 0.0,
-            stop_decel_m_s2: None,
-            speed_target: None,
-            slip_setpoint: 0.035,
-        };
+        let sp = setpoints(false);
         let thr = m.slip_controller.zero_demand_threshold_nm;
         let target = |t: f64, f| m.slip_target(&sp, t, f);
         assert_eq!(target(0.0, PowerFlow::Low), 0.0);
