@@ -265,13 +265,14 @@ fn hill_start_of(
 
 #[test]
 fn every_grade_a_road_has_runs_on_both_drivelines() {
-    // From 30 % down to 25 % up, a light, the default and a heavy car: each run completes
-    // with its invariants and energy balance (the TC-CVT used to fail from 14 % up). Past
-    // that, a 3000 kg TC-CVT on 30 % stops rolling back with its belt slipping grossly,
-    // which the held mode (a belt that sticks) cannot take (README).
+    // From 30 % down to 30 % up, a light, the default and a heavy car: each run completes
+    // with its invariants and energy balance (the TC-CVT used to fail from 14 % up). A
+    // 3000 kg TC-CVT on 30 % comes to rest rolling back with its belt slipping grossly (the
+    // belt cannot carry the grade): the belt slips on at rest until it grips, which ended
+    // that run with a chatter of mode changes while the held mode knew only a sticking belt.
     for kind in ["gn_cvt", "tc_cvt"] {
         for mass_kg in [800.0, 1500.0, 3000.0] {
-            for k in -6..=5 {
+            for k in -6..=6 {
                 hill_start_of(kind, 0.05 * f64::from(k), mass_kg, 0.1);
             }
         }
@@ -361,4 +362,40 @@ fn both_drivelines_follow_udds_down_a_6_percent_descent() {
         assert!(r.diagnostics.invariants.ok, "{what}");
         assert!(r.diagnostics.energy_residual_rel < 1e-4, "{what}");
     }
+}
+
+#[test]
+fn a_belt_that_arrives_at_rest_slipping_slips_on_until_it_grips() {
+    // 3000 kg on 0.3 rad: the TC-CVT's belt carries at most 639 N m at the output against
+    // the grade's 652 N m; the car rolls back with the belt slipping and its turbine at
+    // 80 rad/s, comes to rest on the brake-free stiction and stands there with the belt
+    // slipping (about 20 kW of slip heat, the turbine turning) until the demand falls.
+    let r = hill_start_of("tc_cvt", 0.3, 3000.0, 0.05);
+    let (t, w_t, v) = (
+        r.signals.column(Signal::Time),
+        r.signals.column(Signal::TurbineSpeed),
+        r.signals.column(Signal::VehicleSpeed),
+    );
+    let at = |ts: f64| t.iter().position(|&x| (x - ts).abs() < 1e-9).unwrap();
+    let i = at(20.0);
+    assert_eq!(v[i], 0.0, "the car stands");
+    assert!(
+        w_t[i] > 50.0,
+        "the belt slips at rest: turbine at {} rad/s",
+        w_t[i]
+    );
+    assert!(r.signals.column(Signal::PowerLossSlip)[i] > 1e4);
+    // As the trace slows, the engine and turbine slow: the belt grips at the edge of the
+    // slip's regularisation band (where its traction still carries the grade) and the car
+    // stands on the gripping belt until the falling demand lets it roll back to the brake.
+    let ev = serde_json::to_value(&r.diagnostics.mode_events).unwrap();
+    let grips: Vec<f64> = ev
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| e["event"] == "belt grips")
+        .map(|e| e["time_s"].as_f64().unwrap())
+        .collect();
+    assert_eq!(grips.len(), 1, "{ev}");
+    assert!(grips[0] > 25.0 && grips[0] < 30.0, "{grips:?}");
 }

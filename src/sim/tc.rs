@@ -29,6 +29,14 @@ use crate::variator::traction::mu_eff_from_torque;
 /// max(r_G |w_pri|, W_REG)` (MODEL.md §13).
 pub const SLIP_REGULARISATION_RAD_S: f64 = 1.0;
 
+/// The turbine speed at which a belt slipping at rest grips: the edge of the slip's
+/// regularisation band at zero output speed, `W_REG / r_G` (inside it the regularised
+/// traction fades with the turbine's speed).
+#[inline]
+pub fn grip_speed_rad_s(ratio_geometric: f64) -> f64 {
+    SLIP_REGULARISATION_RAD_S / ratio_geometric
+}
+
 /// An open lock-up clutch (commanded to zero) whose decaying capacity is below this counts
 /// as fully open: no torque, no stick/slip events. Its slip hovers about zero whenever the
 /// converter couples (coasting at SR = 1), and every crossing would otherwise be an event
@@ -126,7 +134,9 @@ impl Model {
         TcSpeeds {
             engine_rad_s: w_e,
             turbine_rad_s: match (held, mode.clutches.c1) {
-                (true, _) => 0.0,
+                // 0 exactly while the belt sticks at rest; the speed of the turbine while a
+                // belt that arrived at rest slipping still slips (see `point_tc`).
+                (true, _) => x[W_TURB],
                 (false, ClutchState::Locked) => w_e,
                 (false, ClutchState::Slipping(_)) => x[W_TURB],
             },
@@ -137,7 +147,7 @@ impl Model {
     /// The regularised variator slip of the TC-CVT (0 while the belt sticks at rest).
     #[inline(always)]
     pub fn tc_slip(&self, mode: Mode, r_g: f64, w: &TcSpeeds) -> f64 {
-        if mode.motion == Motion::Held {
+        if mode.motion == Motion::Held && w.turbine_rad_s == 0.0 {
             return 0.0;
         }
         regularised_slip(r_g, w.turbine_rad_s, w.output_rad_s)
@@ -212,7 +222,11 @@ impl Model {
             ClutchState::Slipping(dir) => cap_lu * dir.sign(),
             ClutchState::Locked => 0.0,
         };
-        if held {
+        // A belt that arrived at rest slipping (a heavy car stopped on a grade its belt
+        // cannot climb, the turbine still turning) slips on with the turbine free until it
+        // grips (the turbine reaches 0, an event); the output stands on stiction meanwhile.
+        let belt_slipping = held && w_t != 0.0;
+        if held && !belt_slipping {
             let t_pri = ct.turbine_nm
                 + if locked {
                     t_eng - ct.pump_nm
@@ -262,7 +276,15 @@ impl Model {
                 accel_turbine(t_pri),
                 coulomb_lu,
             ),
-            (false, true) => ((t_eng - ct.pump_nm - coulomb_lu) / j_e, 0.0, coulomb_lu),
+            (false, true) => (
+                (t_eng - ct.pump_nm - coulomb_lu) / j_e,
+                if belt_slipping {
+                    accel_turbine(t_pri)
+                } else {
+                    0.0
+                },
+                coulomb_lu,
+            ),
             (true, false) => {
                 let a = accel_turbine(t_pri);
                 (a, a, t_eng - ct.pump_nm - j_e * a)
@@ -331,7 +353,7 @@ impl Model {
             (coulomb_lu * (w_e - w_t)).max(0.0)
         };
         let p_slip = t_sec * (r_g * w_t - w_out);
-        let p_tloss = if held {
+        let p_tloss = if held && !belt_slipping {
             0.0
         } else {
             belt.torque_loss_nm * w_t.abs()

@@ -2,11 +2,11 @@
 //! standstill, the ratio meets or leaves a stop, and the lock-up clutch engages, locks,
 //! slips, reverses its slip or is released.
 
-use super::dynamics::{Mode, Motion, State, W_IN, W_OUT, W_TURB};
+use super::dynamics::{Mode, Motion, R_G, State, W_IN, W_OUT, W_TURB};
 use super::events::{EventError, ModeEventKind, arrive, depart, ratio_event};
 use super::mode::{CapacityCommand, ClutchState, Direction};
 use super::segment::{Guard, Segment};
-use super::tc::SLIP_REGULARISATION_RAD_S;
+use super::tc::grip_speed_rad_s;
 use crate::model::Model;
 
 /// The new mode and state at an event at `te_s` whose first guard is `which`.
@@ -43,6 +43,18 @@ fn motion_event(
     y: &mut State,
 ) -> ModeEventKind {
     match next.motion {
+        Motion::Held if y[W_TURB] != 0.0 => {
+            // The belt slips at rest: either it grips (the turbine stopped first) or the
+            // car departs with it slipping (the turbine keeps its speed).
+            let at_rest = seg.point_in(*next, te_s, y);
+            if y[W_TURB] - grip_speed_rad_s(y[R_G]) <= -at_rest.unhold_margin_nm {
+                y[W_TURB] = 0.0;
+                return ModeEventKind::BeltGrips;
+            }
+            depart(model, seg, next, te_s, y);
+            y[W_OUT] = 0.0;
+            ModeEventKind::StandstillReleased
+        }
         Motion::Held => {
             let at_rest = depart(model, seg, next, te_s, y);
             y[W_OUT] = 0.0;
@@ -57,7 +69,12 @@ fn motion_event(
         }
         Motion::Moving(_) => {
             y[W_OUT] = 0.0;
-            y[W_TURB] = 0.0;
+            // A belt that still slips forwards beyond the regularisation band keeps its
+            // turbine turning (see `Model::point_tc`); otherwise the turbine stops with the
+            // car (its micro-slip speed carries micro-joules).
+            if y[W_TURB] <= grip_speed_rad_s(y[R_G]) {
+                y[W_TURB] = 0.0;
+            }
             if next.clutches.c1 == ClutchState::Locked {
                 next.clutches.c1 = ClutchState::Slipping(Direction::Forward);
                 next.clutches.command[0] = CapacityCommand::Zero;
@@ -78,7 +95,7 @@ fn departure_turbine_speed_rad_s(
     y: &State,
     torque_sec_nm: f64,
 ) -> f64 {
-    let w_hi = SLIP_REGULARISATION_RAD_S / y[super::dynamics::R_G];
+    let w_hi = grip_speed_rad_s(y[R_G]);
     let at = |w_t: f64| {
         let mut z = *y;
         z[W_TURB] = w_t;
