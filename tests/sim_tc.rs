@@ -398,4 +398,7 @@ fn a_belt_that_arrives_at_rest_slipping_slips_on_until_it_grips() {
         .collect();
     assert_eq!(grips.len(), 1, "{ev}");
     assert!(grips[0] > 25.0 && grips[0] < 30.0, "{grips:?}");
+    // The turbine's energy at the grip is booked as slip heat: the balance stays closed.
+    let residual = r.diagnostics.energy_residual_rel;
+    assert!(residual < 1e-8, "{residual}");
 }

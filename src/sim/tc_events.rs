@@ -2,7 +2,7 @@
 //! standstill, the ratio meets or leaves a stop, and the lock-up clutch engages, locks,
 //! slips, reverses its slip or is released.
 
-use super::dynamics::{Mode, Motion, R_G, State, W_IN, W_OUT, W_TURB};
+use super::dynamics::{E_SLIP, J_PER_STATE, Mode, Motion, R_G, State, W_IN, W_OUT, W_TURB};
 use super::events::{EventError, ModeEventKind, arrive, depart, ratio_event};
 use super::mode::{CapacityCommand, ClutchState, Direction};
 use super::segment::{Guard, Segment};
@@ -48,6 +48,10 @@ fn motion_event(
             // car departs with it slipping (the turbine keeps its speed).
             let at_rest = seg.point_in(*next, te_s, y);
             if y[W_TURB] - grip_speed_rad_s(y[R_G]) <= -at_rest.unhold_margin_nm {
+                // The turbine stops as the belt grips: its kinetic energy at the band's edge
+                // (0.17 J on the lowest ratio) goes into the belt as slip heat.
+                let j_t = model.converter.turbine_inertia_kg_m2;
+                y[E_SLIP] += 0.5 * j_t * y[W_TURB] * y[W_TURB] / J_PER_STATE;
                 y[W_TURB] = 0.0;
                 return ModeEventKind::BeltGrips;
             }
