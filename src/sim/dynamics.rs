@@ -1044,44 +1044,44 @@ impl Model {
         w_out: f64,
         brake: BrakeCommand,
     ) -> VehicleStage {
-        let (brake, brake_cap) = match (brake, motion) {
-            (
-                BrakeCommand::Stop {
-                    decel_out_rad_s2, ..
-                },
-                Motion::Moving(dir),
-            ) => {
-                // The torque that decelerates the car at the stop rate against the rest:
-                // `J_v dw/dt = T_out - T_road - dir T_brake = -dir J_v a`.
-                let full = self.vehicle.brake_capacity_out_nm(1.0);
-                let t_road = self.road.torque_moving_nm(dir.sign(), w_out);
-                let need =
-                    self.inertia_out_kg_m2 * decel_out_rad_s2 + dir.sign() * (t_out - t_road);
-                // `!(need > 0)` also keeps a NaN trial stage's torque out of the brake.
-                #[allow(clippy::neg_cmp_op_on_partial_ord)]
-                let cap = if !(need > 0.0) { 0.0 } else { need.min(full) };
-                (if full > 0.0 { cap / full } else { 0.0 }, cap)
-            }
-            (b, _) => {
-                let b = b.base();
-                (b, self.vehicle.brake_capacity_out_nm(b))
-            }
-        };
         let (t_roll, t_grade) = (self.road.rolling_nm, self.road.grade_nm);
-        let (t_road, t_brake, dw_out) = match motion {
+        let applied = |b: f64| (b, self.vehicle.brake_capacity_out_nm(b));
+        let (t_road, t_brake, dw_out, (brake, brake_cap)) = match motion {
             Motion::Held => {
                 let hold = t_out - t_grade;
                 let roll_part = hold.clamp(-t_roll, t_roll);
-                (t_grade + roll_part, hold - roll_part, 0.0)
+                (
+                    t_grade + roll_part,
+                    hold - roll_part,
+                    0.0,
+                    applied(brake.base()),
+                )
             }
             Motion::Moving(dir) => {
                 let dir = dir.sign();
                 let t_road = self.road.torque_moving_nm(dir, w_out);
-                let t_brake = dir * brake_cap;
+                let (b, cap) = match brake {
+                    BrakeCommand::Applied(b) => applied(b),
+                    BrakeCommand::Stop {
+                        decel_out_rad_s2, ..
+                    } => {
+                        // The torque that decelerates the car at the stop rate against the
+                        // rest: `J_v dw/dt = T_out - T_road - dir T_brake = -dir J_v a`.
+                        let full = self.vehicle.brake_capacity_out_nm(1.0);
+                        let need =
+                            self.inertia_out_kg_m2 * decel_out_rad_s2 + dir * (t_out - t_road);
+                        // `!(need > 0)` also keeps a NaN trial stage's torque out of the brake.
+                        #[allow(clippy::neg_cmp_op_on_partial_ord)]
+                        let cap = if !(need > 0.0) { 0.0 } else { need.min(full) };
+                        (if full > 0.0 { cap / full } else { 0.0 }, cap)
+                    }
+                };
+                let t_brake = dir * cap;
                 (
                     t_road,
                     t_brake,
                     (t_out - t_road - t_brake) / self.inertia_out_kg_m2,
+                    (b, cap),
                 )
             }
         };

@@ -48,7 +48,8 @@ pub enum ModeEventKind {
     /// An off-going clutch's capacity ramp reached zero.
     #[serde(rename = "handover done")]
     HandoverDone,
-    /// TC-CVT: a belt that slipped at rest grips (its turbine stopped).
+    /// TC-CVT: a belt that slipped at rest grips (its turbine slowed into the slip's
+    /// regularisation band and stops).
     #[serde(rename = "belt grips")]
     BeltGrips,
     /// TC-CVT: the lock-up's engage condition was met; its capacity ramps up.

@@ -252,7 +252,7 @@ impl<'a> Segment<'a> {
         let s = &p.sample;
         let motion = match self.mode.motion {
             // A TC-CVT's belt slipping at rest (its turbine turning forward) grips when the
-            // turbine's slows into the slip's regularisation band (below it the regularised
+            // turbine slows into the slip's regularisation band (below it the regularised
             // traction fades, while a gripping belt carries its torque statically): the same
             // slot, the event tells the two apart.
             Motion::Held if s.turbine_speed_rad_s != 0.0 => (-p.unhold_margin_nm)

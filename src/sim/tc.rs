@@ -10,7 +10,8 @@
 //! (slot 0 of [`Clutches`], see [`Clutches::TC_OPEN`]) locked or slipping with its capacity
 //! command. While the vehicle is held the belt sticks and the turbine stands with the output
 //! (a braked car at stall: the converter alone slips), so the stiff regularised slip of
-//! MODEL.md §13 is integrated only while the car moves.
+//! MODEL.md §13 is integrated only while the car moves; the one exception is a belt that
+//! arrives at rest slipping grossly, which slips on at rest until it grips.
 
 use super::dynamics::{
     CAP_C1, I_ENG, I_TQ, N_STATES, NM_PER_STATE, P_PRI, P_SEC, PA_PER_STATE, Point, R_G, State,
@@ -206,6 +207,7 @@ impl Model {
         let ct: ConverterTorques = cv.torques(w_e, w_t);
         let cap_lu = (x[CAP_C1] * NM_PER_STATE).max(0.0);
         let locked = mode.clutches.c1 == ClutchState::Locked;
+        let brake = self.brake_command(sp);
 
         // Variator: traction from the regularised slip while moving; a sticking belt at rest
         // carries what the turbine gets (the static balance of the standing turbine).
@@ -224,7 +226,8 @@ impl Model {
         };
         // A belt that arrived at rest slipping (a heavy car stopped on a grade its belt
         // cannot climb, the turbine still turning) slips on with the turbine free until it
-        // grips (the turbine reaches 0, an event); the output stands on stiction meanwhile.
+        // grips (the turbine slows to `grip_speed_rad_s`, an event); the output stands on
+        // stiction meanwhile.
         let belt_slipping = held && w_t != 0.0;
         if held && !belt_slipping {
             let t_pri = ct.turbine_nm
@@ -261,13 +264,13 @@ impl Model {
             self.relax_belt(&mut belt, r_g, w_t, |t_sec| {
                 let t_pri = torque_pri_nm(r_g, t_sec, loss, w_t);
                 let a_out = self
-                    .vehicle_stage(mode.motion, t_sec, w_out, self.brake_command(sp))
+                    .vehicle_stage(mode.motion, t_sec, w_out, brake)
                     .accel_out_rad_s2;
                 regularised_slip_rate_per_s(r_g, r_g_rate, w_t, accel_turbine(t_pri), w_out, a_out)
             });
         }
         let (t_pri, t_sec) = (belt.torque_pri_nm, belt.torque_sec_nm);
-        let veh = self.vehicle_stage(mode.motion, t_sec, w_out, self.brake_command(sp));
+        let veh = self.vehicle_stage(mode.motion, t_sec, w_out, brake);
 
         // Shaft accelerations and the lock-up torque.
         let (dw_e, dw_t, t_lu) = match (locked, held) {

@@ -44,8 +44,8 @@ fn motion_event(
 ) -> ModeEventKind {
     match next.motion {
         Motion::Held if y[W_TURB] != 0.0 => {
-            // The belt slips at rest: either it grips (the turbine stopped first) or the
-            // car departs with it slipping (the turbine keeps its speed).
+            // The belt slips at rest: either it grips (the turbine reached the grip speed
+            // first) or the car departs with it slipping (the turbine keeps its speed).
             let at_rest = seg.point_in(*next, te_s, y);
             if y[W_TURB] - grip_speed_rad_s(y[R_G]) <= -at_rest.unhold_margin_nm {
                 // The turbine stops as the belt grips: its kinetic energy at the band's edge
@@ -55,7 +55,7 @@ fn motion_event(
                 y[W_TURB] = 0.0;
                 return ModeEventKind::BeltGrips;
             }
-            depart(model, seg, next, te_s, y);
+            next.motion = Motion::Moving(model.departure_direction(&at_rest));
             y[W_OUT] = 0.0;
             ModeEventKind::StandstillReleased
         }
