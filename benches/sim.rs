@@ -3,14 +3,15 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use gncvt::params::{DrivelineKind, Method};
+use gncvt::sim::solver::{RunKind, SolverConfig};
 use gncvt::sim::{SimulationRequest, simulate};
 use serde_json::json;
 
 fn request(name: &str, method: Method, rtol: f64) -> SimulationRequest {
     let mut req = SimulationRequest::named(name);
     req.parameters.solver.method = method;
-    req.parameters.solver.rtol = rtol;
-    req.parameters.solver.atol = rtol * 1e-2;
+    req.parameters.solver.rtol = Some(rtol);
+    req.parameters.solver.atol = Some(rtol * 1e-2);
     req
 }
 
@@ -131,29 +132,46 @@ fn methods(c: &mut Criterion) {
     group.finish();
 }
 
-/// The drive cycles on both drivelines (issue 10: WLTC class 3b, 1800 s, on a 0.1 s grid),
-/// and for the TC-CVT, whose belt runs in micro-slip on the steep part of the traction
-/// curve (safety-factor clamping), the explicit default against the implicit Radau IIA 5.
+/// The drive cycles on both drivelines (issue 10: WLTC class 3b, 1800 s, on a 0.1 s grid)
+/// at their default (speed-trace) tolerance; WLTC also at a scripted run's tolerance (the
+/// default for traces until 2026-12-20) and with the micro-slip relaxation off (the paper's
+/// rigid belt), for the comparisons in BENCHMARKS.md.
 fn cycles(c: &mut Criterion) {
+    #[derive(Clone, Copy, PartialEq)]
+    enum Variant {
+        Default,
+        ScriptedTolerance,
+        RigidBelt,
+    }
     let mut group = c.benchmark_group("cycles");
     group.sample_size(10);
-    // `rigid`: the micro-slip relaxation off (the paper's rigid belt), for the comparison.
-    for (name, kind, rigid) in [
-        ("cycle_wltc_class3b", DrivelineKind::GnCvt, false),
-        ("cycle_wltc_class3b", DrivelineKind::TcCvt, false),
-        ("cycle_udds", DrivelineKind::GnCvt, false),
-        ("cycle_udds", DrivelineKind::TcCvt, false),
-        ("cycle_wltc_class3b", DrivelineKind::GnCvt, true),
-        ("cycle_wltc_class3b", DrivelineKind::TcCvt, true),
+    let (wltc, udds) = ("cycle_wltc_class3b", "cycle_udds");
+    let (gn, tc) = (DrivelineKind::GnCvt, DrivelineKind::TcCvt);
+    for (name, kind, v) in [
+        (wltc, gn, Variant::Default),
+        (wltc, tc, Variant::Default),
+        (udds, gn, Variant::Default),
+        (udds, tc, Variant::Default),
+        (wltc, gn, Variant::ScriptedTolerance),
+        (wltc, tc, Variant::ScriptedTolerance),
+        (wltc, gn, Variant::RigidBelt),
+        (wltc, tc, Variant::RigidBelt),
     ] {
         let mut req = SimulationRequest::named(name);
         req.sample_interval_s = 0.1;
         req.parameters.driveline.kind = kind;
-        let variant = if rigid {
-            req.parameters.variator.slip_relaxation_time_s = 0.0;
-            format!("{}/rigid_belt", kind.name())
-        } else {
-            kind.name().to_string()
+        let variant = match v {
+            Variant::Default => kind.name().to_string(),
+            Variant::ScriptedTolerance => {
+                let (rtol, atol) = SolverConfig::defaults(RunKind::Scripted);
+                req.parameters.solver.rtol = Some(rtol);
+                req.parameters.solver.atol = Some(atol);
+                format!("{}/rtol_{rtol:e}", kind.name())
+            }
+            Variant::RigidBelt => {
+                req.parameters.variator.slip_relaxation_time_s = 0.0;
+                format!("{}/rigid_belt", kind.name())
+            }
         };
         let r = simulate(&req).unwrap();
         eprintln!(
@@ -180,8 +198,8 @@ fn tc_stiffness(c: &mut Criterion) {
     base.sample_interval_s = 0.1;
     base.parameters.driveline.kind = DrivelineKind::TcCvt;
     let mut tight = base.clone();
-    tight.parameters.solver.rtol = 1e-9;
-    tight.parameters.solver.atol = 1e-11;
+    tight.parameters.solver.rtol = Some(1e-9);
+    tight.parameters.solver.atol = Some(1e-11);
     let reference = simulate(&tight).unwrap().summary;
     let mut group = c.benchmark_group("tc_stiffness/udds");
     group.sample_size(10);

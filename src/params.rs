@@ -554,23 +554,17 @@ impl Method {
     }
 }
 
-/// Integration settings.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+/// Integration settings. A tolerance left unset takes the default of the kind of run: a
+/// scripted run's, or a speed trace's (looser, at the same cycle figures); a result's
+/// parameter set states the values that ran.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct SolverParams {
-    pub rtol: f64,
-    pub atol: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rtol: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub atol: Option<f64>,
     pub method: Method,
-}
-
-impl Default for SolverParams {
-    fn default() -> Self {
-        Self {
-            rtol: 1e-6,
-            atol: 1e-8,
-            method: Method::Rkf45,
-        }
-    }
 }
 
 #[cfg(test)]

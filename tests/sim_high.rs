@@ -262,8 +262,8 @@ fn fuel_at_idle_and_at_a_steady_100_kmh() {
 fn whole_car_figures_converge_with_the_tolerance() {
     let base = run("full_launch");
     let mut req = SimulationRequest::named("full_launch");
-    req.parameters.solver.rtol = 1e-8;
-    req.parameters.solver.atol = 1e-10;
+    req.parameters.solver.rtol = Some(1e-8);
+    req.parameters.solver.atol = Some(1e-10);
     let fine = simulate(&req).unwrap();
     let rel = |a: f64, b: f64| ((a - b) / b).abs();
     let (a, b) = (&base.summary, &fine.summary);

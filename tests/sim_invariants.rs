@@ -73,8 +73,8 @@ fn invariants_hold_on_every_sample() {
 
 fn with_solver(name: &str, rtol: f64, method: Method) -> SimulationResult {
     let mut req = SimulationRequest::named(name);
-    req.parameters.solver.rtol = rtol;
-    req.parameters.solver.atol = rtol * 1e-2;
+    req.parameters.solver.rtol = Some(rtol);
+    req.parameters.solver.atol = Some(rtol * 1e-2);
     req.parameters.solver.method = method;
     simulate(&req).unwrap()
 }

@@ -211,7 +211,7 @@ fn what_only_the_gn_cvt_does_is_refused_by_name() {
 /// A hill start: the trace stands for 5 s and ramps to 15 m/s in 10 s; the brake comes off at
 /// 5 s with the engine at idle.
 fn hill_start(kind: &str, grade_rad: f64) -> gncvt::sim::SimulationResult {
-    hill_start_of(kind, grade_rad, 1500.0, 0.01)
+    hill_start_of(kind, grade_rad, 1500.0, 0.01, json!({}))
 }
 
 /// The hill start of a car of `mass_kg`, sampled every `sample_interval_s`, with its
@@ -221,6 +221,7 @@ fn hill_start_of(
     grade_rad: f64,
     mass_kg: f64,
     sample_interval_s: f64,
+    solver: serde_json::Value,
 ) -> gncvt::sim::SimulationResult {
     let req = SimulationRequest::from_json(
         &json!({
@@ -228,7 +229,8 @@ fn hill_start_of(
                                          "speed_m_s": [0, 0, 15, 15, 0, 0]}},
             "sample_interval_s": sample_interval_s,
             "parameters": {"driveline": {"kind": kind},
-                           "vehicle": {"grade_rad": grade_rad, "mass_kg": mass_kg}}
+                           "vehicle": {"grade_rad": grade_rad, "mass_kg": mass_kg},
+                           "solver": solver}
         })
         .to_string(),
     )
@@ -273,7 +275,7 @@ fn every_grade_a_road_has_runs_on_both_drivelines() {
     for kind in ["gn_cvt", "tc_cvt"] {
         for mass_kg in [800.0, 1500.0, 3000.0] {
             for k in -6..=6 {
-                hill_start_of(kind, 0.05 * f64::from(k), mass_kg, 0.1);
+                hill_start_of(kind, 0.05 * f64::from(k), mass_kg, 0.1, json!({}));
             }
         }
     }
@@ -370,7 +372,15 @@ fn a_belt_that_arrives_at_rest_slipping_slips_on_until_it_grips() {
     // the grade's 652 N m; the car rolls back with the belt slipping and its turbine at
     // 80 rad/s, comes to rest on the brake-free stiction and stands there with the belt
     // slipping (about 20 kW of slip heat, the turbine turning) until the demand falls.
-    let r = hill_start_of("tc_cvt", 0.3, 3000.0, 0.05);
+    // At a scripted run's tolerance: the residual then shows the booking at the grip
+    // (1e-7 without it), not the trace default's integration error (3e-8).
+    let r = hill_start_of(
+        "tc_cvt",
+        0.3,
+        3000.0,
+        0.05,
+        json!({"rtol": 1e-6, "atol": 1e-8}),
+    );
     let (t, w_t, v) = (
         r.signals.column(Signal::Time),
         r.signals.column(Signal::TurbineSpeed),

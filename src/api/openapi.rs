@@ -161,6 +161,23 @@ fn refine(doc: &mut Value) {
         points["speed_m_s"]["items"]["minimum"] = json!(0.0);
         points["speed_m_s"]["items"]["maximum"] = json!(Trace::SPEED_MAX_M_S);
     }
+    // The tolerances' bounds and the defaults of the two kinds of run, from `SolverConfig`.
+    {
+        use crate::sim::solver::{RunKind, SolverConfig};
+        let (rs, ats) = SolverConfig::defaults(RunKind::Scripted);
+        let (rt, att) = SolverConfig::defaults(RunKind::SpeedTrace);
+        let p = &mut schemas["SolverParams"]["properties"];
+        for (field, range, scripted, trace, what) in [
+            ("rtol", SolverConfig::RTOL, rs, rt, "Relative"),
+            ("atol", SolverConfig::ATOL, ats, att, "Absolute"),
+        ] {
+            let mut schema = nullable(range.schema());
+            schema["description"] = json!(format!(
+                "{what} tolerance of the integrator's error test. Unset: {scripted:e} for a scripted run, {trace:e} for a run on a speed trace (a result's `parameters` state the value that ran)"
+            ));
+            p[field] = schema;
+        }
+    }
     schemas["FitRequest"]["properties"]["measurements"]["minItems"] = json!(1);
     // utoipa says `int64` for a u64, whose largest values a client may send.
     let seed = &mut schemas["SensorParams"]["properties"]["seed"];

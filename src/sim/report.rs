@@ -163,11 +163,16 @@ pub fn simulate_cancellable(
     }
     sim.advance_to(f64::INFINITY)?;
     let (summary, diagnostics) = report(&sim, started);
+    let solver = sim.model().solver.as_params();
     Ok(SimulationResult {
         signals: sim.into_signals(),
         summary,
         diagnostics,
-        parameters: req.parameters.clone(),
+        // The set that ran: with the tolerances the run kind gave unset ones.
+        parameters: Parameters {
+            solver,
+            ..req.parameters.clone()
+        },
         scenario,
     })
 }

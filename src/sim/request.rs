@@ -4,6 +4,7 @@
 use serde::{Deserialize, Deserializer, Serialize};
 
 use super::integrate::{Simulation, samples_through};
+use super::solver::{RunKind, SolverConfig};
 use crate::error::{Range, ValidationError};
 use crate::model::Model;
 use crate::params::Parameters;
@@ -133,8 +134,12 @@ impl SimulationRequest {
 
     /// Validate everything and set up the run.
     pub fn start(&self) -> Result<Simulation, ValidationError> {
-        let model = Model::try_from(&self.parameters)?;
+        let mut model = Model::try_from(&self.parameters)?;
         let sc = self.resolved_scenario()?;
+        if sc.speed_trace.is_some() {
+            model.solver = SolverConfig::resolve(&self.parameters.solver, RunKind::SpeedTrace)
+                .map_err(|e| e.under("parameters.solver"))?;
+        }
         let dt_s = Self::SAMPLE_INTERVAL_S
             .check("sample_interval_s", self.sample_interval_s)
             .map_err(|e| ValidationError::new(e.field, format!("{} s", e.message)))?;
@@ -152,5 +157,60 @@ impl SimulationRequest {
             ));
         }
         Ok(Simulation::new(model, schedule, dt_s))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tolerances(json: &str) -> (f64, f64) {
+        let s = SimulationRequest::from_json(json).unwrap().start().unwrap();
+        (s.model().solver.rtol, s.model().solver.atol)
+    }
+
+    #[test]
+    fn a_speed_trace_runs_at_its_own_default_tolerance_unless_the_request_sets_one() {
+        let (rs, as_) = SolverConfig::defaults(RunKind::Scripted);
+        let (rt, at) = SolverConfig::defaults(RunKind::SpeedTrace);
+        assert!(rt > rs && at > as_);
+        assert_eq!(tolerances(r#"{"scenario": "paper_fig8"}"#), (rs, as_));
+        assert_eq!(tolerances(r#"{"scenario": "cycle_udds"}"#), (rt, at));
+        let points = r#"{"speed_trace": {"time_s": [0, 10], "speed_m_s": [0, 5]}}"#;
+        assert_eq!(
+            tolerances(&format!(r#"{{"scenario": {points}}}"#)),
+            (rt, at)
+        );
+        // What the request sets stays, on either kind of run.
+        let set = r#""parameters": {"solver": {"rtol": 1e-7}}"#;
+        assert_eq!(
+            tolerances(&format!(r#"{{"scenario": "cycle_udds", {set}}}"#)),
+            (1e-7, at)
+        );
+        assert_eq!(
+            tolerances(&format!(r#"{{"scenario": "paper_fig8", {set}}}"#)),
+            (1e-7, as_)
+        );
+        // A bad tolerance is named on a trace run too.
+        let bad = r#"{"scenario": "cycle_udds", "parameters": {"solver": {"atol": 1}}}"#;
+        let Err(e) = SimulationRequest::from_json(bad).unwrap().start() else {
+            panic!("atol 1 accepted");
+        };
+        assert_eq!(e.field, "parameters.solver.atol");
+    }
+
+    #[test]
+    fn a_result_states_the_tolerances_that_ran() {
+        let (rt, at) = SolverConfig::defaults(RunKind::SpeedTrace);
+        let req = SimulationRequest::from_json(
+            r#"{"scenario": {"speed_trace": {"time_s": [0, 4], "speed_m_s": [0, 2]}},
+                "sample_interval_s": 0.5}"#,
+        )
+        .unwrap();
+        assert_eq!(req.parameters.solver.rtol, None);
+        let r = crate::sim::simulate(&req).unwrap();
+        assert_eq!(r.parameters.solver.rtol, Some(rt));
+        assert_eq!(r.parameters.solver.atol, Some(at));
+        assert_eq!((r.diagnostics.rtol, r.diagnostics.atol), (rt, at));
     }
 }

@@ -601,7 +601,7 @@ function renderSummary(summary, diagnostics) {
       <div class="fig"><dt>invariants</dt><dd class="${inv?.ok ? 'okflag' : 'badflag'}">${inv ? (inv.ok ? 'ok' : 'VIOLATED') : '–'}</dd></div>
       <div class="fig"><dt>solver steps / rejected</dt><dd>${diagnostics.steps ?? '–'} / ${diagnostics.rejected_steps ?? '–'}</dd></div>
       <div class="fig"><dt>samples</dt><dd>${diagnostics.samples ?? '–'}</dd></div>
-    </dl><p class="hint">${diagnostics.solver ?? ''}${events ? ` — events: ${events}` : ''}</p>`;
+    </dl><p class="hint">${diagnostics.solver ?? ''}${diagnostics.rtol != null ? ` at rtol ${diagnostics.rtol}, atol ${diagnostics.atol}` : ''}${events ? ` — events: ${events}` : ''}</p>`;
     box.append(d);
   }
 }
