@@ -28,10 +28,10 @@ impl SolverConfig {
     pub const RTOL_DEFAULT: f64 = 1e-6;
     pub const ATOL_DEFAULT: f64 = 1e-8;
     /// Speed traces: the published cycles are 1 Hz points to 0.1 km/h, and the driver
-    /// follows them to about 0.15–0.35 km/h RMS. At 1e-4 the cycle summaries are the same
-    /// to four digits as at 1e-6 (fuel, trace error, macro slip, energies) and the energy
-    /// residual stays below 1e-7, with 0.46x (GN-CVT) and 0.63x (TC-CVT) the evaluations on
-    /// WLTC (BENCHMARKS.md).
+    /// follows them to 0.07–0.56 km/h RMS. At 1e-4 the four cycles' summaries are those at
+    /// 1e-6 to within 0.003 % of fuel and 0.001 km/h of trace error RMS, the energy
+    /// residual stays below 3e-7, and WLTC takes 0.46x (GN-CVT) and 0.63x (TC-CVT) the
+    /// evaluations (BENCHMARKS.md).
     pub const RTOL_SPEED_TRACE: f64 = 1e-4;
     pub const ATOL_SPEED_TRACE: f64 = 1e-6;
 
