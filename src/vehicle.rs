@@ -70,6 +70,12 @@ impl Vehicle {
         omega_out_rad_s * self.0.wheel_radius_m / self.0.final_drive_ratio
     }
 
+    /// Output speed from vehicle speed (and so an output acceleration from the vehicle's).
+    #[inline]
+    pub fn output_speed_rad_s(&self, v_m_s: f64) -> f64 {
+        v_m_s * self.0.final_drive_ratio / self.0.wheel_radius_m
+    }
+
     #[inline]
     fn force_to_output_nm(&self, force_n: f64) -> f64 {
         force_n * self.0.wheel_radius_m / self.0.final_drive_ratio

@@ -1028,7 +1028,7 @@ impl Model {
     pub(super) fn brake_command(&self, sp: &Setpoints) -> BrakeCommand {
         match sp.stop_decel_m_s2 {
             Some(a) => BrakeCommand::Stop {
-                decel_out_rad_s2: a * self.vehicle.final_drive_ratio / self.vehicle.wheel_radius_m,
+                decel_out_rad_s2: self.vehicle.output_speed_rad_s(a),
                 base: sp.brake,
             },
             None => BrakeCommand::Applied(sp.brake),
@@ -1280,7 +1280,7 @@ mod tests {
         let mut p = Parameters::default();
         p.vehicle.grade_rad = -0.06;
         let m = Model::try_from(&p).unwrap();
-        let a_out = 1.5 * m.vehicle.final_drive_ratio / m.vehicle.wheel_radius_m;
+        let a_out = m.vehicle.output_speed_rad_s(1.5);
         let stop = BrakeCommand::Stop {
             decel_out_rad_s2: a_out,
             base: 0.1,
