@@ -465,14 +465,13 @@ impl Simulation {
                 solver.set_h(t_end_s - solver.t());
             }
             let t_before_s = solver.t();
-            let evals = solver
-                .step(&seg)
+            let (attempt, rhs) = step_finite(&mut solver, &seg, t_end_s - t0_s)
                 .map_err(|e| self.fail(t_before_s, solver_failure(&e)))?;
-            self.stats.rhs_evaluations += rhs_evaluations(&evals);
+            self.stats.rhs_evaluations += rhs;
             if self.stats.steps + self.stats.rejected_steps >= self.max_steps() {
                 return Err(self.too_many_steps(solver.t()));
             }
-            if let Status::RejectedStep = solver.status() {
+            if attempt == Attempt::Rejected {
                 self.stats.rejected_steps += 1;
                 continue;
             }
@@ -579,6 +578,52 @@ impl Simulation {
     }
 }
 
+/// How one attempt of the method's step ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Attempt {
+    Accepted,
+    Rejected,
+}
+
+/// Share of a step retried after it left the finite numbers.
+const NON_FINITE_RETRY_SHARE: f64 = 0.25;
+
+/// One attempt of the method's step, with its right-hand-side evaluations. A step that
+/// lands on a non-finite state counts as rejected and is tried again from its start with a
+/// quarter of its length: the crate's error norm takes a `max` over the components, which
+/// skips NaN, so a step whose trial stages went far enough off the solution to make the
+/// model NaN (a negative engine speed in a square root, say) can pass its error test. It
+/// did on WLTC with a different first step per segment (then "state 0 is not finite at
+/// t = 1710.2 s"); the model's own comments rely on a NaN reaching the error test.
+/// `span_s` is the segment's length: the method checks its first step against the span it
+/// is initialised for, and the step loop, not the method, stops at the segment's end.
+fn step_finite<S, F>(
+    solver: &mut S,
+    ode: &F,
+    span_s: f64,
+) -> Result<(Attempt, usize), SolverError<f64, State>>
+where
+    S: OrdinaryNumericalMethod<f64, State>,
+    F: ODE<f64, State>,
+{
+    let evals = solver.step(ode)?;
+    let mut rhs = rhs_evaluations(&evals);
+    if let Status::RejectedStep = solver.status() {
+        return Ok((Attempt::Rejected, rhs));
+    }
+    if solver.y().iter().all(|v| v.is_finite()) {
+        return Ok((Attempt::Accepted, rhs));
+    }
+    let (t0_s, y0, h_s) = (
+        solver.t_prev(),
+        *solver.y_prev(),
+        solver.t() - solver.t_prev(),
+    );
+    rhs += rhs_evaluations(&solver.init(ode, t0_s, t0_s + span_s, &y0)?);
+    solver.set_h(NON_FINITE_RETRY_SHARE * h_s);
+    Ok((Attempt::Rejected, rhs))
+}
+
 /// The output samples `first..` of the grid (`dt_s` apart, fewer than `n_samples`) up to
 /// `t_stop_s`, by the solver's dense output.
 fn grid_samples<S: Interpolation<f64, State>>(
@@ -662,6 +707,60 @@ mod tests {
         evals.function = 7;
         evals.jacobian = 2;
         assert_eq!(rhs_evaluations(&evals), 7 + 2 * (N_STATES + 1));
+    }
+
+    /// `dy0/dt = -y0`, written so that a negative `y0` (only a trial stage far off the
+    /// solution gets there) makes the derivative NaN; the other states rest.
+    struct NanBelowZero;
+
+    impl ODE<f64, State> for NanBelowZero {
+        fn diff(&self, _t: f64, y: &State, dydt: &mut State) {
+            *dydt = [0.0; N_STATES];
+            dydt[0] = -y[0].sqrt() * y[0].sqrt();
+        }
+    }
+
+    fn toy_solver(h0: f64) -> impl OrdinaryNumericalMethod<f64, State> {
+        let mut y0 = [0.0; N_STATES];
+        y0[0] = 1.0;
+        let mut solver = ExplicitRungeKutta::rkf45().rtol(1e-6).atol(1e-8).h0(h0);
+        solver.init(&NanBelowZero, 0.0, 20.0, &y0).unwrap();
+        solver
+    }
+
+    #[test]
+    fn a_step_that_lands_on_nan_is_rejected_and_retried_shorter() {
+        // The crate alone accepts the step: its error norm's `max` skips the NaN.
+        let mut raw = toy_solver(10.0);
+        raw.step(&NanBelowZero).unwrap();
+        assert!(!matches!(raw.status(), Status::RejectedStep));
+        assert!(raw.y()[0].is_nan());
+        // Here it is a rejection, and the retry starts where the step started, shorter.
+        let mut solver = toy_solver(10.0);
+        let (attempt, rhs) = step_finite(&mut solver, &NanBelowZero, 20.0).unwrap();
+        assert_eq!(attempt, Attempt::Rejected);
+        assert!(rhs > 0);
+        assert_eq!((solver.t(), solver.y()[0]), (0.0, 1.0));
+        assert_eq!(solver.h(), NON_FINITE_RETRY_SHARE * 10.0);
+        // Integrated on, the solution stays finite and on e^-t.
+        let mut accepted = 0;
+        while solver.t() < 20.0 {
+            if solver.t() + solver.h() > 20.0 {
+                solver.set_h(20.0 - solver.t());
+            }
+            let (attempt, _) = step_finite(&mut solver, &NanBelowZero, 20.0).unwrap();
+            if attempt == Attempt::Accepted {
+                accepted += 1;
+                let y = solver.y()[0];
+                assert!(y.is_finite(), "y = {y} at t = {}", solver.t());
+                assert!(
+                    (y - (-solver.t()).exp()).abs() < 1e-6,
+                    "y = {y} at t = {}",
+                    solver.t()
+                );
+            }
+        }
+        assert!(accepted > 0);
     }
 
     #[test]
