@@ -466,7 +466,7 @@ impl Simulation {
             }
             let t_before_s = solver.t();
             let (attempt, rhs) = step_finite(&mut solver, &seg, t_end_s - t0_s)
-                .map_err(|e| self.fail(t_before_s, solver_failure(&e)))?;
+                .map_err(|r| self.fail(t_before_s, r))?;
             self.stats.rhs_evaluations += rhs;
             if self.stats.steps + self.stats.rejected_steps >= self.max_steps() {
                 return Err(self.too_many_steps(solver.t()));
@@ -597,16 +597,13 @@ const NON_FINITE_RETRY_SHARE: f64 = 0.25;
 /// t = 1710.2 s"); the model's own comments rely on a NaN reaching the error test.
 /// `span_s` is the segment's length: the method checks its first step against the span it
 /// is initialised for, and the step loop, not the method, stops at the segment's end.
-fn step_finite<S, F>(
-    solver: &mut S,
-    ode: &F,
-    span_s: f64,
-) -> Result<(Attempt, usize), SolverError<f64, State>>
+/// A failure of the method comes as its sentence ([`solver_failure`]).
+fn step_finite<S, F>(solver: &mut S, ode: &F, span_s: f64) -> Result<(Attempt, usize), String>
 where
     S: OrdinaryNumericalMethod<f64, State>,
     F: ODE<f64, State>,
 {
-    let evals = solver.step(ode)?;
+    let evals = solver.step(ode).map_err(|e| solver_failure(&e))?;
     let mut rhs = rhs_evaluations(&evals);
     if let Status::RejectedStep = solver.status() {
         return Ok((Attempt::Rejected, rhs));
@@ -619,7 +616,10 @@ where
         *solver.y_prev(),
         solver.t() - solver.t_prev(),
     );
-    rhs += rhs_evaluations(&solver.init(ode, t0_s, t0_s + span_s, &y0)?);
+    let evals = solver
+        .init(ode, t0_s, t0_s + span_s, &y0)
+        .map_err(|e| solver_failure(&e))?;
+    rhs += rhs_evaluations(&evals);
     solver.set_h(NON_FINITE_RETRY_SHARE * h_s);
     Ok((Attempt::Rejected, rhs))
 }
