@@ -25,6 +25,21 @@ impl SlipController {
     pub const RATIO_FEEDFORWARD: Range = Range::new(0.0, 1.0);
     /// Admissible shares of the largest shift rate for the engine's run-up or run-down.
     pub const ENGINE_RATE_SHIFT_SHARE: Range = Range::new(0.05, 1.0);
+    /// Admissible engine speed bands of the ratio feedforward's engine part (rad/s; 0 = in
+    /// full at any error).
+    pub const RATIO_FEEDFORWARD_ENGINE_BAND_RAD_S: Range = Range::new(0.0, 100.0);
+
+    /// Weight in `[0, 1]` of the ratio feedforward's engine-acceleration part at an engine
+    /// speed error `speed_error_rad_s` (setpoint minus speed): `|e| / band`, at most 1
+    /// (see `ControllerParams::ratio_feedforward_engine_band_rad_s`).
+    #[inline]
+    pub fn engine_feedforward_weight(&self, speed_error_rad_s: f64) -> f64 {
+        let band = self.ratio_feedforward_engine_band_rad_s;
+        if band == 0.0 {
+            return 1.0;
+        }
+        (speed_error_rad_s.abs() / band).min(1.0)
+    }
 
     /// Shift thrust that makes the geometric ratio follow a speed ratio changing at
     /// `ratio_speed_rate_per_s` with the slip held at `slip_target` (`s = 1 - r_w / r_G`,
@@ -108,6 +123,10 @@ impl TryFrom<&ControllerParams> for SlipController {
         Self::RATIO_FEEDFORWARD.check("ratio_feedforward_high", k.ratio_feedforward_high)?;
         Self::ENGINE_RATE_SHIFT_SHARE
             .check("engine_rate_shift_share", k.engine_rate_shift_share)?;
+        Self::RATIO_FEEDFORWARD_ENGINE_BAND_RAD_S.check(
+            "ratio_feedforward_engine_band_rad_s",
+            k.ratio_feedforward_engine_band_rad_s,
+        )?;
         Fields::positive("clamp_force_min_n", k.clamp_force_min_n)?;
         Fields::greater(
             "clamp_force_max_n",
@@ -197,6 +216,28 @@ mod tests {
             clamp_force_feedforward_n(-1e6, cb, mu, r, 2000.0, 45_000.0),
             45_000.0
         );
+    }
+
+    #[test]
+    fn the_engine_feedforward_fades_in_with_the_speed_error() {
+        let with_band = |band: f64| {
+            SlipController::try_from(&ControllerParams {
+                ratio_feedforward_engine_band_rad_s: band,
+                ..ControllerParams::default()
+            })
+        };
+        let k = with_band(3.0).unwrap();
+        assert_eq!(k.engine_feedforward_weight(0.0), 0.0);
+        assert_eq!(k.engine_feedforward_weight(1.5), 0.5);
+        assert_eq!(k.engine_feedforward_weight(-1.5), 0.5);
+        assert_eq!(k.engine_feedforward_weight(3.0), 1.0);
+        assert_eq!(k.engine_feedforward_weight(-250.0), 1.0);
+        // A band of 0 is the feedforward in full, at the setpoint too.
+        let full = with_band(0.0).unwrap();
+        assert_eq!(full.engine_feedforward_weight(0.0), 1.0);
+        assert_eq!(full.engine_feedforward_weight(-2.0), 1.0);
+        let e = with_band(-1.0).unwrap_err();
+        assert_eq!(e.field, "ratio_feedforward_engine_band_rad_s");
     }
 
     #[test]

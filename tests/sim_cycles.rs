@@ -89,3 +89,44 @@ fn a_user_trace_is_validated_and_driven() {
     assert!(r.summary.trace_speed_error_rms_m_s.unwrap() < 0.5);
     assert!((r.summary.distance_m - r.summary.trace_distance_m.unwrap()).abs() < 3.0);
 }
+
+/// A steady 50 km/h cruise settles: slip on its High setpoint, pulley forces still. With the
+/// ratio feedforward's engine part in full at the engine's setpoint (band 0, the controller
+/// before 2026-12-20) the same cruise ran a 1.1 Hz limit cycle, the primary force swinging
+/// 3.3-5.4 kN and the slip 1.35-1.81 % about 1.5 % (BENCHMARKS.md); the test checks both.
+#[test]
+fn a_steady_cruise_settles_on_the_slip_setpoint() {
+    let cruise = |band_rad_s: f64| {
+        let req = json!({
+            "scenario": {"speed_trace": {"time_s": [0, 20, 130], "speed_m_s": [0, 13.9, 13.9]}},
+            "sample_interval_s": 0.01,
+            "parameters": {"controller": {"ratio_feedforward_engine_band_rad_s": band_rad_s}},
+        });
+        let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap()).unwrap();
+        let t = r.signals.column(Signal::Time);
+        let last: Vec<usize> = (0..t.len()).filter(|&i| t[i] >= 110.0).collect();
+        let span = |s: Signal| {
+            let c = r.signals.column(s);
+            let (lo, hi) = last
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &i| {
+                    (lo.min(c[i]), hi.max(c[i]))
+                });
+            (lo, hi)
+        };
+        (span(Signal::Slip), span(Signal::ForcePrimary), r)
+    };
+    let ((s_lo, s_hi), (f_lo, f_hi), r) = cruise(3.0);
+    assert!(r.diagnostics.invariants.ok);
+    let setpoint = r.signals.column(Signal::SlipSetpoint)[r.signals.len() - 1];
+    assert_eq!(setpoint, 0.015, "in High");
+    assert!(
+        s_lo > setpoint - 1e-4 && s_hi < setpoint + 1e-4,
+        "slip {s_lo}..{s_hi} about {setpoint}"
+    );
+    assert!(f_hi - f_lo < 0.01 * f_lo, "primary force {f_lo}..{f_hi} N");
+    // The old controller on the same cruise: the limit cycle.
+    let ((s_lo, s_hi), (f_lo, f_hi), _) = cruise(0.0);
+    assert!(s_hi - s_lo > 2e-3, "slip {s_lo}..{s_hi}");
+    assert!(f_hi - f_lo > 1_000.0, "primary force {f_lo}..{f_hi} N");
+}

@@ -161,6 +161,28 @@ fn refine(doc: &mut Value) {
         points["speed_m_s"]["items"]["minimum"] = json!(0.0);
         points["speed_m_s"]["items"]["maximum"] = json!(Trace::SPEED_MAX_M_S);
     }
+    // The slip controller's bounds, from `SlipController` (descriptions and defaults kept).
+    {
+        let p = &mut schemas["ControllerParams"]["properties"];
+        for (field, range) in [
+            ("slip_setpoint", SlipController::SLIP_SETPOINT),
+            ("slip_setpoint_high", SlipController::SLIP_SETPOINT),
+            ("ratio_feedforward_low", SlipController::RATIO_FEEDFORWARD),
+            ("ratio_feedforward_high", SlipController::RATIO_FEEDFORWARD),
+            (
+                "engine_rate_shift_share",
+                SlipController::ENGINE_RATE_SHIFT_SHARE,
+            ),
+            (
+                "ratio_feedforward_engine_band_rad_s",
+                SlipController::RATIO_FEEDFORWARD_ENGINE_BAND_RAD_S,
+            ),
+        ] {
+            let bounds = range.schema();
+            p[field]["minimum"] = bounds["minimum"].clone();
+            p[field]["maximum"] = bounds["maximum"].clone();
+        }
+    }
     // The tolerances' bounds and the defaults of the two kinds of run, from `SolverConfig`.
     {
         use crate::sim::solver::{RunKind, SolverConfig};

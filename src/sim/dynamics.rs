@@ -404,9 +404,16 @@ impl Model {
         // 30 ms hydraulics that made the secondary pressure a stiff mode (eigenvalues to
         // -4600 1/s on WLTC) and that no controller measuring an acceleration could close.
         // Measured on the cycles: half the steps, and less macro slip (UDDS 0.43 -> 0.19 s).
+        // The engine's part comes in with its speed error (see
+        // `ControllerParams::ratio_feedforward_engine_band_rad_s`): it leads the ratio
+        // through run-ups and run-downs; at the setpoint its bias and its loop through the
+        // engine torque held the cruise in a limit cycle.
         let (accel_in_ff, accel_out_ff) = match &at_demand {
             Some((shafts_d, veh_d)) => (
-                (t_eng - shafts_d.in_nm) / e.inertia_kg_m2,
+                self.slip_controller
+                    .engine_feedforward_weight(demand.engine_speed_rad_s - w_in)
+                    * (t_eng - shafts_d.in_nm)
+                    / e.inertia_kg_m2,
                 veh_d.accel_out_rad_s2,
             ),
             None => (accel_in_rad_s2, veh.accel_out_rad_s2),
