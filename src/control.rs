@@ -226,11 +226,11 @@ mod tests {
                 ..ControllerParams::default()
             })
         };
-        let k = with_band(3.0).unwrap();
+        let k = with_band(4.0).unwrap();
         assert_eq!(k.engine_feedforward_weight(0.0), 0.0);
-        assert_eq!(k.engine_feedforward_weight(1.5), 0.5);
-        assert_eq!(k.engine_feedforward_weight(-1.5), 0.5);
-        assert_eq!(k.engine_feedforward_weight(3.0), 1.0);
+        assert_eq!(k.engine_feedforward_weight(2.0), 0.5);
+        assert_eq!(k.engine_feedforward_weight(-1.0), 0.25);
+        assert_eq!(k.engine_feedforward_weight(4.0), 1.0);
         assert_eq!(k.engine_feedforward_weight(-250.0), 1.0);
         // A band of 0 is the feedforward in full, at the setpoint too.
         let full = with_band(0.0).unwrap();

@@ -342,11 +342,10 @@ pub struct ControllerParams {
     /// Engine speed error (rad/s) over which the engine-acceleration part of the ratio-rate
     /// feedforward fades in: in full beyond it (a run-up or run-down to a new operating
     /// point), in proportion to the error within it, and none at the setpoint, where the
-    /// speed controller's regulation reaches the ratio through the slip control alone. That
-    /// part predicts the engine's acceleration from the demand's belt torque, which at a
-    /// steady state is not the torque the belt carries; in full at the setpoint (0 here)
-    /// it held every steady cruise in a 1.1 Hz limit cycle (pulley forces swinging by
-    /// 2 kN, the slip 1.35-1.81 % about a 1.5 % setpoint; BENCHMARKS.md).
+    /// speed controller's regulation reaches the ratio through the slip control alone. In
+    /// full at the setpoint (0 here), its loop through the engine torque's lag and the
+    /// hydraulics held a steady 50 km/h cruise in a 1.1 Hz limit cycle (the primary force
+    /// swinging between 3.3 and 5.4 kN; BENCHMARKS.md).
     pub ratio_feedforward_engine_band_rad_s: f64,
 }
 
@@ -363,7 +362,7 @@ impl Default for ControllerParams {
             ratio_feedforward_low: 1.0,
             ratio_feedforward_high: 1.0,
             engine_rate_shift_share: 0.8,
-            ratio_feedforward_engine_band_rad_s: 3.0,
+            ratio_feedforward_engine_band_rad_s: 5.0,
         }
     }
 }

@@ -90,17 +90,23 @@ fn a_user_trace_is_validated_and_driven() {
     assert!((r.summary.distance_m - r.summary.trace_distance_m.unwrap()).abs() < 3.0);
 }
 
-/// A steady 50 km/h cruise settles: slip on its High setpoint, pulley forces still. With the
-/// ratio feedforward's engine part in full at the engine's setpoint (band 0, the controller
-/// before 2026-12-20) the same cruise ran a 1.1 Hz limit cycle, the primary force swinging
-/// 3.3-5.4 kN and the slip 1.35-1.81 % about 1.5 % (BENCHMARKS.md); the test checks both.
+/// Steady cruises settle: at 50 km/h on the High slip setpoint, at 18 km/h (idle speed, the
+/// clamp force at its minimum) below it, the pulley forces still. Before 2026-12-20 (at
+/// 1d57ca5: the feedforward on the demand's belt torque, its engine part in full at the
+/// setpoint) the 50 km/h cruise ran a 1.1 Hz limit cycle, the primary force swinging
+/// between 3.3 and 5.4 kN and the slip between 1.35 and 1.81 % (BENCHMARKS.md), and this
+/// test failed there.
 #[test]
 fn a_steady_cruise_settles_on_the_slip_setpoint() {
-    let cruise = |band_rad_s: f64| {
+    let cruise = |speed_m_s: f64, band_rad_s: Option<f64>| {
+        let controller = match band_rad_s {
+            Some(b) => json!({"ratio_feedforward_engine_band_rad_s": b}),
+            None => json!({}),
+        };
         let req = json!({
-            "scenario": {"speed_trace": {"time_s": [0, 20, 130], "speed_m_s": [0, 13.9, 13.9]}},
+            "scenario": {"speed_trace": {"time_s": [0, 20, 130], "speed_m_s": [0, speed_m_s, speed_m_s]}},
             "sample_interval_s": 0.01,
-            "parameters": {"controller": {"ratio_feedforward_engine_band_rad_s": band_rad_s}},
+            "parameters": {"controller": controller},
         });
         let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap()).unwrap();
         let t = r.signals.column(Signal::Time);
@@ -116,7 +122,7 @@ fn a_steady_cruise_settles_on_the_slip_setpoint() {
         };
         (span(Signal::Slip), span(Signal::ForcePrimary), r)
     };
-    let ((s_lo, s_hi), (f_lo, f_hi), r) = cruise(3.0);
+    let ((s_lo, s_hi), (f_lo, f_hi), r) = cruise(13.9, None);
     assert!(r.diagnostics.invariants.ok);
     let setpoint = r.signals.column(Signal::SlipSetpoint)[r.signals.len() - 1];
     assert_eq!(setpoint, 0.015, "in High");
@@ -125,8 +131,14 @@ fn a_steady_cruise_settles_on_the_slip_setpoint() {
         "slip {s_lo}..{s_hi} about {setpoint}"
     );
     assert!(f_hi - f_lo < 0.01 * f_lo, "primary force {f_lo}..{f_hi} N");
-    // The old controller on the same cruise: the limit cycle.
-    let ((s_lo, s_hi), (f_lo, f_hi), _) = cruise(0.0);
-    assert!(s_hi - s_lo > 2e-3, "slip {s_lo}..{s_hi}");
-    assert!(f_hi - f_lo > 1_000.0, "primary force {f_lo}..{f_hi} N");
+    // At 18 km/h the engine idles and the minimum clamp force keeps the slip below target.
+    let ((s_lo, s_hi), (f_lo, f_hi), r) = cruise(5.0, None);
+    assert!(r.diagnostics.invariants.ok);
+    assert!(s_hi < setpoint && s_hi - s_lo < 1e-4, "slip {s_lo}..{s_hi}");
+    assert!(f_hi - f_lo < 0.01 * f_lo, "primary force {f_lo}..{f_hi} N");
+    // The engine part in full at the setpoint (band 0) settles too, on the expected belt
+    // torque, but less closely.
+    let ((s_lo, s_hi), (f_lo, f_hi), _) = cruise(13.9, Some(0.0));
+    assert!(s_hi - s_lo < 2e-4, "slip {s_lo}..{s_hi}");
+    assert!(f_hi - f_lo < 0.02 * f_lo, "primary force {f_lo}..{f_hi} N");
 }

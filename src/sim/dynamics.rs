@@ -389,25 +389,27 @@ impl Model {
         let coordinated = self.slip_controller.coordinated_control
             && (sp.engine_speed_auto || sp.modes == Modes::Auto);
         // Under coordination: the shafts' torques and the vehicle with the belt torque the
-        // demand needs (the engine's load and the ratio-rate feedforward's accelerations).
+        // demand sets at the slip target (the engine's load and the ratio-rate feedforward's
+        // accelerations; see `Model::belt_estimate`).
         let at_demand = coordinated.then(|| {
             let t_sec_d = crate::driveline::torque_sec_for_output_nm(
                 &self.gear,
                 mode.clutches.flow == PowerFlow::High,
                 demand.torque_out_nm,
             );
-            shafts_with(&belt.with_torque_sec(t_sec_d, x[R_G], w_in))
+            let s_target = self.slip_target(sp, demand.torque_out_nm, mode.clutches.flow);
+            shafts_with(&self.belt_estimate(&belt, t_sec_d, s_target, x[R_G], w_in))
         });
-        // The ratio-rate feedforward follows the accelerations the shafts have with the
-        // demand's belt torque: the present ones depend on the clamping force the
+        // The ratio-rate feedforward follows the accelerations the shafts have with that
+        // expected belt torque: the present ones depend on the clamping force the
         // feedforward sets (through the belt torque), a loop of gain 10-100 through the
         // 30 ms hydraulics that made the secondary pressure a stiff mode (eigenvalues to
         // -4600 1/s on WLTC) and that no controller measuring an acceleration could close.
         // Measured on the cycles: half the steps, and less macro slip (UDDS 0.43 -> 0.19 s).
         // The engine's part comes in with its speed error (see
         // `ControllerParams::ratio_feedforward_engine_band_rad_s`): it leads the ratio
-        // through run-ups and run-downs; at the setpoint its bias and its loop through the
-        // engine torque held the cruise in a limit cycle.
+        // through run-ups and run-downs; in full at the setpoint its loop through the engine
+        // torque held the cruise in a limit cycle.
         let (accel_in_ff, accel_out_ff) = match &at_demand {
             Some((shafts_d, veh_d)) => (
                 self.slip_controller
@@ -878,6 +880,39 @@ impl Model {
             torque_per_slip_nm: torque_per_mu * mu_slope,
             capacity_nm: torque_per_mu * mu_max,
         }
+    }
+
+    /// The belt as the coordinated control expects it to carry the demand: at the slip
+    /// target, with the clamp force the demand's feedforward sets, `K(F_ff) mu_eff(s*)`
+    /// (the torque loss the present one). The demand's own belt torque is what the
+    /// feedforward designs the clamping for at the plateau `mu_max`, so at the slip target
+    /// the belt carries only `mu_eff(s*) / mu_max` of it: at every steady state the shafts'
+    /// accelerations under the demand's torque were not zero, and the ratio feedforward
+    /// held the slip off its target (1.77 % for 1.5 % at share 0.75 on a 50 km/h cruise;
+    /// BENCHMARKS.md). The estimate is the present torque at a steady state on the target.
+    #[inline(always)]
+    fn belt_estimate(
+        &self,
+        belt: &BeltStage,
+        t_sec_demand_nm: f64,
+        slip_target: f64,
+        r_g: f64,
+        w_pri: f64,
+    ) -> BeltStage {
+        let var = &self.variator;
+        let f_ff = self.slip_controller.clamp_force_n(
+            t_sec_demand_nm,
+            var.cos_beta,
+            belt.mu_max,
+            belt.radius_sec_m,
+        );
+        let t_sec = torque_sec_nm(
+            f_ff,
+            var.traction.mu_eff(r_g, slip_target),
+            belt.radius_sec_m,
+            var.cos_beta,
+        );
+        belt.with_torque_sec(t_sec, r_g, w_pri)
     }
 
     /// The belt stage with the micro-slip relaxation applied (see
