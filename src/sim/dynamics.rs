@@ -160,6 +160,16 @@ struct ControlStage {
     pressure_sec_ref_pa: f64,
 }
 
+/// What the demand asks of the belt, computed once per evaluation for the controller and
+/// the coordinated control's estimate (see `Model::belt_demand`).
+#[derive(Debug, Clone, Copy)]
+struct BeltDemand {
+    /// The slip to hold (signed by the power flow, faded near zero demand).
+    slip_target: f64,
+    /// The clamp-force feedforward for the belt torque the power flow needs for the demand.
+    force_clamp_ff_n: f64,
+}
+
 /// The ratio motion the vehicle and the engine ask for (see `Model::ratio_motion`).
 #[derive(Debug, Clone, Copy)]
 struct RatioMotion {
@@ -391,15 +401,9 @@ impl Model {
         // Under coordination: the shafts' torques and the vehicle with the belt torque the
         // demand sets at the slip target (the engine's load and the ratio-rate feedforward's
         // accelerations; see `Model::belt_estimate`).
-        let at_demand = coordinated.then(|| {
-            let t_sec_d = crate::driveline::torque_sec_for_output_nm(
-                &self.gear,
-                mode.clutches.flow == PowerFlow::High,
-                demand.torque_out_nm,
-            );
-            let s_target = self.slip_target(sp, demand.torque_out_nm, mode.clutches.flow);
-            shafts_with(&self.belt_estimate(&belt, t_sec_d, s_target, x[R_G], w_in))
-        });
+        let belt_demand = self.belt_demand(sp, &demand, &belt, mode.clutches.flow);
+        let at_demand = coordinated
+            .then(|| shafts_with(&self.belt_estimate(&belt, &belt_demand, x[R_G], w_in)));
         // The ratio-rate feedforward follows the accelerations the shafts have with that
         // expected belt torque: the present ones depend on the clamping force the
         // feedforward sets (through the belt torque), a loop of gain 10-100 through the
@@ -421,7 +425,7 @@ impl Model {
             None => (accel_in_rad_s2, veh.accel_out_rad_s2),
         };
         let motion = self.ratio_motion(path, &speeds, accel_in_ff, accel_out_ff, coordinated);
-        let ctl = self.control_stage(sp, &demand, &belt, mode, noise, &speeds, motion);
+        let ctl = self.control_stage(&belt_demand, &belt, mode, noise, &speeds, motion);
         // Coordinated engine control: the torque command within what lets the engine
         // accelerate inside the controller's window, over a load spanning the shaft's present
         // torque and its torque at the demand (so the engine can always load a belt that
@@ -891,28 +895,42 @@ impl Model {
     /// held the slip off its target (1.77 % for 1.5 % at share 0.75 on a 50 km/h cruise;
     /// BENCHMARKS.md). The estimate is the present torque at a steady state on the target.
     #[inline(always)]
-    fn belt_estimate(
-        &self,
-        belt: &BeltStage,
-        t_sec_demand_nm: f64,
-        slip_target: f64,
-        r_g: f64,
-        w_pri: f64,
-    ) -> BeltStage {
+    fn belt_estimate(&self, belt: &BeltStage, d: &BeltDemand, r_g: f64, w_pri: f64) -> BeltStage {
         let var = &self.variator;
-        let f_ff = self.slip_controller.clamp_force_n(
-            t_sec_demand_nm,
-            var.cos_beta,
-            belt.mu_max,
-            belt.radius_sec_m,
-        );
         let t_sec = torque_sec_nm(
-            f_ff,
-            var.traction.mu_eff(r_g, slip_target),
+            d.force_clamp_ff_n,
+            var.traction.mu_eff(r_g, d.slip_target),
             belt.radius_sec_m,
             var.cos_beta,
         );
         belt.with_torque_sec(t_sec, r_g, w_pri)
+    }
+
+    /// What the demand asks of the belt in power flow `flow`: the slip target and the
+    /// clamp-force feedforward for the demand's belt torque at the belt's present plateau
+    /// and radius.
+    #[inline(always)]
+    fn belt_demand(
+        &self,
+        sp: &Setpoints,
+        demand: &Demand,
+        belt: &BeltStage,
+        flow: PowerFlow,
+    ) -> BeltDemand {
+        let torque_sec_nm = crate::driveline::torque_sec_for_output_nm(
+            &self.gear,
+            flow == PowerFlow::High,
+            demand.torque_out_nm,
+        );
+        BeltDemand {
+            slip_target: self.slip_target(sp, demand.torque_out_nm, flow),
+            force_clamp_ff_n: self.slip_controller.clamp_force_n(
+                torque_sec_nm,
+                self.variator.cos_beta,
+                belt.mu_max,
+                belt.radius_sec_m,
+            ),
+        }
     }
 
     /// The belt stage with the micro-slip relaxation applied (see
@@ -986,12 +1004,10 @@ impl Model {
     /// demand (held at its minimum while the slip has the wrong sign, see
     /// [`control::SlipController::clamp_force_with_sign_n`]), slip P-control, the force
     /// interchanger and the pressure references.
-    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn control_stage(
         &self,
-        sp: &Setpoints,
-        demand: &Demand,
+        d: &BeltDemand,
         belt: &BeltStage,
         mode: Mode,
         noise: f64,
@@ -1002,13 +1018,7 @@ impl Model {
         let k = &self.slip_controller;
         let flow = mode.clutches.flow;
         let s_meas = belt.slip + self.sensor.slip_offset + noise;
-        let s_target = self.slip_target(sp, demand.torque_out_nm, flow);
-        let t_sec_demand = crate::driveline::torque_sec_for_output_nm(
-            &self.gear,
-            flow == PowerFlow::High,
-            demand.torque_out_nm,
-        );
-        let f_ff = k.clamp_force_n(t_sec_demand, var.cos_beta, belt.mu_max, belt.radius_sec_m);
+        let (s_target, f_ff) = (d.slip_target, d.force_clamp_ff_n);
         // The minimum clamp force while the slip has the wrong sign lets the controller
         // drive it through zero by shifting; on a ratio stop it cannot shift that way (the
         // slip's sign is the kinematics', as at the end of `paper_fig8`), and a low clamp
