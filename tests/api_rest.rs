@@ -453,10 +453,25 @@ async fn cycles_are_listed_and_served_as_csv() {
     let text = r.text().await;
     assert!(text.starts_with("time_s,speed_m_s\n"));
     assert_eq!(text.lines().count(), 1371);
-    s.get("/api/v1/cycles/nedc")
+    let e = s
+        .get("/api/v1/cycles/nedc")
         .await
         .error(StatusCode::NOT_FOUND)
         .await;
+    assert_eq!(e["code"], "cycle_not_found");
+    let msg = e["message"].as_str().unwrap();
+    assert!(
+        msg.contains("`nedc`") && msg.contains("wltc_class3b, udds"),
+        "{msg}"
+    );
+    // The scenario's name for a cycle is told apart from the cycle's.
+    let e = s
+        .get("/api/v1/cycles/cycle_udds")
+        .await
+        .error(StatusCode::NOT_FOUND)
+        .await;
+    let msg = e["message"].as_str().unwrap();
+    assert!(msg.contains("the scenario that runs `udds`"), "{msg}");
 }
 
 #[tokio::test]

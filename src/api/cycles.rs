@@ -23,7 +23,18 @@ pub async fn list() -> Json<Vec<CycleInfo>> {
         (status = 404, description = "No such cycle", body = super::error::ErrorBody),
     ))]
 pub async fn get(Path(name): Path<String>) -> Result<Response, ApiError> {
-    let trace = Trace::shipped(&name).ok_or(ApiError::NotFound)?;
+    let trace = Trace::shipped(&name).ok_or_else(|| {
+        // A scenario name (`cycle_udds`) is the likeliest slip: say so.
+        let hint = name
+            .strip_prefix("cycle_")
+            .filter(|n| Trace::shipped(n).is_some())
+            .map(|n| format!(" (`{name}` is the scenario that runs `{n}`)"))
+            .unwrap_or_default();
+        ApiError::CycleNotFound(format!(
+            "no shipped cycle is named `{name}`{hint}; the cycles are {}",
+            crate::cycles::names().collect::<Vec<_>>().join(", ")
+        ))
+    })?;
     Ok((
         [(header::CONTENT_TYPE, "text/csv; charset=utf-8")],
         trace.to_csv(),

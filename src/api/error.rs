@@ -67,6 +67,9 @@ pub enum ApiError {
     /// The bench data passed validation but could not be fitted (422).
     #[error("{0}")]
     FitFailed(String),
+    /// No shipped drive cycle of this name (404); the message lists the names.
+    #[error("{0}")]
+    CycleNotFound(String),
     /// No batch job of this id is held (never was, expired, or deleted) (404).
     #[error("no batch {0} is held (it may have expired)")]
     BatchNotFound(String),
@@ -93,7 +96,9 @@ impl ApiError {
             ApiError::NotAcceptable(_) => StatusCode::NOT_ACCEPTABLE,
             ApiError::PayloadTooLarge => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::UpgradeRequired(_) => StatusCode::UPGRADE_REQUIRED,
-            ApiError::NotFound | ApiError::BatchNotFound(_) => StatusCode::NOT_FOUND,
+            ApiError::NotFound | ApiError::CycleNotFound(_) | ApiError::BatchNotFound(_) => {
+                StatusCode::NOT_FOUND
+            }
             ApiError::BatchNotDone(_) => StatusCode::CONFLICT,
             ApiError::BatchCapacity(_) => StatusCode::TOO_MANY_REQUESTS,
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
@@ -113,6 +118,7 @@ impl ApiError {
             ApiError::PayloadTooLarge => "payload_too_large",
             ApiError::UpgradeRequired(_) => "upgrade_required",
             ApiError::NotFound => "not_found",
+            ApiError::CycleNotFound(_) => "cycle_not_found",
             ApiError::BatchNotFound(_) => "batch_not_found",
             ApiError::BatchNotDone(_) => "batch_not_done",
             ApiError::BatchCapacity(_) => "batch_capacity",
