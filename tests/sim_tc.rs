@@ -14,6 +14,15 @@ use gncvt::sim::signals::Signal;
 use gncvt::sim::{SimulationRequest, simulate};
 use serde_json::json;
 
+/// A mode event's name as results spell it.
+fn event_name(k: gncvt::sim::events::ModeEventKind) -> String {
+    serde_json::to_value(k)
+        .unwrap()
+        .as_str()
+        .unwrap()
+        .to_string()
+}
+
 fn tc(name: &str) -> SimulationRequest {
     let mut r = SimulationRequest::named(name);
     r.parameters.driveline.kind = DrivelineKind::TcCvt;
@@ -104,17 +113,10 @@ fn wltc_class3b_on_the_tc_cvt() {
             .filter(|(ti, _)| (t0..=t1).contains(*ti))
             .fold(0.0_f64, |m, (_, &vi)| m.max(vi))
     };
-    let name = |k| {
-        serde_json::to_value(k)
-            .unwrap()
-            .as_str()
-            .unwrap()
-            .to_string()
-    };
     let ev = &r.diagnostics.mode_events;
     let departures: Vec<f64> = ev
         .iter()
-        .filter(|e| name(e.event) == "standstill released")
+        .filter(|e| event_name(e.event) == "standstill released")
         .map(|e| e.time_s)
         .collect();
     let mut fast_launches = 0;
@@ -126,11 +128,62 @@ fn wltc_class3b_on_the_tc_cvt() {
         fast_launches += 1;
         assert!(
             ev.iter()
-                .any(|e| (t0..t1).contains(&e.time_s) && name(e.event) == "lockup locked"),
+                .any(|e| (t0..t1).contains(&e.time_s) && event_name(e.event) == "lockup locked"),
             "the launch at {t0} s never locked up"
         );
     }
     assert!(fast_launches >= 7, "{fast_launches} launches past 22 km/h");
+}
+
+/// The lock-up's engagements do not depend on the integrator's tolerance: before the
+/// ratio control held the turbine at the lock-up's engine speed above the engage speed, a
+/// light cruise met the engage rule only in the instant of a transient, which a looser
+/// step could miss (WLTC 14-17 lock-ups between rtol 1e-4 and 1e-3, UDDS 7-8).
+#[test]
+fn lockup_engagements_do_not_depend_on_the_tolerance() {
+    let engagements = |rtol: Option<f64>| {
+        let mut req = tc("cycle_udds");
+        req.sample_interval_s = 1.0;
+        req.parameters.solver.rtol = rtol;
+        req.parameters.solver.atol = rtol.map(|r| r * 1e-2);
+        let r = simulate(&req).unwrap();
+        let t: Vec<f64> = r
+            .diagnostics
+            .mode_events
+            .iter()
+            .filter(|e| event_name(e.event) == "lockup engaging")
+            .map(|e| e.time_s)
+            .collect();
+        (r.summary.lockups, t)
+    };
+    let (n_default, t_default) = engagements(None);
+    let (n_loose, t_loose) = engagements(Some(1e-3));
+    assert!(n_default >= 15, "{n_default} lock-ups on UDDS");
+    assert_eq!(n_default, n_loose);
+    assert_eq!(t_default.len(), t_loose.len(), "{t_default:?}\n{t_loose:?}");
+    for (a, b) in t_default.iter().zip(&t_loose) {
+        assert!((a - b).abs() < 0.05, "engaged at {a} s and at {b} s");
+    }
+}
+
+/// A light cruise above the engage speed locks up, with the engine at the lock-up's speed:
+/// on the operating line the turbine would run at about 810 rpm there, where the engage
+/// rule (engine at 1000 rpm, speed ratio 0.85) cannot hold.
+#[test]
+fn a_light_cruise_locks_up() {
+    let mut req: SimulationRequest = serde_json::from_value(json!({
+        "scenario": {"speed_trace": {"time_s": [0.0, 12.0, 40.0], "speed_m_s": [0.0, 7.8, 7.8]}},
+        "sample_interval_s": 0.5,
+    }))
+    .unwrap();
+    req.parameters.driveline.kind = DrivelineKind::TcCvt;
+    let r = simulate(&req).unwrap();
+    assert_eq!(r.summary.lockups, 1, "{:?}", r.diagnostics.mode_events);
+    let i = r.signals.len() - 1;
+    let col = |s| r.signals.column(s)[i];
+    assert_eq!(col(Signal::Lockup), 1.0);
+    let rpm = col(Signal::EngineSpeed) * 60.0 / std::f64::consts::TAU;
+    assert!((995.0..1100.0).contains(&rpm), "{rpm} rpm");
 }
 
 #[test]

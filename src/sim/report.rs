@@ -83,7 +83,8 @@ pub struct Summary {
     /// Heat of the launch device from the first launch to the end of the launch phase:
     /// GN-CVT the first upshift, TC-CVT the lock-up locking (or the run's end).
     pub launch_heat_j: Option<f64>,
-    /// TC-CVT: times the lock-up clutch locked.
+    /// TC-CVT: engagements of the lock-up that locked (a clutch that sticks again while its
+    /// capacity decays after a release is not a new lock-up).
     pub lockups: usize,
     /// Largest force on either pulley (clamping plus shift force).
     pub force_pulley_max_n: f64,
@@ -341,6 +342,24 @@ fn invariants(model: &Model, sig: &Signals) -> Invariants {
 /// fuel and distance, and the step-level observations of
 /// [`Observed`](super::observe::Observed) for the times, peaks and stall means, so it does
 /// not depend on the output grid.
+/// The lock-up engagements among `events` that locked (each counted once).
+fn lockups(events: &[ModeEvent]) -> usize {
+    let mut engaged = false;
+    let mut n = 0;
+    for e in events {
+        match e.event {
+            ModeEventKind::LockupEngaging => engaged = true,
+            ModeEventKind::LockupReleased => engaged = false,
+            ModeEventKind::LockupLocked if engaged => {
+                n += 1;
+                engaged = false;
+            }
+            _ => {}
+        }
+    }
+    n
+}
+
 pub fn summarize(sim: &Simulation) -> Summary {
     let x = sim.state();
     let o = sim.observed();
@@ -398,9 +417,39 @@ pub fn summarize(sim: &Simulation) -> Summary {
         stall_engine_speed_rad_s: st.mean(st.engine_speed_rad_s_s),
         stall_heat_power_w: st.mean(st.heat_j),
         launch_heat_j: o.launch_s.map(|_| o.launch_heat_j),
-        lockups: count(ModeEventKind::LockupLocked),
+        lockups: lockups(sim.events()),
         force_pulley_max_n: o.force_pulley_max_n,
         force_clamp_ref_mean_n: o.forces.mean(o.forces.clamp_ref_n_s),
         force_secondary_mean_n: o.forces.mean(o.forces.secondary_n_s),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_lockup_counts_once_per_engagement_that_locks() {
+        use ModeEventKind::*;
+        let ev = |t: f64, event| ModeEvent { time_s: t, event };
+        let events = [
+            ev(1.0, LockupEngaging),
+            ev(1.1, LockupLocked),
+            ev(1.6, LockupRampDone),
+            ev(9.0, LockupReleased),
+            ev(9.3, LockupSlipping),
+            // Sticks again while its capacity decays: not a lock-up.
+            ev(9.4, LockupLocked),
+            ev(9.5, LockupSlipping),
+            // An engagement released before it locked.
+            ev(20.0, LockupEngaging),
+            ev(20.2, LockupReleased),
+            ev(30.0, LockupEngaging),
+            ev(30.1, LockupLocked),
+            ev(30.2, LockupSlipping),
+            ev(30.3, LockupLocked),
+        ];
+        assert_eq!(lockups(&events), 2);
+        assert_eq!(lockups(&[]), 0);
     }
 }

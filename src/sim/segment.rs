@@ -38,6 +38,17 @@ const CLUTCH_SLIP_BAND_RAD_S: f64 = 1e-6;
 /// the slip needs for 0.05 rad/s (well under a millisecond in a launch).
 const OPEN_CLUTCH_SLIP_BAND_RAD_S: f64 = 0.05;
 
+/// How far a slipping clutch under `command` may slip against its direction before its
+/// slip counts as reversed.
+#[inline]
+pub fn slip_band_rad_s(command: CapacityCommand) -> f64 {
+    if command == CapacityCommand::Zero {
+        OPEN_CLUTCH_SLIP_BAND_RAD_S
+    } else {
+        CLUTCH_SLIP_BAND_RAD_S
+    }
+}
+
 /// Which guard of a mode ends it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Guard {
@@ -196,12 +207,7 @@ impl<'a> Segment<'a> {
             *gi = match self.mode.clutches.state(i) {
                 ClutchState::Locked => capacity[i] - torque[i].abs(),
                 ClutchState::Slipping(dir) => {
-                    let band = if self.mode.clutches.command[i] == CapacityCommand::Zero {
-                        OPEN_CLUTCH_SLIP_BAND_RAD_S
-                    } else {
-                        CLUTCH_SLIP_BAND_RAD_S
-                    };
-                    dir.sign() * slip[i] + band
+                    dir.sign() * slip[i] + slip_band_rad_s(self.mode.clutches.command[i])
                 }
             };
         }
@@ -220,12 +226,8 @@ impl<'a> Segment<'a> {
             _ if crate::sim::tc::lockup_open(self.mode, s.capacity_lockup_nm) => f64::INFINITY,
             ClutchState::Locked => s.capacity_lockup_nm - s.torque_lockup_nm.abs(),
             ClutchState::Slipping(dir) => {
-                let band = if command == CapacityCommand::Zero {
-                    OPEN_CLUTCH_SLIP_BAND_RAD_S
-                } else {
-                    CLUTCH_SLIP_BAND_RAD_S
-                };
-                dir.sign() * (s.engine_speed_rad_s - s.turbine_speed_rad_s) + band
+                dir.sign() * (s.engine_speed_rad_s - s.turbine_speed_rad_s)
+                    + slip_band_rad_s(command)
             }
         };
         let v = s.vehicle_speed_m_s;

@@ -162,22 +162,37 @@ impl Model {
     }
 
     /// The engine speed the ratio control aims for: the operating line's for the demand
-    /// (MODEL.md §12) or the scenario's explicit setpoint, within idle and the top speed.
+    /// (MODEL.md §12) or the scenario's explicit setpoint, within idle and the top speed,
+    /// and at least the lock-up's engine speed while the lock-up is on and, open, above its
+    /// engage speed (blended in from the release speed, so the target is continuous in the
+    /// vehicle's speed).
+    ///
+    /// The floor above the engage speed is a product extension: the ratio control steers
+    /// the turbine, and on the operating line a light cruise runs it at about 810 rpm
+    /// (WLTC at 28 km/h), where the engage rule's engine speed (1000 rpm) and speed ratio
+    /// (0.85) cannot hold together; the lock-up then engaged only in the instant of a
+    /// transient in which the engine fell through 1000 rpm as the speed ratio rose through
+    /// 0.85, and whether the integrator's step saw that instant depended on the tolerance
+    /// (WLTC 14 to 17 lock-ups between rtol 1e-4 and 1e-3).
     #[inline(always)]
     fn tc_engine_speed_target_rad_s(&self, sp: &Setpoints, w_out: f64, mode: Mode) -> f64 {
         let e = &self.engine;
+        let cv = &self.converter;
         let w = if sp.engine_speed_auto {
             self.operating_line
                 .line_speed_rad_s(sp.torque_out_demand_nm, w_out)
         } else {
             sp.engine_speed_setpoint_rad_s
         };
+        let lockup_floor = cv.lockup_engine_speed_min_rad_s.max(e.idle_speed_rad_s);
         let floor = if mode.clutches.command[0] == CapacityCommand::Zero {
-            e.idle_speed_rad_s
+            let v = self.vehicle.speed_m_s(w_out);
+            let share = ((v - cv.lockup_release_speed_m_s)
+                / (cv.lockup_engage_speed_m_s - cv.lockup_release_speed_m_s))
+                .clamp(0.0, 1.0);
+            e.idle_speed_rad_s + share * (lockup_floor - e.idle_speed_rad_s)
         } else {
-            self.converter
-                .lockup_engine_speed_min_rad_s
-                .max(e.idle_speed_rad_s)
+            lockup_floor
         };
         w.max(floor).min(e.speed_max_rad_s)
     }

@@ -5,7 +5,7 @@
 use super::dynamics::{E_SLIP, J_PER_STATE, Mode, Motion, R_G, State, W_IN, W_OUT, W_TURB};
 use super::events::{EventError, ModeEventKind, arrive, depart, ratio_event};
 use super::mode::{CapacityCommand, ClutchState, Direction};
-use super::segment::{Guard, Segment};
+use super::segment::{Guard, Segment, slip_band_rad_s};
 use super::tc::grip_speed_rad_s;
 use crate::model::Model;
 
@@ -23,7 +23,7 @@ pub fn resolve(
         Guard::Motion => motion_event(model, seg, &mut next, te_s, &mut y),
         Guard::RatioLow | Guard::RatioHigh => ratio_event(model, which, &mut next, &mut y),
         Guard::ClutchC1 => stick_slip_event(seg, &mut next, te_s, &mut y),
-        Guard::ClutchC2 => command_event(&mut next, te_s),
+        Guard::ClutchC2 => command_event(&mut next, te_s, &y),
         Guard::Handover => {
             next.clutches.command[0] = CapacityCommand::Full;
             ModeEventKind::LockupRampDone
@@ -143,8 +143,20 @@ fn stick_slip_event(seg: &Segment, next: &mut Mode, te_s: f64, y: &mut State) ->
             } else {
                 // It cannot hold: it slips on the way the torque it would have to carry
                 // pushes (with the Coulomb torque against that slip, the slip then grows
-                // that way; a plain reversal could point back and chatter).
-                next.clutches.c1 = ClutchState::Slipping(Direction::of(p.sample.torque_lockup_nm));
+                // that way; a plain reversal could point back and chatter). Unless the
+                // slip already runs past its band the other way, which that direction's
+                // guard would meet again at once, and the event would repeat without end:
+                // at the start of an engagement in a coast (turbine and engine within
+                // micro-radians per second, a fraction of a newton metre of capacity) the
+                // locked torque and the slip's trend disagreed in sign, and a trial engage
+                // rule ended WLTC with 10 000 events at one instant. The clutch then slips
+                // the way it slips.
+                let slip = y[W_IN] - y[W_TURB];
+                let mut dir = Direction::of(p.sample.torque_lockup_nm);
+                if dir.sign() * slip + slip_band_rad_s(next.clutches.command[0]) <= 0.0 {
+                    dir = Direction::of(slip);
+                }
+                next.clutches.c1 = ClutchState::Slipping(dir);
                 ModeEventKind::LockupSlipReversed
             }
         }
@@ -155,11 +167,22 @@ fn stick_slip_event(seg: &Segment, next: &mut Mode, te_s: f64, y: &mut State) ->
 /// stays locked until its falling capacity no longer carries its torque (its stick guard),
 /// then slips the way the torque pushed: opened at once at full capacity, its Coulomb
 /// torque would far exceed what it carried and its slip would chatter about zero.
-fn command_event(next: &mut Mode, te_s: f64) -> ModeEventKind {
+fn command_event(next: &mut Mode, te_s: f64, y: &State) -> ModeEventKind {
     if next.clutches.command[0] == CapacityCommand::Zero {
-        next.clutches.command[0] = CapacityCommand::RampUp { from_s: te_s };
+        engage(next, te_s, y);
         return ModeEventKind::LockupEngaging;
     }
     next.clutches.command[0] = CapacityCommand::Zero;
     ModeEventKind::LockupReleased
+}
+
+/// The lock-up's capacity starts to ramp up; a slipping clutch slips the way it slips now.
+/// The direction it was left with when it opened may be stale (its stick/slip guard does
+/// not act while it is open): engaging in a coast, with the turbine overrunning the engine,
+/// a forward direction would put its guard below zero at the ramp's start.
+fn engage(next: &mut Mode, te_s: f64, y: &State) {
+    next.clutches.command[0] = CapacityCommand::RampUp { from_s: te_s };
+    if let ClutchState::Slipping(_) = next.clutches.c1 {
+        next.clutches.c1 = ClutchState::Slipping(Direction::of(y[W_IN] - y[W_TURB]));
+    }
 }
