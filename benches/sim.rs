@@ -158,7 +158,7 @@ fn cycles(c: &mut Criterion) {
         (wltc, tc, Variant::RigidBelt),
     ] {
         let mut req = SimulationRequest::named(name);
-        req.sample_interval_s = 0.1;
+        req.sample_interval_s = Some(0.1);
         req.parameters.driveline.kind = kind;
         let variant = match v {
             Variant::Default => kind.name().to_string(),
@@ -195,7 +195,7 @@ fn cycles(c: &mut Criterion) {
 /// with its step counts and how far its summary figures are from a tight-tolerance run.
 fn tc_stiffness(c: &mut Criterion) {
     let mut base = SimulationRequest::named("cycle_udds");
-    base.sample_interval_s = 0.1;
+    base.sample_interval_s = Some(0.1);
     base.parameters.driveline.kind = DrivelineKind::TcCvt;
     let mut tight = base.clone();
     tight.parameters.solver.rtol = Some(1e-9);

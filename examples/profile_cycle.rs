@@ -14,7 +14,7 @@ fn main() {
     };
     let runs: usize = args.next().and_then(|n| n.parse().ok()).unwrap_or(10);
     let mut req = SimulationRequest::named(&name);
-    req.sample_interval_s = 0.1;
+    req.sample_interval_s = Some(0.1);
     req.parameters.driveline.kind = kind;
     let mut best = f64::INFINITY;
     for _ in 0..runs {

@@ -37,5 +37,6 @@ pub fn defaults_document() -> serde_json::Value {
         "parameters": params::Parameters::default(),
         "scenarios": scenarios,
         "sample_interval_s": sim::SimulationRequest::SAMPLE_INTERVAL_DEFAULT_S,
+        "sample_interval_speed_trace_s": sim::SimulationRequest::SAMPLE_INTERVAL_SPEED_TRACE_S,
     })
 }

@@ -143,7 +143,7 @@ fn wltc_class3b_on_the_tc_cvt() {
 fn lockup_engagements_do_not_depend_on_the_tolerance() {
     let engagements = |rtol: Option<f64>| {
         let mut req = tc("cycle_udds");
-        req.sample_interval_s = 1.0;
+        req.sample_interval_s = Some(1.0);
         req.parameters.solver.rtol = rtol;
         req.parameters.solver.atol = rtol.map(|r| r * 1e-2);
         let r = simulate(&req).unwrap();
@@ -399,7 +399,7 @@ fn both_drivelines_follow_udds_down_a_6_percent_descent() {
         let mut req = SimulationRequest::named("cycle_udds");
         req.parameters.driveline.kind = kind;
         req.parameters.vehicle.grade_rad = -0.06;
-        req.sample_interval_s = 0.1;
+        req.sample_interval_s = Some(0.1);
         let r = simulate(&req).unwrap();
         let s = &r.summary;
         let what = kind.name();

@@ -22,8 +22,10 @@ pub struct Defaults {
     pub parameters: Parameters,
     /// The named scenarios (`"scenario": "<name>"` in a request), by name.
     pub scenarios: BTreeMap<String, CustomScenario>,
-    /// The default output grid spacing.
+    /// The default output grid spacing of a scripted run.
     pub sample_interval_s: f64,
+    /// The default output grid spacing of a run on a speed trace (the drive cycles).
+    pub sample_interval_speed_trace_s: f64,
 }
 
 /// The full default parameter set, the named scenarios and the default sample interval.
@@ -39,6 +41,7 @@ pub async fn get(headers: HeaderMap) -> Result<Response, ApiError> {
             .filter_map(|n| scenario::named(&n).map(|s| (n, s)))
             .collect(),
         sample_interval_s: SimulationRequest::SAMPLE_INTERVAL_DEFAULT_S,
+        sample_interval_speed_trace_s: SimulationRequest::SAMPLE_INTERVAL_SPEED_TRACE_S,
     });
     Ok((negotiated_headers("application/json", None), body).into_response())
 }

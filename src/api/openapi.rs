@@ -115,10 +115,13 @@ fn refine(doc: &mut Value) {
 
     let req = &mut schemas["SimulationRequest"]["properties"];
     let mut dt = SimulationRequest::SAMPLE_INTERVAL_S.schema();
-    dt["default"] = json!(SimulationRequest::SAMPLE_INTERVAL_DEFAULT_S);
+    dt["type"] = json!(["number", "null"]);
     dt["description"] = json!(format!(
-        "Output grid spacing; at most {} samples per run",
-        Simulation::MAX_SAMPLES
+        "Output grid spacing; at most {} samples per run. Unset: {} s on a scripted run, {} s on \
+         a speed trace (the drive cycles; the summary does not depend on the grid)",
+        Simulation::MAX_SAMPLES,
+        SimulationRequest::SAMPLE_INTERVAL_DEFAULT_S,
+        SimulationRequest::SAMPLE_INTERVAL_SPEED_TRACE_S
     ));
     req["sample_interval_s"] = dt;
     req["t_end_s"] = json!({"type": ["number", "null"], "format": "double", "exclusiveMinimum": 0.0,

@@ -169,7 +169,7 @@ impl BatchRequest {
             && !varies_dt
         {
             base_json["sample_interval_s"] = Value::from(Self::SAMPLE_INTERVAL_S);
-            base.sample_interval_s = Self::SAMPLE_INTERVAL_S;
+            base.sample_interval_s = Some(Self::SAMPLE_INTERVAL_S);
         }
         if self.vary.len() > Self::MAX_PATHS {
             return Err(ValidationError::new(
@@ -589,7 +589,7 @@ mod tests {
         assert_eq!(rows[3], [1800.0, 0.01]);
         let req = p.request(4).unwrap();
         assert_eq!(req.parameters.vehicle.mass_kg, 1800.0);
-        assert_eq!(req.sample_interval_s, BatchRequest::SAMPLE_INTERVAL_S);
+        assert_eq!(req.sample_interval_s, Some(BatchRequest::SAMPLE_INTERVAL_S));
     }
 
     #[test]

@@ -128,6 +128,8 @@ pub struct Diagnostics {
     #[serde(flatten)]
     pub stats: Stats,
     pub samples: usize,
+    /// The output grid's spacing that ran (the request's, or its kind of run's default).
+    pub sample_interval_s: f64,
     pub mode_events: Vec<ModeEvent>,
     pub invariants: Invariants,
     pub wall_time_s: f64,
@@ -193,6 +195,7 @@ pub fn report(sim: &Simulation, started: Instant) -> (Summary, Diagnostics) {
         atol: tol.atol,
         stats: sim.stats().clone(),
         samples: sig.len(),
+        sample_interval_s: sim.sample_interval_s(),
         mode_events: sim.events().to_vec(),
         invariants: invariants(model, sig),
         wall_time_s: started.elapsed().as_secs_f64(),

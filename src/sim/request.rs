@@ -52,12 +52,8 @@ impl<'de> Deserialize<'de> for ScenarioSpec {
     }
 }
 
-fn default_sample_interval() -> f64 {
-    SimulationRequest::SAMPLE_INTERVAL_DEFAULT_S
-}
-
 /// `POST /api/v1/simulations` and `gncvt simulate --request`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SimulationRequest {
     #[serde(default)]
@@ -65,28 +61,26 @@ pub struct SimulationRequest {
     /// Partial overrides of the default parameter set (`GET /api/v1/defaults`).
     #[serde(default)]
     pub parameters: Parameters,
-    #[serde(default = "default_sample_interval")]
-    pub sample_interval_s: f64,
+    /// Output grid spacing; unset, [`Self::SAMPLE_INTERVAL_DEFAULT_S`] on a scripted run
+    /// and [`Self::SAMPLE_INTERVAL_SPEED_TRACE_S`] on a speed trace.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sample_interval_s: Option<f64>,
     /// Overrides the scenario's end time.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub t_end_s: Option<f64>,
 }
 
-impl Default for SimulationRequest {
-    fn default() -> Self {
-        Self {
-            scenario: ScenarioSpec::default(),
-            parameters: Parameters::default(),
-            sample_interval_s: default_sample_interval(),
-            t_end_s: None,
-        }
-    }
-}
-
 impl SimulationRequest {
     /// Admissible output grid spacing.
     pub const SAMPLE_INTERVAL_S: Range = Range::new(1e-4, 1.0);
+    /// The grid of a scripted run (the paper's figures, stalls, launches) unless the
+    /// request sets one.
     pub const SAMPLE_INTERVAL_DEFAULT_S: f64 = 0.01;
+    /// The grid of a run on a speed trace unless the request sets one: the cycles' points
+    /// are 1 s apart, the summary does not depend on the grid, and at 0.01 s WLTC's result
+    /// was 180 001 samples, 138 MB of JSON (the dashboard and batches already sampled
+    /// cycles at 0.1 s).
+    pub const SAMPLE_INTERVAL_SPEED_TRACE_S: f64 = 0.1;
 
     pub fn named(name: &str) -> Self {
         Self {
@@ -140,8 +134,16 @@ impl SimulationRequest {
             model.solver = SolverConfig::resolve(&self.parameters.solver, RunKind::SpeedTrace)
                 .map_err(|e| e.under("parameters.solver"))?;
         }
+        let dt_default_s = if sc.speed_trace.is_some() {
+            Self::SAMPLE_INTERVAL_SPEED_TRACE_S
+        } else {
+            Self::SAMPLE_INTERVAL_DEFAULT_S
+        };
         let dt_s = Self::SAMPLE_INTERVAL_S
-            .check("sample_interval_s", self.sample_interval_s)
+            .check(
+                "sample_interval_s",
+                self.sample_interval_s.unwrap_or(dt_default_s),
+            )
             .map_err(|e| ValidationError::new(e.field, format!("{} s", e.message)))?;
         let schedule = Schedule::new(&sc, &model, "scenario", Simulation::MAX_DURATION_S)?;
         // The count the run will have (the same rounding as `Simulation::new`).
@@ -197,6 +199,45 @@ mod tests {
             panic!("atol 1 accepted");
         };
         assert_eq!(e.field, "parameters.solver.atol");
+    }
+
+    #[test]
+    fn an_unset_sample_interval_is_the_run_kinds_and_a_set_one_stays() {
+        let dt = |json: &str| {
+            SimulationRequest::from_json(json)
+                .unwrap()
+                .start()
+                .unwrap()
+                .sample_interval_s()
+        };
+        let scripted = SimulationRequest::SAMPLE_INTERVAL_DEFAULT_S;
+        let trace = SimulationRequest::SAMPLE_INTERVAL_SPEED_TRACE_S;
+        assert!(trace > scripted);
+        assert_eq!(dt(r#"{"scenario": "paper_fig8"}"#), scripted);
+        assert_eq!(dt(r#"{"scenario": "cycle_wltc_class3b"}"#), trace);
+        let points = r#"{"speed_trace": {"time_s": [0, 10], "speed_m_s": [0, 5]}}"#;
+        assert_eq!(dt(&format!(r#"{{"scenario": {points}}}"#)), trace);
+        assert_eq!(
+            dt(r#"{"scenario": "cycle_udds", "sample_interval_s": 0.01}"#),
+            0.01
+        );
+        assert_eq!(
+            dt(r#"{"scenario": "paper_fig8", "sample_interval_s": 0.5}"#),
+            0.5
+        );
+        // The explicit null of a generated client is unset.
+        assert_eq!(
+            dt(r#"{"scenario": "cycle_udds", "sample_interval_s": null}"#),
+            trace
+        );
+        // The result says which grid ran.
+        let req = SimulationRequest::from_json(
+            r#"{"scenario": {"speed_trace": {"time_s": [0, 4], "speed_m_s": [0, 2]}}}"#,
+        )
+        .unwrap();
+        let r = crate::sim::simulate(&req).unwrap();
+        assert_eq!(r.diagnostics.sample_interval_s, trace);
+        assert_eq!(r.diagnostics.samples, 41);
     }
 
     #[test]

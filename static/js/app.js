@@ -263,7 +263,8 @@ function describeScenario() {
 // Picking a cycle picks the scenario cycle_<name>; the picker follows the scenario picker back.
 // A cycle is long (up to 1800 s), so it is sampled every 0.1 s unless the sample interval was
 // edited (the summary does not depend on the output grid).
-const CYCLE_SAMPLE_S = 0.1;
+// The service's default grid on a speed trace (GET /api/v1/defaults).
+let CYCLE_SAMPLE_S = 0.1;
 let cycleCoarsened = false;
 
 async function loadCycles() {
@@ -805,6 +806,7 @@ async function main() {
   busy(true);
   try {
     state.defaults = await getJson(`${API}/defaults`);
+    CYCLE_SAMPLE_S = state.defaults.sample_interval_speed_trace_s ?? CYCLE_SAMPLE_S;
   } catch (e) {
     setStatus(`error: cannot load defaults: ${e.message}`, true);
     return;

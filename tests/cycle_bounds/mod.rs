@@ -13,7 +13,7 @@ use gncvt::sim::{SimulationRequest, SimulationResult, simulate};
 pub fn run_cycle(name: &str, driveline: DrivelineKind) -> SimulationResult {
     let mut req = SimulationRequest::named(name);
     req.parameters.driveline.kind = driveline;
-    req.sample_interval_s = 0.1;
+    req.sample_interval_s = Some(0.1);
     simulate(&req).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
