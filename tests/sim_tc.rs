@@ -10,18 +10,10 @@ use cycle_bounds::{assert_follows_trace, run_cycle};
 use gncvt::params::DrivelineKind;
 use gncvt::sim::compare::compare;
 use gncvt::sim::dynamics::N_STATES;
+use gncvt::sim::events::ModeEventKind;
 use gncvt::sim::signals::Signal;
 use gncvt::sim::{SimulationRequest, simulate};
 use serde_json::json;
-
-/// A mode event's name as results spell it.
-fn event_name(k: gncvt::sim::events::ModeEventKind) -> String {
-    serde_json::to_value(k)
-        .unwrap()
-        .as_str()
-        .unwrap()
-        .to_string()
-}
 
 fn tc(name: &str) -> SimulationRequest {
     let mut r = SimulationRequest::named(name);
@@ -116,7 +108,7 @@ fn wltc_class3b_on_the_tc_cvt() {
     let ev = &r.diagnostics.mode_events;
     let departures: Vec<f64> = ev
         .iter()
-        .filter(|e| event_name(e.event) == "standstill released")
+        .filter(|e| e.event == ModeEventKind::StandstillReleased)
         .map(|e| e.time_s)
         .collect();
     let mut fast_launches = 0;
@@ -128,7 +120,7 @@ fn wltc_class3b_on_the_tc_cvt() {
         fast_launches += 1;
         assert!(
             ev.iter()
-                .any(|e| (t0..t1).contains(&e.time_s) && event_name(e.event) == "lockup locked"),
+                .any(|e| (t0..t1).contains(&e.time_s) && e.event == ModeEventKind::LockupLocked),
             "the launch at {t0} s never locked up"
         );
     }
@@ -151,7 +143,7 @@ fn lockup_engagements_do_not_depend_on_the_tolerance() {
             .diagnostics
             .mode_events
             .iter()
-            .filter(|e| event_name(e.event) == "lockup engaging")
+            .filter(|e| e.event == ModeEventKind::LockupEngaging)
             .map(|e| e.time_s)
             .collect();
         (r.summary.lockups, t)

@@ -341,10 +341,6 @@ fn invariants(model: &Model, sig: &Signals) -> Invariants {
     Invariants { ok, ..inv }
 }
 
-/// The summary from the integrator's own figures: quadrature states for the energies,
-/// fuel and distance, and the step-level observations of
-/// [`Observed`](super::observe::Observed) for the times, peaks and stall means, so it does
-/// not depend on the output grid.
 /// The lock-up engagements among `events` that locked (each counted once).
 fn lockups(events: &[ModeEvent]) -> usize {
     let mut engaged = false;
@@ -363,6 +359,10 @@ fn lockups(events: &[ModeEvent]) -> usize {
     n
 }
 
+/// The summary from the integrator's own figures: quadrature states for the energies,
+/// fuel and distance, and the step-level observations of
+/// [`Observed`](super::observe::Observed) for the times, peaks and stall means, so it does
+/// not depend on the output grid.
 pub fn summarize(sim: &Simulation) -> Summary {
     let x = sim.state();
     let o = sim.observed();
