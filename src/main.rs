@@ -327,7 +327,8 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 (Some(name), None) => SimulationRequest::named(&name),
                 (None, None) => SimulationRequest::named("stall_compare"),
             };
-            let c = gncvt::sim::compare::compare(&req, false, None)?;
+            let c =
+                gncvt::sim::compare::compare(&req, false, None, gncvt::sim::compare::Threads::Two)?;
             let text = match format {
                 CompareFormat::Json => {
                     serde_json::to_string(&c).map_err(|e| Failure::Other(e.to_string()))? + "\n"

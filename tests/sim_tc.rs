@@ -8,7 +8,7 @@ mod cycle_bounds;
 
 use cycle_bounds::{assert_follows_trace, run_cycle};
 use gncvt::params::DrivelineKind;
-use gncvt::sim::compare::compare;
+use gncvt::sim::compare::{Threads, compare};
 use gncvt::sim::dynamics::N_STATES;
 use gncvt::sim::events::ModeEventKind;
 use gncvt::sim::signals::Signal;
@@ -51,7 +51,24 @@ fn stall_matches_the_k_table() {
 
 #[test]
 fn stall_compare_reports_both_drivelines() {
-    let c = compare(&SimulationRequest::named("stall_compare"), false, None).unwrap();
+    let c = compare(
+        &SimulationRequest::named("stall_compare"),
+        false,
+        None,
+        Threads::Two,
+    )
+    .unwrap();
+    // The two runs side by side give what they give one after the other.
+    let one = compare(
+        &SimulationRequest::named("stall_compare"),
+        false,
+        None,
+        Threads::One,
+    )
+    .unwrap();
+    assert_eq!(one.gn_cvt.summary, c.gn_cvt.summary);
+    assert_eq!(one.tc_cvt.summary, c.tc_cvt.summary);
+    assert_eq!(one.differences, c.differences);
     let (gn, tc) = (&c.gn_cvt.summary, &c.tc_cvt.summary);
     for s in [gn, tc] {
         assert!(s.stall_torque_out_nm.unwrap() >= 0.95 * 400.0, "{s:?}");
@@ -83,7 +100,9 @@ fn stall_compare_reports_both_drivelines() {
     // A comparison sets the driveline itself.
     let mut r = SimulationRequest::named("stall_compare");
     r.parameters.driveline.kind = DrivelineKind::TcCvt;
-    let e = compare(&r, false, None).unwrap_err().to_string();
+    let e = compare(&r, false, None, Threads::Two)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("parameters.driveline.kind"), "{e}");
 }
 

@@ -7,10 +7,10 @@ use axum::http::HeaderMap;
 use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 
-use super::simulations::{compute, json_error, negotiated_headers};
+use super::simulations::{compute_wide, json_error, negotiated_headers};
 use super::{ApiError, AppState, body, request};
 use crate::sim::SimulationRequest;
-use crate::sim::compare::{Comparison, compare};
+use crate::sim::compare::{Comparison, Threads, compare};
 
 /// Query of a comparison.
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
@@ -47,8 +47,15 @@ pub async fn post(
     let Query(q) = query.map_err(|e| ApiError::Malformed(format!("query: {e}")))?;
     let (req, _value): (SimulationRequest, _) =
         request::json_body(&headers, &body?, "SimulationRequest")?;
-    let result: Comparison = compute(&state, move |flag| {
-        compare(&req, q.include_signals, Some(flag))
+    // Both drivelines at once when a second core is free (the time of the longer run
+    // instead of the sum), one after the other when not.
+    let result: Comparison = compute_wide(&state, 2, move |flag, cores| {
+        let threads = if cores >= 2 {
+            Threads::Two
+        } else {
+            Threads::One
+        };
+        compare(&req, q.include_signals, Some(flag), threads)
     })
     .await??;
     let body = body::stream(move |w| serde_json::to_writer(w, &result).map_err(json_error));

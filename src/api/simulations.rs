@@ -39,17 +39,34 @@ pub(super) async fn compute<T: Send + 'static>(
     state: &AppState,
     work: impl FnOnce(Arc<AtomicBool>) -> T + Send + 'static,
 ) -> Result<T, ApiError> {
-    let core = state
+    compute_wide(state, 1, move |flag, _| work(flag)).await
+}
+
+/// [`compute`] for work that can use up to `cores` threads: it waits for one core, takes
+/// the others only if they are free at that moment (so it never waits behind, or holds up,
+/// other requests for them), and tells `work` how many it holds.
+pub(super) async fn compute_wide<T: Send + 'static>(
+    state: &AppState,
+    cores: u32,
+    work: impl FnOnce(Arc<AtomicBool>, u32) -> T + Send + 'static,
+) -> Result<T, ApiError> {
+    let mut held = state
         .compute
         .clone()
         .acquire_owned()
         .await
         .map_err(|e| ApiError::Internal(e.to_string()))?;
+    if cores > 1
+        && let Ok(more) = state.compute.clone().try_acquire_many_owned(cores - 1)
+    {
+        held.merge(more);
+    }
+    let n = held.num_permits() as u32;
     let cancel = CancelOnDrop::new();
     let flag = cancel.0.clone();
     let out = tokio::task::spawn_blocking(move || {
-        let out = work(flag);
-        drop(core);
+        let out = work(flag, n);
+        drop(held);
         out
     })
     .await

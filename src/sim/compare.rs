@@ -82,13 +82,24 @@ pub fn differences(gn: &Summary, tc: &Summary) -> Vec<Difference> {
         .collect()
 }
 
-/// Run `req` on both drivelines (one after the other, on the caller's thread). The
-/// request must leave `parameters.driveline.kind` unset: a comparison sets it itself.
-/// A failed run fails the comparison with its driveline named.
+/// How a comparison uses the cores it may take.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Threads {
+    /// Both runs on the caller's thread, one after the other.
+    One,
+    /// The TC-CVT's run on a second thread beside the GN-CVT's: the answer comes in the
+    /// time of the longer run instead of the sum (the results are the same).
+    Two,
+}
+
+/// Run `req` on both drivelines. The request must leave `parameters.driveline.kind` unset:
+/// a comparison sets it itself. A failed run fails the comparison with its driveline named
+/// (the GN-CVT's failure first when both fail).
 pub fn compare(
     req: &SimulationRequest,
     include_signals: bool,
     cancel: Option<Arc<AtomicBool>>,
+    threads: Threads,
 ) -> Result<Comparison, SimulationError> {
     if req.parameters.driveline.kind != DrivelineKind::default() {
         return Err(ValidationError::new(
@@ -107,8 +118,17 @@ pub fn compare(
             signals: include_signals.then_some(result.signals),
         })
     };
-    let gn_cvt = run(DrivelineKind::GnCvt)?;
-    let tc_cvt = run(DrivelineKind::TcCvt)?;
+    let (gn_cvt, tc_cvt) = match threads {
+        Threads::One => (run(DrivelineKind::GnCvt)?, run(DrivelineKind::TcCvt)?),
+        Threads::Two => std::thread::scope(|scope| {
+            let tc = scope.spawn(|| run(DrivelineKind::TcCvt));
+            let gn = run(DrivelineKind::GnCvt);
+            // A run does not panic (the simulator returns its errors); if one did, the
+            // comparison passes the panic on as a one-thread run would.
+            let tc = tc.join().unwrap_or_else(|p| std::panic::resume_unwind(p));
+            Ok::<_, SimulationError>((gn?, tc?))
+        })?,
+    };
     Ok(Comparison {
         differences: differences(&gn_cvt.summary, &tc_cvt.summary),
         gn_cvt,
