@@ -142,3 +142,21 @@ fn a_steady_cruise_settles_on_the_slip_setpoint() {
     assert!(s_hi - s_lo < 2e-4, "slip {s_lo}..{s_hi}");
     assert!(f_hi - f_lo < 0.02 * f_lo, "primary force {f_lo}..{f_hi} N");
 }
+
+#[test]
+fn udds_runs_at_1700_kg() {
+    // Right after the ratio left its low stop (the guard at exactly zero), C2 crossed in the
+    // same step; judged on the guards' minimum the crossing was located at the step's start
+    // and read as the ratio meeting its stop again: 10 000 events at 1262 s and a failed
+    // run for 1700, 1800, 2000 and 2100 kg.
+    let mut req = SimulationRequest::named("cycle_udds");
+    req.parameters.vehicle.mass_kg = 1700.0;
+    req.sample_interval_s = Some(1.0);
+    let r = simulate(&req).unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        r.diagnostics.invariants.ok,
+        "{:?}",
+        r.diagnostics.invariants
+    );
+    assert!(r.summary.time_macro_slip_s < 0.5, "{:?}", r.summary);
+}

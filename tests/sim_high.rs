@@ -1,6 +1,7 @@
 //! High mode, the synchronous shift, the operating line and fuel (MODEL.md §11–12, issue 9),
 //! checked on the samples of the named whole-car runs and a few custom ones.
 
+use gncvt::sim::events::ModeEventKind;
 use gncvt::sim::signals::Signal;
 use gncvt::sim::{SimulationRequest, SimulationResult, simulate};
 use serde_json::json;
@@ -337,4 +338,49 @@ fn a_demand_beyond_what_c1_carries_is_limited_to_it_and_the_car_launches() {
     }));
     assert!(r.diagnostics.invariants.ok);
     assert!(r.summary.distance_m > 300.0, "{}", r.summary.distance_m);
+}
+
+#[test]
+fn braking_through_the_synchronous_speed_at_idle_stays_in_low() {
+    // UDDS 1080-1100 s after a launch, with a 2 % slip setpoint in Low: the car downshifts
+    // at the idle engine's synchronous speed (about 9 km/h) while it brakes, and the engine
+    // speed's swing after the shift brought C2 to zero slip speed again. Upshifting there
+    // (demand 0, the car slowing) put the car in High on the variator's low stop below the
+    // speed that stop allows: 20-93 % belt slip for 3 s, the car never at rest.
+    let r = run_json(json!({
+        "scenario": {"speed_trace": {
+            "time_s": [0, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28,
+                29, 30, 31, 32],
+            "speed_m_s": [0, 8.04685, 6.70571, 5.49868, 4.96222, 4.7387, 4.47047, 4.24695,
+                4.06813, 3.88931, 3.84461, 3.93402, 4.02343, 3.88931, 3.84461, 3.57638,
+                3.12933, 2.23524, 1.8776, 1.16232, 0.447047, 0]}},
+        "parameters": {"controller": {"slip_setpoint": 0.02}}
+    }));
+    let shifts: Vec<_> = r
+        .diagnostics
+        .mode_events
+        .iter()
+        .filter(|e| {
+            e.event == ModeEventKind::UpshiftStarted || e.event == ModeEventKind::DownshiftStarted
+        })
+        .map(|e| e.event)
+        .collect();
+    assert_eq!(
+        shifts,
+        [
+            ModeEventKind::UpshiftStarted,
+            ModeEventKind::DownshiftStarted
+        ],
+        "{:?}",
+        r.diagnostics.mode_events
+    );
+    let s = &r.summary;
+    assert!(s.time_macro_slip_s < 0.05, "{s:?}");
+    assert!(s.max_abs_slip < 0.06, "{s:?}");
+    assert_eq!(*col(&r, Signal::VehicleSpeed).last().unwrap(), 0.0);
+    assert!(
+        r.diagnostics.invariants.ok,
+        "{:?}",
+        r.diagnostics.invariants
+    );
 }

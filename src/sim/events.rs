@@ -79,15 +79,16 @@ pub struct ModeEvent {
 /// Why an event cannot be carried out (the run then fails with this as its reason).
 pub type EventError = String;
 
-/// The new mode and state at an event at `te_s` in segment `seg` (mode `mode`).
+/// The new mode and state at the event of guard `which` at `te_s` in segment `seg` (mode
+/// `mode`).
 pub fn resolve(
     model: &Model,
     seg: &Segment,
+    which: Guard,
     mode: Mode,
     te_s: f64,
     mut y: State,
 ) -> Result<(Mode, State, ModeEventKind), EventError> {
-    let which = seg.first_guard(te_s, &seg.point(te_s, &y));
     if model.driveline == DrivelineKind::TcCvt {
         return super::tc_events::resolve(model, seg, which, mode, te_s, y);
     }
@@ -286,10 +287,18 @@ fn clutch_event(
 }
 
 /// The synchronous shift strategy (MODEL.md §11): at C2's zero slip speed in Low, with a
-/// forward demand and the vehicle moving forward, an upshift; at C1's zero slip speed in
-/// High with the vehicle slowing, a downshift; never within the hold-off time of the last
-/// shift. The on-coming clutch is commanded to full capacity and the controller takes the
-/// new mode's slip sign.
+/// forward demand and the vehicle moving forward and not slowing, an upshift; at C1's zero
+/// slip speed in High with the vehicle slowing, a downshift; never within the hold-off time
+/// of the last shift. The on-coming clutch is commanded to full capacity and the controller
+/// takes the new mode's slip sign.
+///
+/// "Not slowing" is beyond MODEL.md, whose upshift asks only for a demand `>= 0`: braking
+/// through the synchronous speed at idle (about 9 km/h), the engine speed's swing after a
+/// downshift can bring C2 to zero slip speed while the car slows with zero demand, and the
+/// upshift then put the car in High with the variator on its low stop below the speed that
+/// stop allows, where only belt slip lets it slow further (UDDS with a 2 % slip setpoint:
+/// 20-93 % slip for 9 s, the car never reaching rest). The upshift's own condition mirrors
+/// the downshift's, so neither fires against the direction the car's speed goes.
 fn start_shift(
     model: &Model,
     next: &mut Mode,
@@ -304,7 +313,11 @@ fn start_shift(
         return None;
     }
     let (kind, flow) = match (i, drive) {
-        (1, DriveState::Low) if forward && p.sample.torque_out_demand_nm >= 0.0 => {
+        (1, DriveState::Low)
+            if forward
+                && p.sample.torque_out_demand_nm >= 0.0
+                && p.sample.vehicle_accel_m_s2 >= 0.0 =>
+        {
             (ModeEventKind::UpshiftStarted, PowerFlow::High)
         }
         (0, DriveState::High) if p.sample.vehicle_accel_m_s2 < 0.0 => {

@@ -17,7 +17,7 @@ use serde::Serialize;
 
 use super::dynamics::{Mode, N_STATES, State, W_IN};
 use super::observe::Observed;
-use super::segment::{Segment, locate_event};
+use super::segment::{Crossed, Guard, Segment, locate_event};
 use super::signals::Signals;
 use super::solver::{Method, SolverConfig};
 use crate::error::{SimulationError, ValidationError};
@@ -444,10 +444,11 @@ impl Simulation {
         let t0_s = self.t_s;
         let seg = Segment::new(&self.model, &self.schedule, &self.noise, self.mode, t0_s);
         let p0 = seg.point(t0_s, &self.x);
-        if seg.guards(t0_s, &p0).iter().any(|&g| g < 0.0) {
-            return self.apply_event(t0_s, self.x);
+        let mut g_prev = seg.guards(t0_s, &p0);
+        if g_prev.iter().any(|&g| g < 0.0) {
+            let which = seg.first_guard(t0_s, &p0);
+            return self.apply_event(t0_s, self.x, which);
         }
-        let mut g_prev = seg.event_at(t0_s, &p0);
         let mut solver = solver;
         let evals = solver
             .init(&seg, t0_s, t_end_s, &self.x)
@@ -487,10 +488,7 @@ impl Simulation {
             let y = *solver.y();
             check_state(&self.model, t_s, &y).map_err(|r| self.fail(t_s, r))?;
             let p = seg.point_after_step(t_s, &y);
-            let g = seg
-                .guards(t_s, &p)
-                .into_iter()
-                .fold(f64::INFINITY, f64::min);
+            let g = seg.guards(t_s, &p);
             // A guard that starts at exactly zero (a standstill with nothing pushing, a
             // departure, a ratio just off its stop) ends the mode once it goes negative, even
             // within the first step: a ratio that leaves its stop and is pushed back into it
@@ -498,14 +496,18 @@ impl Simulation {
             // (it did: 3.19 against a 2.3 limit in `reverse_launch`). A mode begins only where
             // its guards point into it (departure in the direction of the net torque, a ratio
             // leaving at a real rate away from the stop), so this does not flip back at once.
-            let crossed = (g_prev > 0.0 && g <= 0.0) || (g_prev == 0.0 && g < 0.0);
-            let t_stop_s = if crossed {
-                let te = locate_event(&seg, &mut solver, t_prev_s, t_s)
+            // Each guard is judged on its own ([`Crossed`]), and the event is the first of
+            // those that crossed, located on them alone.
+            let crossed = Crossed::between(&g_prev, &g);
+            let t_stop_s = if crossed.any() {
+                let te = locate_event(&seg, &mut solver, &crossed, t_prev_s, t_s)
                     .map_err(|r| self.fail(t_s, r))?;
                 let ye = solver
                     .interpolate(te)
                     .map_err(|e| self.fail(te, solver_failure(&e)))?;
-                event = Some((te, ye));
+                let ge = seg.guards(te, &seg.point(te, &ye));
+                let which = crossed.first(&ge).unwrap_or(Guard::Motion);
+                event = Some((te, ye, which));
                 te
             } else {
                 t_s
@@ -513,7 +515,7 @@ impl Simulation {
             g_prev = g;
             // The summary's figures on this step (up to the event, if any).
             let end = match event {
-                Some((te, ye)) => seg.point(te, &ye),
+                Some((te, ye, _)) => seg.point(te, &ye),
                 None => p,
             };
             {
@@ -542,7 +544,7 @@ impl Simulation {
             self.emit_sample(tk, &yk, t0_s);
         }
         match event {
-            Some((te, ye)) => self.apply_event(te, ye),
+            Some((te, ye, which)) => self.apply_event(te, ye, which),
             None => {
                 self.t_s = t_end_s;
                 self.x = *solver.y();
@@ -553,12 +555,12 @@ impl Simulation {
 
     /// Switch the mode at an event and restart there with the state put exactly on the
     /// constraint it meets.
-    fn apply_event(&mut self, te_s: f64, y: State) -> Result<(), SimulationError> {
+    fn apply_event(&mut self, te_s: f64, y: State, which: Guard) -> Result<(), SimulationError> {
         if self.events.len() >= MAX_EVENTS {
             return Err(self.fail(te_s, "too many mode changes (chattering between modes)"));
         }
         let seg = self.segment();
-        let (mode, y, kind) = super::events::resolve(&self.model, &seg, self.mode, te_s, y)
+        let (mode, y, kind) = super::events::resolve(&self.model, &seg, which, self.mode, te_s, y)
             .map_err(|r| self.fail(te_s, r))?;
         match kind {
             ModeEventKind::StandstillReleased => self.observed.note_launch(te_s),

@@ -306,6 +306,53 @@ impl<'a> Segment<'a> {
     pub fn event(&self, t_s: f64, y: &State) -> f64 {
         self.event_at(t_s, &self.point(t_s, y))
     }
+
+    /// The smallest of the guards in `crossed` at `(t_s, y)`: the event function of a step
+    /// over which those guards crossed.
+    pub fn event_of(&self, crossed: &Crossed, t_s: f64, y: &State) -> f64 {
+        crossed.min_of(&self.guards(t_s, &self.point(t_s, y)))
+    }
+}
+
+/// The guards that crossed zero over one step, each judged on its own values at the
+/// step's ends: from positive to zero or below, or from exactly zero to below it (a ratio
+/// that left its stop pushed back into it within the step). A guard that sits at zero at
+/// the step's start and grows (the ratio guard just after the ratio left its stop) did
+/// not cross, even if another one did: judged on their minimum, such a step located its
+/// event at its start, where the zero guard is the smallest, and resolved it as that
+/// guard's (UDDS at 1700 kg: a C2 crossing read as the ratio meeting its stop again, then
+/// leaving it, 10 000 times at one instant).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Crossed([bool; N_GUARDS]);
+
+impl Crossed {
+    /// The guards that crossed from `before` to `after`.
+    pub fn between(before: &[f64; N_GUARDS], after: &[f64; N_GUARDS]) -> Self {
+        Self(std::array::from_fn(|i| {
+            let (a, b) = (before[i], after[i]);
+            (a > 0.0 && b <= 0.0) || (a == 0.0 && b < 0.0)
+        }))
+    }
+
+    pub fn any(&self) -> bool {
+        self.0.iter().any(|&c| c)
+    }
+
+    /// The smallest of these guards' values (infinite if none crossed).
+    pub fn min_of(&self, g: &[f64; N_GUARDS]) -> f64 {
+        g.iter()
+            .zip(self.0)
+            .filter(|&(_, c)| c)
+            .fold(f64::INFINITY, |m, (&v, _)| m.min(v))
+    }
+
+    /// Of these guards, the one closest to (or furthest past) its crossing in `g`.
+    pub fn first(&self, g: &[f64; N_GUARDS]) -> Option<Guard> {
+        Guard::ALL
+            .into_iter()
+            .filter(|&k| self.0[k as usize])
+            .min_by(|&a, &b| g[a as usize].total_cmp(&g[b as usize]))
+    }
 }
 
 fn min_of(g: [f64; N_GUARDS]) -> f64 {
@@ -326,12 +373,13 @@ impl ODE<f64, State> for Segment<'_> {
     }
 }
 
-/// Time in `[t_prev_s, t_s]` where the segment's event function reaches zero, by Brent's
-/// method on the dense output; the later end of the final bracket, so the guard there is
-/// already crossed.
+/// Time in `[t_prev_s, t_s]` where the first of the `crossed` guards reaches zero, by
+/// Brent's method on the dense output; the later end of the final bracket, so the guard
+/// there is already crossed.
 pub fn locate_event<S>(
     seg: &Segment,
     solver: &mut S,
+    crossed: &Crossed,
     t_prev_s: f64,
     t_s: f64,
 ) -> Result<f64, String>
@@ -339,7 +387,7 @@ where
     S: Interpolation<f64, State>,
 {
     let mut g = |tau: f64| match solver.interpolate(tau) {
-        Ok(y) => seg.event(tau, &y),
+        Ok(y) => seg.event_of(crossed, tau, &y),
         Err(_) => f64::NAN,
     };
     let mut conv = roots::SimpleConvergency {
