@@ -59,12 +59,25 @@ fn a_user_trace_is_validated_and_driven() {
     let bad = |trace: serde_json::Value| {
         let req = json!({"scenario": {"speed_trace": trace}});
         SimulationRequest::from_json(&req.to_string())
-            .unwrap()
-            .start()
+            .and_then(|r| r.start().map(|_| ()))
             .err()
             .expect("refused")
             .field
     };
+    // One form or the other, whole, and nothing else.
+    assert_eq!(
+        bad(json!({"cycle": "udds", "extra": 1})),
+        "scenario.speed_trace.extra"
+    );
+    assert_eq!(
+        bad(json!({"time_s": [0, 10, 20]})),
+        "scenario.speed_trace.speed_m_s"
+    );
+    assert_eq!(
+        bad(json!({"cycle": "udds", "speed_m_s": [0, 30, 0]})),
+        "scenario.speed_trace.cycle"
+    );
+    assert_eq!(bad(json!({})), "scenario.speed_trace");
     let mut t: Vec<f64> = (0..30).map(f64::from).collect();
     t[17] = 16.0;
     assert_eq!(
@@ -88,6 +101,73 @@ fn a_user_trace_is_validated_and_driven() {
     assert_eq!(*r.signals.column(Signal::Time).last().unwrap(), 30.0);
     assert!(r.summary.trace_speed_error_rms_m_s.unwrap() < 0.5);
     assert!((r.summary.distance_m - r.summary.trace_distance_m.unwrap()).abs() < 3.0);
+    // The echo states the end that ran (the trace's, the request having left it out).
+    assert_eq!(r.scenario.t_end_s, 30.0);
+}
+
+#[test]
+fn what_the_driver_sets_on_a_speed_trace_is_refused_not_ignored() {
+    let trace = json!({"time_s": [0, 10, 20, 30], "speed_m_s": [0, 10, 10, 0]});
+    let start = |extra: serde_json::Value| {
+        let mut sc = json!({"speed_trace": trace});
+        for (k, v) in extra.as_object().unwrap() {
+            sc[k] = v.clone();
+        }
+        SimulationRequest::from_json(&json!({ "scenario": sc }).to_string())
+            .unwrap()
+            .start()
+    };
+    let refused = |extra: serde_json::Value| start(extra).err().expect("refused").field;
+    // The driver model's demand and brake, the operating line's engine speed.
+    assert_eq!(
+        refused(json!({"steps": [{"t_s": 5, "torque_out_demand_nm": 800}]})),
+        "scenario.steps[0].torque_out_demand_nm"
+    );
+    assert_eq!(
+        refused(json!({"steps": [{"t_s": 5, "brake": true}]})),
+        "scenario.steps[0].brake"
+    );
+    assert_eq!(
+        refused(json!({"steps": [{"t_s": 5, "engine_speed_setpoint_rad_s": 400}]})),
+        "scenario.steps[0].engine_speed_setpoint_rad_s"
+    );
+    assert_eq!(
+        refused(json!({"initial": {"brake": false}})),
+        "scenario.initial.brake"
+    );
+    assert_eq!(
+        refused(json!({"initial": {"torque_out_demand_nm": 50}})),
+        "scenario.initial.torque_out_demand_nm"
+    );
+    assert_eq!(
+        refused(json!({"initial": {"engine_speed_setpoint_rad_s": 400}})),
+        "scenario.initial.engine_speed_setpoint_rad_s"
+    );
+    // What applies: a slip setpoint step, inside the trace's end (before, the steps were
+    // checked against the unset t_end_s, "within [0, 0] s"); "auto"; and the driver's own
+    // values at rest, which a shipped cycle's echo carries.
+    assert!(start(json!({"steps": [{"t_s": 15, "slip_setpoint": 0.02}]})).is_ok());
+    assert!(start(json!({"steps": [{"t_s": 15, "engine_speed_setpoint_rad_s": "auto"}]})).is_ok());
+    assert!(start(json!({"initial": {"torque_out_demand_nm": 0, "brake": true}})).is_ok());
+    let echo = simulate(&SimulationRequest::named("cycle_hwfet"))
+        .map(|r| r.scenario)
+        .unwrap();
+    let again = json!({ "scenario": echo }).to_string();
+    assert!(
+        SimulationRequest::from_json(&again)
+            .unwrap()
+            .start()
+            .is_ok()
+    );
+    // A trace past the longest run names its last point.
+    let long = json!({"scenario": {"speed_trace":
+        {"time_s": [0, 10, 20, 4000], "speed_m_s": [0, 10, 10, 0]}}});
+    let e = SimulationRequest::from_json(&long.to_string())
+        .unwrap()
+        .start()
+        .err()
+        .unwrap();
+    assert_eq!(e.field, "scenario.speed_trace.time_s[3]", "{e}");
 }
 
 /// Steady cruises settle: at 50 km/h on the High slip setpoint, at 18 km/h (idle speed, the

@@ -149,7 +149,7 @@ fn refine(doc: &mut Value) {
     // A trace's points, with the bounds `Trace::new` checks.
     {
         use crate::cycles::Trace;
-        let points = &mut schemas["SpeedTraceSpec"]["oneOf"][1]["properties"];
+        let points = &mut schemas["SpeedTraceSpec"]["properties"];
         for field in ["time_s", "speed_m_s"] {
             points[field]["minItems"] = json!(2);
             points[field]["maxItems"] = json!(Trace::MAX_POINTS);

@@ -6,7 +6,7 @@ mod named;
 mod schedule;
 
 pub use named::{NAMED_SCENARIOS, all_names, named};
-pub use schedule::{Channel, Schedule, tc_cvt_refuses};
+pub use schedule::{Channel, Schedule, speed_trace_refuses, tc_cvt_refuses};
 
 use serde::{Deserialize, Serialize};
 
@@ -214,42 +214,75 @@ pub struct CustomScenario {
     pub speed_trace: Option<SpeedTraceSpec>,
 }
 
-/// A speed trace: a shipped cycle by name, or the points of one.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
-#[serde(untagged)]
-pub enum SpeedTraceSpec {
-    Cycle {
-        /// One of `GET /api/v1/cycles`.
-        cycle: String,
-    },
-    Points {
-        time_s: Vec<f64>,
-        speed_m_s: Vec<f64>,
-    },
+/// A speed trace: a shipped cycle by name (`cycle`), or the points of one (`time_s` and
+/// `speed_m_s`), not both.
+// One object with every field rather than two shapes (an untagged enum, `oneOf` in the
+// spec), so that an unknown field, a missing array or both forms at once are each named:
+// the two shapes took unknown fields silently and answered a missing `speed_m_s` with
+// "scenario.speed_trace.cycle: missing field".
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SpeedTraceSpec {
+    /// One of `GET /api/v1/cycles`; or leave it out and give `time_s` and `speed_m_s`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cycle: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_s: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_m_s: Option<Vec<f64>>,
 }
 
 impl SpeedTraceSpec {
+    /// A shipped cycle by name.
+    pub fn cycle(name: &str) -> Self {
+        Self {
+            cycle: Some(name.to_string()),
+            ..Self::default()
+        }
+    }
+
     /// The validated trace, fields named from `prefix` (`scenario.speed_trace`).
     pub fn trace(
         &self,
         prefix: &str,
     ) -> Result<crate::cycles::Trace, crate::error::ValidationError> {
-        match self {
-            SpeedTraceSpec::Cycle { cycle } => {
-                crate::cycles::Trace::shipped(cycle).ok_or_else(|| {
-                    crate::error::ValidationError::new(
-                        format!("{prefix}.cycle"),
-                        format!(
-                            "unknown cycle `{cycle}`; shipped cycles are {}",
-                            crate::cycles::names().collect::<Vec<_>>().join(", ")
-                        ),
-                    )
-                })
-            }
-            SpeedTraceSpec::Points { time_s, speed_m_s } => {
+        use crate::error::ValidationError;
+        let points = "a trace given by its points needs both time_s and speed_m_s";
+        match (&self.cycle, &self.time_s, &self.speed_m_s) {
+            (Some(cycle), None, None) => crate::cycles::Trace::shipped(cycle).ok_or_else(|| {
+                ValidationError::new(
+                    format!("{prefix}.cycle"),
+                    format!(
+                        "unknown cycle `{cycle}`; shipped cycles are {}",
+                        crate::cycles::names().collect::<Vec<_>>().join(", ")
+                    ),
+                )
+            }),
+            (Some(_), _, _) => Err(ValidationError::new(
+                format!("{prefix}.cycle"),
+                "give either a shipped cycle or time_s and speed_m_s, not both",
+            )),
+            (None, Some(time_s), Some(speed_m_s)) => {
                 crate::cycles::Trace::new(time_s.clone(), speed_m_s.clone())
                     .map_err(|e| e.under(prefix))
             }
+            (None, Some(_), None) => Err(ValidationError::new(
+                format!("{prefix}.speed_m_s"),
+                format!("missing: {points}"),
+            )),
+            (None, None, Some(_)) => Err(ValidationError::new(
+                format!("{prefix}.time_s"),
+                format!("missing: {points}"),
+            )),
+            (None, None, None) => Err(ValidationError::new(
+                prefix,
+                "empty: give cycle (a shipped cycle) or time_s and speed_m_s",
+            )),
         }
+    }
+
+    /// Whether the trace is given by its points (not a shipped cycle's name).
+    pub fn is_points(&self) -> bool {
+        self.cycle.is_none()
     }
 }

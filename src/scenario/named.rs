@@ -31,9 +31,7 @@ fn cycle_scenario(name: &str) -> Option<CustomScenario> {
     let trace = crate::cycles::Trace::shipped(cycle)?;
     let mut sc = scenario(name, trace.duration_s(), Modes::Auto, Vec::new());
     sc.initial.engine_speed_setpoint_rad_s = AUTO;
-    sc.speed_trace = Some(super::SpeedTraceSpec::Cycle {
-        cycle: cycle.to_string(),
-    });
+    sc.speed_trace = Some(super::SpeedTraceSpec::cycle(cycle));
     Some(sc)
 }
 

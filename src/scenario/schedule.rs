@@ -200,6 +200,50 @@ pub fn tc_cvt_refuses(channel: Channel, value: f64) -> Option<&'static str> {
     }
 }
 
+/// Why a setpoint cannot be set on a run that follows a speed trace, if it cannot: the
+/// driver model sets the demand and the brake, the operating line the engine speed (MODEL.md
+/// §12), so a value for them would be ignored. The slip setpoint and an `"auto"` engine
+/// speed apply. `initial` may also hold the driver's own values at rest (no demand, the
+/// brake on), which a shipped cycle's scenario carries.
+pub fn speed_trace_refuses(channel: Channel, value: f64, initial: bool) -> Option<&'static str> {
+    match channel {
+        Channel::TorqueDemand if !(initial && value == 0.0) => Some(
+            "cannot be set with a speed_trace: the driver model sets the demand (parameters.driver)",
+        ),
+        Channel::Brake if !(initial && value == 1.0) => Some(
+            "cannot be set with a speed_trace: the driver model sets the brake (parameters.driver)",
+        ),
+        Channel::EngineSpeed => Some(
+            "cannot be set with a speed_trace: the operating line sets the engine speed (\"auto\" is accepted)",
+        ),
+        _ => None,
+    }
+}
+
+/// What the driver model and the operating line set on a speed trace is refused in the
+/// scenario, not ignored.
+fn speed_trace_admits(sc: &CustomScenario, prefix: &str) -> Result<(), ValidationError> {
+    let values = std::iter::once(("initial".to_string(), sc.initial.clone(), true)).chain(
+        sc.steps
+            .iter()
+            .enumerate()
+            .map(|(i, st)| (format!("steps[{i}]"), st.values(), false)),
+    );
+    for (at, v, initial) in values {
+        for ch in [Channel::EngineSpeed, Channel::TorqueDemand, Channel::Brake] {
+            if let Some(x) = ch.of(&v)
+                && let Some(why) = speed_trace_refuses(ch, x, initial)
+            {
+                return Err(ValidationError::new(
+                    format!("{prefix}.{at}.{}", ch.name()),
+                    why,
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// What a scenario asks of the GN-CVT alone is a clear error on the TC-CVT, not ignored.
 fn tc_cvt_admits(sc: &CustomScenario, prefix: &str) -> Result<(), ValidationError> {
     if sc.modes == Modes::LowOnly {
@@ -243,11 +287,33 @@ impl Schedule {
             tc_cvt_admits(sc, prefix)?;
         }
         let trace = match &sc.speed_trace {
-            Some(spec) => Some(spec.trace(&format!("{prefix}.speed_trace"))?),
+            Some(spec) => {
+                speed_trace_admits(sc, prefix)?;
+                Some(spec.trace(&format!("{prefix}.speed_trace"))?)
+            }
             None => None,
         };
         let t_end_s = match &trace {
-            Some(t) if sc.t_end_s == 0.0 => t.duration_s(),
+            Some(t) if sc.t_end_s == 0.0 => {
+                let end_s = t.duration_s();
+                if end_s > t_end_max_s {
+                    // The run's end is the trace's: the point past the limit is what to fix.
+                    let last = t.time_s.len() - 1;
+                    return Err(ValidationError::new(
+                        match &sc.speed_trace {
+                            Some(spec) if spec.is_points() => {
+                                format!("{prefix}.speed_trace.time_s[{last}]")
+                            }
+                            _ => format!("{prefix}.speed_trace"),
+                        },
+                        format!(
+                            "the trace ends at {end_s} s, and a run is at most {t_end_max_s} s \
+                             (set t_end_s to run its first part)"
+                        ),
+                    ));
+                }
+                end_s
+            }
             _ => sc.t_end_s,
         };
         if !(t_end_s.is_finite() && t_end_s > 0.0 && t_end_s <= t_end_max_s) {
@@ -286,7 +352,7 @@ impl Schedule {
                 ),
             ));
         }
-        add_steps(&mut channels, sc, &limits, prefix)?;
+        add_steps(&mut channels, sc, t_end_s, &limits, prefix)?;
         // Step times, ramp ends and the trace's points (its slope jumps there).
         let trace_points = trace.iter().flat_map(|t| t.time_s.iter().copied());
         let mut breakpoints: Vec<f64> = sc
@@ -387,10 +453,10 @@ impl Schedule {
 fn add_steps(
     channels: &mut [ChannelSchedule; 5],
     sc: &CustomScenario,
+    t_end_s: f64,
     limits: &Limits,
     prefix: &str,
 ) -> Result<(), ValidationError> {
-    let t_end_s = sc.t_end_s;
     let mut t_prev = 0.0;
     for (i, step) in sc.steps.iter().enumerate() {
         let values = step.values();

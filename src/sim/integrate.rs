@@ -227,6 +227,21 @@ impl Simulation {
         self.signals.len() as f64 * self.dt_s
     }
 
+    /// Why this run cannot take `value` on `channel`, if it cannot: what only the GN-CVT
+    /// has on the TC-CVT, and what the driver model and the operating line set on a speed
+    /// trace.
+    pub fn refuses(&self, channel: Channel, value: f64) -> Option<&'static str> {
+        if self.model.driveline == crate::params::DrivelineKind::TcCvt
+            && let Some(why) = crate::scenario::tc_cvt_refuses(channel, value)
+        {
+            return Some(why);
+        }
+        if self.schedule.trace().is_some() {
+            return crate::scenario::speed_trace_refuses(channel, value, false);
+        }
+        None
+    }
+
     /// Change a setpoint from the next output sample not yet computed on.
     pub fn set(&mut self, channel: Channel, value: f64) -> Result<f64, ValidationError> {
         self.set_from_sample(self.signals.len(), channel, value)
@@ -243,9 +258,7 @@ impl Simulation {
         channel: Channel,
         value: f64,
     ) -> Result<f64, ValidationError> {
-        if self.model.driveline == crate::params::DrivelineKind::TcCvt
-            && let Some(why) = crate::scenario::tc_cvt_refuses(channel, value)
-        {
+        if let Some(why) = self.refuses(channel, value) {
             return Err(ValidationError::new(channel.name(), why));
         }
         let mut t_s = k as f64 * self.dt_s;

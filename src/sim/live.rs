@@ -275,6 +275,14 @@ impl LiveRun {
                 ),
             ));
         }
+        // All or nothing: a change the run refuses leaves the others of the same `set` out.
+        for ch in Channel::ALL {
+            if let Some(value) = ch.of(v)
+                && let Some(why) = self.sim.refuses(ch, value)
+            {
+                return Err(ValidationError::new(ch.name(), why));
+            }
+        }
         let mut t_from_s = None;
         for ch in Channel::ALL {
             let Some(value) = ch.of(v) else { continue };
@@ -392,5 +400,27 @@ mod tests {
             panic!("no done event");
         };
         assert_eq!(diagnostics.samples, 1);
+    }
+
+    #[test]
+    fn a_set_the_speed_trace_overrides_is_refused_whole() {
+        // The driver model sets the demand on a cycle: a set of it is refused, and the slip
+        // setpoint sent with it is not applied alone.
+        let mut req = SimulationRequest::named("cycle_hwfet");
+        req.t_end_s = Some(2.0);
+        let (tx, rx) = mpsc::channel();
+        tx.send(LiveCommand::Set(SetpointValues {
+            torque_out_demand_nm: Some(250.0),
+            slip_setpoint: Some(0.03),
+            ..Default::default()
+        }))
+        .unwrap();
+        let mut sink = Collect::default();
+        LiveRun::new(&req, None).unwrap().drive(&rx, &mut sink);
+        assert!(matches!(&sink.0[0], LiveEvent::Rejected(e) if e.field == "torque_out_demand_nm"));
+        let Some(LiveEvent::Done { scenario, .. }) = sink.0.last() else {
+            panic!("no done event");
+        };
+        assert!(scenario.steps.is_empty(), "{:?}", scenario.steps);
     }
 }

@@ -159,8 +159,10 @@ pub fn simulate_cancellable(
     cancel: Option<Arc<AtomicBool>>,
 ) -> Result<SimulationResult, SimulationError> {
     let started = Instant::now();
-    let scenario = req.resolved_scenario()?;
+    let mut scenario = req.resolved_scenario()?;
     let mut sim = req.start()?;
+    // The end that ran (a speed trace's own when the request left it out).
+    scenario.t_end_s = sim.t_end_s();
     if let Some(flag) = cancel {
         sim.set_cancel_flag(flag);
     }

@@ -615,6 +615,12 @@ function busy(on, live = false) {
   $('#live-pause').disabled = !(on && live);
   for (const s of document.querySelectorAll('#live-controls input')) s.disabled = !(on && live);
   if ($('#live-engine-auto').checked) $('#live-engine').disabled = true;
+  // What the run takes from elsewhere stays disabled (the service refuses it): on a speed
+  // trace the driver model sets the demand and the brake and the operating line the engine
+  // speed; the TC-CVT has no slip control.
+  const fixed = [...(state.view.trace ? ['#live-engine', '#live-engine-auto', '#live-demand', '#live-brake'] : []),
+    ...(state.view.tc ? ['#live-slip'] : [])];
+  for (const id of fixed) $(id).disabled = true;
   $('#download-csv').disabled = on || !state.result;
   $('#download-json').disabled = on || !state.result;
 }
