@@ -364,12 +364,40 @@ async fn negotiated_answers_vary_on_accept_csv_is_a_download_and_406_everywhere(
     );
     assert!(vary(&data).contains("accept"));
 
+    // A cycle is CSV by default (a download) or the points a speed_trace takes.
+    let cycle = s.get("/api/v1/cycles/udds").await;
+    assert_eq!(
+        cycle.headers()["content-disposition"],
+        "attachment; filename=\"udds.csv\""
+    );
+    assert!(vary(&cycle).contains("accept"));
+    let points = s
+        .request(reqwest::Method::GET, "/api/v1/cycles/hwfet")
+        .header("accept", "application/json")
+        .send()
+        .await
+        .unwrap();
+    assert!(
+        points.headers()["content-type"]
+            .to_str()
+            .unwrap()
+            .starts_with("application/json")
+    );
+    let points: Value = points.json().await.unwrap();
+    assert_eq!(points["time_s"].as_array().unwrap().len(), 766);
+    let run = s
+        .post_simulation(&json!({"scenario": {"speed_trace": points}, "t_end_s": 5}))
+        .await;
+    assert_eq!(run.status(), 200);
+
     // Every route answers 406 to a type it cannot produce.
     for (path, accept) in [
         ("/api/v1/health", "text/csv"),
         ("/api/v1/defaults", "text/csv"),
         ("/api/v1/datasets/bench-default", "application/json"),
         ("/openapi.json", "text/html"),
+        ("/api/v1/cycles", "text/csv"),
+        ("/api/v1/cycles/udds", "text/html"),
     ] {
         let r = s
             .request(reqwest::Method::GET, path)
@@ -392,6 +420,59 @@ async fn negotiated_answers_vary_on_accept_csv_is_a_download_and_406_everywhere(
         .await
         .unwrap();
     assert_eq!(r.status(), 406);
+    let r = s
+        .request(reqwest::Method::POST, "/api/v1/comparisons")
+        .header("accept", "text/csv")
+        .json(&json!({"scenario": "stall_compare"}))
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 406);
+}
+
+#[tokio::test]
+async fn a_query_parameter_a_route_does_not_take_is_named() {
+    let s = Server::start(Config::default()).await;
+    let req = json!({"scenario": "stall_compare", "t_end_s": 1});
+    for (path, field) in [
+        ("/api/v1/simulations?format=csv", "format"),
+        ("/api/v1/comparisons?include_signal=true", "include_signal"),
+        ("/api/v1/comparisons?include_signals=1", "include_signals"),
+    ] {
+        let r = s
+            .request(reqwest::Method::POST, path)
+            .json(&req)
+            .send()
+            .await
+            .unwrap();
+        assert_eq!(r.status(), 422, "{path}");
+        let body: Value = r.json().await.unwrap();
+        assert_eq!(body["error"]["field"], field, "{path}: {body}");
+    }
+    let e = s
+        .get("/api/v1/health?verbose=1")
+        .await
+        .error(StatusCode::UNPROCESSABLE_ENTITY)
+        .await;
+    assert_eq!(e["field"], "verbose");
+    assert!(
+        e["message"]
+            .as_str()
+            .unwrap()
+            .contains("takes no query parameters"),
+        "{e}"
+    );
+    // What the spec declares still passes.
+    let r = s
+        .request(
+            reqwest::Method::POST,
+            "/api/v1/comparisons?include_signals=false",
+        )
+        .json(&req)
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(r.status(), 200);
 }
 
 #[tokio::test]

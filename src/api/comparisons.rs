@@ -31,10 +31,11 @@ pub struct CompareQuery {
     responses(
         (status = 200, description = "Both summaries (and diagnostics), the difference table, and with `include_signals=true` both signal sets",
             body = Comparison),
-        (status = 400, description = "The body is not valid JSON or the query is malformed", body = super::error::ErrorBody),
+        (status = 400, description = "The body is not valid JSON", body = super::error::ErrorBody),
+        (status = 406, description = "JSON is not acceptable", body = super::error::ErrorBody),
         (status = 413, description = "The body exceeds the size limit", body = super::error::ErrorBody),
         (status = 415, description = "The body is not application/json", body = super::error::ErrorBody),
-        (status = 422, description = "A field is invalid or unknown (the message names the driveline whose run refused it), or a run failed numerically",
+        (status = 422, description = "A field is invalid or unknown (the message names the driveline whose run refused it), `include_signals` is not a boolean or another query parameter is given, or a run failed numerically",
             body = super::error::ErrorBody),
         (status = 503, description = "Overloaded or timed out", body = super::error::ErrorBody),
     ))]
@@ -44,7 +45,18 @@ pub async fn post(
     headers: HeaderMap,
     body: Result<Bytes, BytesRejection>,
 ) -> Result<Response, ApiError> {
-    let Query(q) = query.map_err(|e| ApiError::Malformed(format!("query: {e}")))?;
+    // The only parameter (the layer refused unknown ones): a value that is not a boolean.
+    let Query(q) = query.map_err(|r| {
+        ApiError::Validation(crate::error::ValidationError::new(
+            "include_signals",
+            format!(
+                "must be true or false ({})",
+                r.body_text()
+                    .trim_start_matches("Failed to deserialize query string: ")
+            ),
+        ))
+    })?;
+    super::accept::negotiate(&headers, &["application/json"])?;
     let (req, _value): (SimulationRequest, _) =
         request::json_body(&headers, &body?, "SimulationRequest")?;
     // Both drivelines at once when a second core is free (the time of the longer run

@@ -1,4 +1,5 @@
-//! Middleware: load shedding, the request timeout, request ids, panics as 500 JSON.
+//! Middleware: load shedding, the request timeout, request ids, panics as 500 JSON, unknown
+//! query parameters.
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -84,4 +85,35 @@ pub async fn not_found() -> ApiError {
 
 pub async fn method_not_allowed() -> ApiError {
     ApiError::MethodNotAllowed
+}
+
+/// A query parameter the route does not take is refused (422 naming it), not ignored:
+/// `POST /api/v1/simulations?format=csv` answered JSON as if it had not been asked. The
+/// parameters a route takes are its spec's ([`super::openapi::query_params`]); their values
+/// are the handlers' to check.
+pub async fn known_query(
+    path: Option<axum::extract::MatchedPath>,
+    req: Request,
+    next: Next,
+) -> Response {
+    if let (Some(path), Some(query)) = (path, req.uri().query())
+        && let Some(known) = super::openapi::query_params(req.method().as_str(), path.as_str())
+        && let Some(unknown) = query
+            .split('&')
+            .filter(|pair| !pair.is_empty())
+            .map(|pair| pair.split_once('=').map_or(pair, |(k, _)| k))
+            .find(|k| !known.iter().any(|n| n == k))
+    {
+        let takes = if known.is_empty() {
+            "this route takes no query parameters".to_string()
+        } else {
+            format!("this route takes {}", known.join(", "))
+        };
+        return ApiError::Validation(crate::error::ValidationError::new(
+            unknown,
+            format!("unknown query parameter; {takes}"),
+        ))
+        .into_response();
+    }
+    next.run(req).await
 }

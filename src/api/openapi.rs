@@ -42,6 +42,36 @@ pub fn spec_json() -> String {
 
 static SPEC: LazyLock<String> = LazyLock::new(spec_json);
 
+/// Each operation's query parameters by method and path template (`("post",
+/// "/api/v1/comparisons")`), read from this document: what a route takes is what its spec
+/// says, in one place.
+static QUERY_PARAMS: LazyLock<std::collections::HashMap<(String, String), Vec<String>>> =
+    LazyLock::new(|| {
+        let spec: Value = serde_json::from_str(&SPEC).unwrap_or_default();
+        let mut out = std::collections::HashMap::new();
+        for (path, item) in spec["paths"].as_object().into_iter().flatten() {
+            for (method, op) in item.as_object().into_iter().flatten() {
+                let names = op["parameters"]
+                    .as_array()
+                    .into_iter()
+                    .flatten()
+                    .filter(|p| p["in"] == "query")
+                    .filter_map(|p| p["name"].as_str().map(String::from))
+                    .collect();
+                out.insert((method.clone(), path.clone()), names);
+            }
+        }
+        out
+    });
+
+/// The query parameters the operation at `method` and `path` (a route's template) takes;
+/// `None` for a route the document does not describe (the docs UI, the dashboard).
+pub fn query_params(method: &str, path: &str) -> Option<&'static [String]> {
+    QUERY_PARAMS
+        .get(&(method.to_ascii_lowercase(), path.to_string()))
+        .map(Vec::as_slice)
+}
+
 /// This document.
 #[utoipa::path(get, path = "/openapi.json", tag = "service", operation_id = "openapi",
     responses((status = 200, description = "This OpenAPI 3.1 document, identical to the committed openapi/openapi.json",
@@ -70,7 +100,9 @@ fn refine(doc: &mut Value) {
     let (live_path, live_client, live_server) = live_route();
     if let Some(paths) = doc["paths"].as_object_mut() {
         paths.insert("/api/v1/simulations/live".into(), live_path);
-        for item in paths.values_mut() {
+        for (path, item) in paths.iter_mut() {
+            // The live route is outside the layer that checks query parameters.
+            let checks_query = path != "/api/v1/simulations/live";
             for op in item
                 .as_object_mut()
                 .into_iter()
@@ -85,6 +117,14 @@ fn refine(doc: &mut Value) {
                 responses.entry("503").or_insert_with(|| {
                     error_response("Overloaded (every request slot taken) or the request timed out")
                 });
+                // `layers::known_query`, on every REST route this document describes.
+                if checks_query {
+                    responses.entry("422").or_insert_with(|| {
+                        error_response(
+                            "A query parameter the route does not take (named in `field`)",
+                        )
+                    });
+                }
             }
         }
     }

@@ -45,6 +45,7 @@ pub fn app(state: AppState) -> Router {
         .route("/api/v1/cycles/{name}", get(cycles::get))
         .route("/openapi.json", get(openapi::get))
         .merge(openapi::swagger_ui())
+        .route_layer(axum::middleware::from_fn(layers::known_query))
         .route("/api/v1/{*rest}", get(layers::not_found))
         .fallback(assets::get)
         // zstd when the client offers it (browsers do), else gzip; fastest levels: a fig-8
