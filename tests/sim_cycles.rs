@@ -60,8 +60,7 @@ fn a_user_trace_is_validated_and_driven() {
         let req = json!({"scenario": {"speed_trace": trace}});
         SimulationRequest::from_json(&req.to_string())
             .and_then(|r| r.start().map(|_| ()))
-            .err()
-            .expect("refused")
+            .expect_err("refused")
             .field
     };
     // One form or the other, whole, and nothing else.
