@@ -322,10 +322,15 @@ fn run(cli: Cli) -> Result<(), Failure> {
             request,
             format,
         }) => {
+            use gncvt::sim::compare::{DEFAULT_SCENARIO, comparison_request};
             let req = match (scenario, request) {
-                (_, Some(path)) => request_from_json(&read_source(&path)?)?,
+                (_, Some(path)) => {
+                    let text = read_source(&path)?;
+                    let value = serde_json::from_str(&text).unwrap_or_default();
+                    comparison_request(&value, request_from_json(&text)?)?
+                }
                 (Some(name), None) => SimulationRequest::named(&name),
-                (None, None) => SimulationRequest::named("stall_compare"),
+                (None, None) => SimulationRequest::named(DEFAULT_SCENARIO),
             };
             let c =
                 gncvt::sim::compare::compare(&req, false, None, gncvt::sim::compare::Threads::Two)?;

@@ -614,4 +614,33 @@ async fn comparisons_run_both_drivelines() {
         .await;
     assert_eq!(e["field"], "scenario.modes", "{e}");
     assert!(e["message"].as_str().unwrap().contains("tc_cvt"), "{e}");
+    // The simulation default named explicitly is refused as well (it was taken).
+    let e = s
+        .post_raw(
+            "/api/v1/comparisons",
+            "application/json",
+            json!({"parameters": {"driveline": {"kind": "gn_cvt"}}}).to_string(),
+        )
+        .await
+        .error(StatusCode::UNPROCESSABLE_ENTITY)
+        .await;
+    assert_eq!(e["field"], "parameters.driveline.kind", "{e}");
+    // Without a scenario a comparison runs stall_compare (it ran paper_fig8, Low only,
+    // which the TC-CVT refused).
+    let r = s
+        .post_raw(
+            "/api/v1/comparisons",
+            "application/json",
+            json!({"t_end_s": 3}).to_string(),
+        )
+        .await;
+    assert_eq!(r.status(), 200);
+    let c = r.json().await;
+    assert!(
+        c["tc_cvt"]["summary"]["stall_heat_power_w"]
+            .as_f64()
+            .unwrap()
+            > 0.0,
+        "{c}"
+    );
 }

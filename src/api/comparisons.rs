@@ -10,7 +10,7 @@ use serde::Deserialize;
 use super::simulations::{compute_wide, json_error, negotiated_headers};
 use super::{ApiError, AppState, body, request};
 use crate::sim::SimulationRequest;
-use crate::sim::compare::{Comparison, Threads, compare};
+use crate::sim::compare::{Comparison, Threads, compare, comparison_request};
 
 /// Query of a comparison.
 #[derive(Debug, Deserialize, utoipa::IntoParams)]
@@ -26,7 +26,7 @@ pub struct CompareQuery {
 #[utoipa::path(post, path = "/api/v1/comparisons", tag = "simulation", operation_id = "compare",
     params(CompareQuery),
     request_body(content = SimulationRequest, content_type = "application/json",
-        description = "A simulation request without `parameters.driveline.kind` (the comparison sets it)",
+        description = "A simulation request without `parameters.driveline.kind` (the comparison sets it); without a `scenario` it runs `stall_compare`",
         example = json!({"scenario": "stall_compare"})),
     responses(
         (status = 200, description = "Both summaries (and diagnostics), the difference table, and with `include_signals=true` both signal sets",
@@ -57,8 +57,9 @@ pub async fn post(
         ))
     })?;
     super::accept::negotiate(&headers, &["application/json"])?;
-    let (req, _value): (SimulationRequest, _) =
+    let (req, value): (SimulationRequest, _) =
         request::json_body(&headers, &body?, "SimulationRequest")?;
+    let req = comparison_request(&value, req).map_err(ApiError::Validation)?;
     // Both drivelines at once when a second core is free (the time of the longer run
     // instead of the sum), one after the other when not.
     let result: Comparison = compute_wide(&state, 2, move |flag, cores| {

@@ -249,8 +249,8 @@ fn tc_cvt_admits(sc: &CustomScenario, prefix: &str) -> Result<(), ValidationErro
     if sc.modes == Modes::LowOnly {
         return Err(ValidationError::new(
             format!("{prefix}.modes"),
-            "`low_only` applies to the GN-CVT only (the TC-CVT has no Low mode); use \"auto\" \
-             or parameters.driveline.kind = \"gn_cvt\"",
+            "`low_only` applies to the GN-CVT only (the TC-CVT has no Low mode): `paper_fig8` \
+             and `reverse_launch` hold it; a custom scenario can use \"auto\"",
         ));
     }
     let values = std::iter::once(("initial".to_string(), sc.initial.clone())).chain(

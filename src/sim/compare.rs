@@ -82,6 +82,30 @@ pub fn differences(gn: &Summary, tc: &Summary) -> Vec<Difference> {
         .collect()
 }
 
+/// The scenario of a comparison whose request names none (`{}`), as `gncvt compare`
+/// without `--scenario`: the default scenario of a simulation (`paper_fig8`) holds Low
+/// mode, which the TC-CVT does not have.
+pub const DEFAULT_SCENARIO: &str = "stall_compare";
+
+/// A comparison's request from its JSON (`value`, already parsed as `req`): a request
+/// without a scenario runs [`DEFAULT_SCENARIO`], and one that names a driveline at all
+/// (`gn_cvt` included, the simulation default) is refused, since the comparison sets it.
+pub fn comparison_request(
+    value: &serde_json::Value,
+    mut req: SimulationRequest,
+) -> Result<SimulationRequest, ValidationError> {
+    if !value["parameters"]["driveline"]["kind"].is_null() {
+        return Err(ValidationError::new(
+            "parameters.driveline.kind",
+            "must be left out of a comparison: it runs both drivelines",
+        ));
+    }
+    if value["scenario"].is_null() {
+        req.scenario = super::request::ScenarioSpec::Named(DEFAULT_SCENARIO.into());
+    }
+    Ok(req)
+}
+
 /// How a comparison uses the cores it may take.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Threads {
