@@ -35,12 +35,16 @@ pub struct Summary {
     pub stall_power_engine_w: Option<f64>,
     pub peak_power_variator_w: f64,
     pub peak_power_engine_w: f64,
-    /// Time from the first demand step to 90 % of that demand at the output.
+    /// Time from the first demand step to 90 % of that demand at the output. `null` on a
+    /// speed trace, where the demand is the driver's command and no step: the TC-CVT's
+    /// creep at a stop already exceeds a cycle's first demand, which read as 0 s.
     pub time_to_90pct_torque_s: Option<f64>,
-    /// From leaving standstill.
+    /// From leaving standstill; `null` on a speed trace, whose launches follow the trace
+    /// (UDDS "reached 50 km/h" 90 s after its first launch).
     pub time_0_30_kmh_s: Option<f64>,
     pub time_0_50_kmh_s: Option<f64>,
-    /// Mean acceleration over the first 2 s after leaving standstill (speed gained / time).
+    /// Mean acceleration over the first 2 s after leaving standstill (speed gained / time);
+    /// `null` on a speed trace.
     pub launch_accel_mean_m_s2: Option<f64>,
     /// Largest acceleration speeding up, and deceleration slowing down, in the direction
     /// the vehicle moves.
@@ -56,7 +60,7 @@ pub struct Summary {
     pub energy_loss_torque_j: f64,
     pub energy_road_j: f64,
     pub energy_brake_j: f64,
-    /// From leaving standstill to 100 km/h.
+    /// From leaving standstill to 100 km/h; `null` on a speed trace.
     pub time_0_100_kmh_s: Option<f64>,
     /// Shifts begun Low → High and High → Low.
     pub shifts_up: usize,
@@ -383,6 +387,8 @@ pub fn summarize(sim: &Simulation) -> Summary {
     let st = &o.stall;
     let trace = sim.trace();
     let t_end_s = sim.time_s().max(1e-9);
+    // Step-response and launch figures, for scripted runs only.
+    let scripted = |x: Option<f64>| x.filter(|_| trace.is_none());
     Summary {
         stall_torque_out_nm: st.mean(st.torque_out_nm_s),
         stall_slip_abs: st.mean(st.slip_abs_s),
@@ -390,10 +396,10 @@ pub fn summarize(sim: &Simulation) -> Summary {
         stall_power_engine_w: st.mean(st.power_engine_j),
         peak_power_variator_w: o.peak_power_variator_w,
         peak_power_engine_w: o.peak_power_engine_w,
-        time_to_90pct_torque_s: o.time_to_90pct_torque_s,
-        time_0_30_kmh_s: o.time_to_speed_s[0],
-        time_0_50_kmh_s: o.time_to_speed_s[1],
-        launch_accel_mean_m_s2: o.launch_accel_mean_m_s2(sim.time_s(), v_end),
+        time_to_90pct_torque_s: scripted(o.time_to_90pct_torque_s),
+        time_0_30_kmh_s: scripted(o.time_to_speed_s[0]),
+        time_0_50_kmh_s: scripted(o.time_to_speed_s[1]),
+        launch_accel_mean_m_s2: scripted(o.launch_accel_mean_m_s2(sim.time_s(), v_end)),
         peak_accel_m_s2: o.peak_accel_m_s2,
         peak_decel_m_s2: o.peak_decel_m_s2,
         max_abs_slip: o.max_abs_slip,
@@ -405,7 +411,7 @@ pub fn summarize(sim: &Simulation) -> Summary {
         energy_loss_torque_j: e(E_TLOSS),
         energy_road_j: e(E_ROAD),
         energy_brake_j: e(E_BRAKE),
-        time_0_100_kmh_s: o.time_to_speed_s[2],
+        time_0_100_kmh_s: scripted(o.time_to_speed_s[2]),
         shifts_up: count(ModeEventKind::UpshiftStarted),
         shifts_down: count(ModeEventKind::DownshiftStarted),
         energy_loss_clutch_j: e(E_CLUTCH),
