@@ -202,6 +202,9 @@ enum Command {
 pub(crate) enum Failure {
     BadInput(String),
     Other(String),
+    /// Standard output's reader left (`gncvt simulate ... | head -1`): nothing more to
+    /// say, and not an error of this program (exit 0, as a pipeline expects).
+    ReaderGone,
 }
 
 /// A request file read as the service reads a body: JSON, the published schema (so an
@@ -248,7 +251,10 @@ fn write_out(bytes: &[u8]) -> Result<(), Failure> {
     let mut out = std::io::stdout().lock();
     out.write_all(bytes)
         .and_then(|_| out.flush())
-        .map_err(|e| Failure::Other(e.to_string()))
+        .map_err(|e| match e.kind() {
+            std::io::ErrorKind::BrokenPipe => Failure::ReaderGone,
+            _ => Failure::Other(e.to_string()),
+        })
 }
 
 fn run(cli: Cli) -> Result<(), Failure> {
@@ -464,7 +470,7 @@ fn serve(args: ServeArgs) -> Result<(), Failure> {
 
 fn main() -> ExitCode {
     match run(Cli::parse()) {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(()) | Err(Failure::ReaderGone) => ExitCode::SUCCESS,
         Err(Failure::BadInput(msg)) => {
             eprintln!("error: {msg}");
             ExitCode::from(2)

@@ -229,3 +229,24 @@ fn compare_prints_both_drivelines_and_simulate_takes_one() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("scenario.modes"), "{}", stderr(&o));
 }
+
+#[test]
+fn a_reader_that_leaves_early_is_no_error() {
+    // `gncvt simulate ... | head -1` printed "error: Broken pipe (os error 32)" and exited 1.
+    use std::io::{BufRead, BufReader};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_gncvt"))
+        .args(["simulate", "--scenario", "cycle_udds", "--format", "csv"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("gncvt runs");
+    let mut header = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut header)
+        .unwrap();
+    assert!(header.starts_with("time_s,"), "{header}");
+    // The reader is dropped here, with most of the CSV unread.
+    let o = child.wait_with_output().unwrap();
+    assert!(o.status.success(), "{:?}: {}", o.status, stderr(&o));
+    assert_eq!(stderr(&o), "");
+}

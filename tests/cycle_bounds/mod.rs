@@ -24,7 +24,11 @@ pub fn assert_follows_trace(name: &str, r: &SimulationResult) {
     // launch figures are null, not a number that reads like one (the TC-CVT's creep made
     // its time to 90 % torque 0 s; UDDS "reached 50 km/h" 90 s after its first launch).
     assert_eq!(
-        (s.time_to_90pct_torque_s, s.time_0_50_kmh_s, s.launch_accel_mean_m_s2),
+        (
+            s.time_to_90pct_torque_s,
+            s.time_0_50_kmh_s,
+            s.launch_accel_mean_m_s2
+        ),
         (None, None, None),
         "{name}"
     );
