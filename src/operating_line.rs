@@ -14,6 +14,7 @@ pub struct OperatingLine {
     pub driveline_efficiency: f64,
     pub power_cap_fraction: f64,
     pub run_up_time_s: f64,
+    pub run_up_reserve_max_share: f64,
     /// The lowest speed that delivers a power: the inverse of the envelope (the most power
     /// the line's fraction of full load gives at a speed or below), see [`Self::new`].
     speed_for_power: Table1,
@@ -24,6 +25,7 @@ impl OperatingLine {
     pub const DRIVELINE_EFFICIENCY: Range = Range::new(0.3, 1.0);
     pub const POWER_CAP_FRACTION: Range = Range::new(0.1, 1.0);
     pub const RUN_UP_TIME_S: Range = Range::new(0.01, 10.0);
+    pub const RUN_UP_RESERVE_MAX_SHARE: Range = Range::new(0.0, 1.0);
     /// Grid points of the power envelope between idle and the top speed.
     const GRID: usize = 256;
 
@@ -39,6 +41,8 @@ impl OperatingLine {
             power_cap_fraction: Self::POWER_CAP_FRACTION
                 .check("power_cap_fraction", p.power_cap_fraction)?,
             run_up_time_s: Self::RUN_UP_TIME_S.check("run_up_time_s", p.run_up_time_s)?,
+            run_up_reserve_max_share: Self::RUN_UP_RESERVE_MAX_SHARE
+                .check("run_up_reserve_max_share", p.run_up_reserve_max_share)?,
             speed_for_power,
         })
     }
@@ -78,6 +82,15 @@ impl OperatingLine {
     /// Largest output-torque demand magnitude the engine can carry at `w_in` with its
     /// run-up reserve towards `w_set` (MODEL.md §12), at output speed `w_out` (no cap at
     /// standstill).
+    ///
+    /// The reserve is at most `run_up_reserve_max_share` of the full-load torque, beyond
+    /// MODEL.md: a setpoint far above the engine's speed made the reserve exceed the
+    /// full-load torque and the cap zero, so a launch lost its demand as soon as the car
+    /// moved, stopped, had it back at rest, and so on (`kickdown` with a 2 % slip setpoint:
+    /// the shift-rate floor at about 4300 rpm, 225 N m of reserve against 149 N m at 1050
+    /// rpm; the run exhausted its step budget at 1.17 s). Capped at half, the engine runs
+    /// up in about 1 s instead of 0.3 s there; the named runs but `kickdown` (8.774 ->
+    /// 8.764 s to 100 km/h) and the cycles do not change.
     pub fn torque_cap_nm(
         &self,
         engine: &Engine,
@@ -88,10 +101,11 @@ impl OperatingLine {
         if omega_out_rad_s == 0.0 {
             return f64::INFINITY;
         }
-        let reserve_nm = engine.inertia_kg_m2 * (speed_setpoint_rad_s - omega_in_rad_s).max(0.0)
-            / self.run_up_time_s;
-        ((self.power_cap_fraction * (engine.torque_max_nm(omega_in_rad_s) - reserve_nm)).max(0.0)
-            * omega_in_rad_s
+        let full_nm = engine.torque_max_nm(omega_in_rad_s);
+        let reserve_nm = (engine.inertia_kg_m2 * (speed_setpoint_rad_s - omega_in_rad_s).max(0.0)
+            / self.run_up_time_s)
+            .min(self.run_up_reserve_max_share * full_nm);
+        ((self.power_cap_fraction * (full_nm - reserve_nm)).max(0.0) * omega_in_rad_s
             / omega_out_rad_s.abs())
         .max(0.0)
     }
@@ -176,6 +190,14 @@ mod tests {
         let cap = line.torque_cap_nm(&engine, w_in, w_in, 100.0);
         assert!((cap - 0.9 * 190.0 * w_in / 100.0).abs() < 1e-9);
         assert_eq!(line.torque_cap_nm(&engine, w_in, w_in, 0.0), f64::INFINITY);
+        // The reserve: 0.2 kg m2 over 0.3 s per rad/s below the setpoint, at most half the
+        // full-load torque. 30 rad/s short at 4000 rpm: 20 N m; 400 rad/s short: 95 N m
+        // (half of 190), not 267 N m, which would leave the cap at zero.
+        let w_out = 10.0;
+        let cap_nm = |w_set: f64| line.torque_cap_nm(&engine, w_in, w_set, w_out);
+        let expect = |reserve_nm: f64| 0.9 * (190.0 - reserve_nm) * w_in / w_out;
+        assert!((cap_nm(w_in + 30.0) - expect(0.2 * 30.0 / 0.3)).abs() < 1e-9);
+        assert!((cap_nm(w_in + 400.0) - expect(95.0)).abs() < 1e-9);
     }
 
     /// The search the table replaces: the first envelope point at or above the power.

@@ -423,6 +423,9 @@ pub struct OperatingLineParams {
     pub power_cap_fraction: f64,
     /// Time the engine is given to run up to its setpoint (the cap's run-up reserve).
     pub run_up_time_s: f64,
+    /// The run-up reserve takes at most this share of the engine's full-load torque, so
+    /// the cap always leaves the rest to drive with (the engine then runs up more slowly).
+    pub run_up_reserve_max_share: f64,
 }
 
 impl Default for OperatingLineParams {
@@ -432,6 +435,7 @@ impl Default for OperatingLineParams {
             driveline_efficiency: 0.9,
             power_cap_fraction: 0.9,
             run_up_time_s: 0.3,
+            run_up_reserve_max_share: 0.5,
         }
     }
 }

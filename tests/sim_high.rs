@@ -384,3 +384,28 @@ fn braking_through_the_synchronous_speed_at_idle_stays_in_low() {
         r.diagnostics.invariants
     );
 }
+
+#[test]
+fn a_kickdown_on_a_low_slip_setpoint_launches() {
+    // With a 2 % slip setpoint the shift-rate floor puts the engine's setpoint near 4300 rpm
+    // at launch; its run-up reserve (225 N m) exceeded the full-load torque (149 N m at
+    // 1050 rpm) and the power cap cut the demand to zero whenever the car moved: it crept
+    // and stopped every few tens of ms until the step budget ran out at 1.17 s.
+    let r = run_json(json!({"scenario": "kickdown",
+        "parameters": {"controller": {"slip_setpoint": 0.02}}}));
+    let s = &r.summary;
+    assert!(s.time_0_100_kmh_s.unwrap() < 9.5, "{s:?}");
+    assert!(s.time_macro_slip_s < 0.05, "{s:?}");
+    assert!(
+        r.diagnostics.invariants.ok,
+        "{:?}",
+        r.diagnostics.invariants
+    );
+    let standstills = r
+        .diagnostics
+        .mode_events
+        .iter()
+        .filter(|e| e.event == ModeEventKind::Standstill)
+        .count();
+    assert_eq!(standstills, 0, "{:?}", r.diagnostics.mode_events);
+}
