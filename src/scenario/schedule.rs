@@ -316,6 +316,14 @@ impl Schedule {
             }
             _ => sc.t_end_s,
         };
+        if t_end_s == 0.0 && trace.is_none() {
+            return Err(ValidationError::new(
+                format!("{prefix}.t_end_s"),
+                format!(
+                    "missing: a scenario without a speed_trace needs its end, within (0, {t_end_max_s}] s"
+                ),
+            ));
+        }
         if !(t_end_s.is_finite() && t_end_s > 0.0 && t_end_s <= t_end_max_s) {
             return Err(ValidationError::new(
                 format!("{prefix}.t_end_s"),

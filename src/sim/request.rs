@@ -150,10 +150,16 @@ impl SimulationRequest {
         let samples = samples_through(schedule.t_end_s, dt_s);
         let max = Simulation::MAX_SAMPLES;
         if samples > max {
+            // Say so when the grid is the default, which the request never wrote.
+            let which = if self.sample_interval_s.is_none() {
+                format!(" (left out, so the default {dt_s} s)")
+            } else {
+                String::new()
+            };
             return Err(ValidationError::new(
                 "sample_interval_s",
                 format!(
-                    "gives {samples} samples over {} s; at most {max} are allowed",
+                    "gives {samples} samples over {} s{which}; at most {max} are allowed",
                     schedule.t_end_s
                 ),
             ));
@@ -253,5 +259,25 @@ mod tests {
         assert_eq!(r.parameters.solver.rtol, Some(rt));
         assert_eq!(r.parameters.solver.atol, Some(at));
         assert_eq!((r.diagnostics.rtol, r.diagnostics.atol), (rt, at));
+    }
+
+    #[test]
+    fn a_missing_end_and_a_default_grid_too_fine_say_so() {
+        let refused = |json: &str| {
+            SimulationRequest::from_json(json)
+                .unwrap()
+                .start()
+                .err()
+                .unwrap()
+        };
+        let e = refused(r#"{"scenario": {"initial": {"brake": true}}}"#);
+        assert_eq!(e.field, "scenario.t_end_s");
+        assert!(e.message.starts_with("missing"), "{e}");
+        let e = refused(r#"{"scenario": "full_launch", "t_end_s": 3600}"#);
+        assert_eq!(e.field, "sample_interval_s");
+        assert!(e.message.contains("the default 0.01 s"), "{e}");
+        let e =
+            refused(r#"{"scenario": "full_launch", "t_end_s": 3600, "sample_interval_s": 0.01}"#);
+        assert!(!e.message.contains("default"), "{e}");
     }
 }
