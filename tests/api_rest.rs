@@ -141,6 +141,14 @@ async fn bad_inputs_get_the_documented_4xx() {
             "code",
             "malformed_body",
         ),
+        // A member twice: the first was dropped unseen.
+        (
+            "{\"t_end_s\": 1, \"parameters\": {\"vehicle\": {\"mass_kg\": 1500, \"mass_kg\": 3000}}}",
+            "application/json",
+            StatusCode::BAD_REQUEST,
+            "message",
+            "the body is not valid JSON: the member `mass_kg` is given twice in one object at line 1 column 75",
+        ),
         (
             "{}",
             "text/plain",

@@ -16,10 +16,73 @@ pub fn utf8(body: &[u8]) -> Result<&str, ApiError> {
     std::str::from_utf8(body).map_err(|_| ApiError::Malformed("the body is not UTF-8".into()))
 }
 
-/// JSON text as a value (400 otherwise); `what` names it in the message.
+/// JSON text as a value (400 otherwise); `what` names it in the message. A member given
+/// twice in one object is refused: parsed into a map, the first would be dropped unseen
+/// (`{"mass_kg": 1500, "mass_kg": 3000}` ran 3000 kg).
 pub fn json_value(text: &str, what: &str) -> Result<Value, ApiError> {
-    serde_json::from_str(text)
+    serde_json::from_str::<Unique>(text)
+        .map(|u| u.0)
         .map_err(|e| ApiError::Malformed(format!("{what} is not valid JSON: {e}")))
+}
+
+/// A JSON value whose objects have no member twice (see [`json_value`]).
+struct Unique(Value);
+
+impl<'de> serde::Deserialize<'de> for Unique {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        d.deserialize_any(UniqueVisitor).map(Unique)
+    }
+}
+
+struct UniqueVisitor;
+
+impl<'de> serde::de::Visitor<'de> for UniqueVisitor {
+    type Value = Value;
+
+    fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+        f.write_str("a JSON value")
+    }
+    fn visit_bool<E>(self, v: bool) -> Result<Value, E> {
+        Ok(Value::Bool(v))
+    }
+    fn visit_i64<E>(self, v: i64) -> Result<Value, E> {
+        Ok(Value::from(v))
+    }
+    fn visit_u64<E>(self, v: u64) -> Result<Value, E> {
+        Ok(Value::from(v))
+    }
+    fn visit_f64<E>(self, v: f64) -> Result<Value, E> {
+        Ok(Value::from(v))
+    }
+    fn visit_str<E>(self, v: &str) -> Result<Value, E> {
+        Ok(Value::String(v.to_owned()))
+    }
+    fn visit_string<E>(self, v: String) -> Result<Value, E> {
+        Ok(Value::String(v))
+    }
+    fn visit_unit<E>(self) -> Result<Value, E> {
+        Ok(Value::Null)
+    }
+    fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> Result<Value, A::Error> {
+        let mut items = Vec::new();
+        while let Some(Unique(v)) = seq.next_element()? {
+            items.push(v);
+        }
+        Ok(Value::Array(items))
+    }
+    fn visit_map<A: serde::de::MapAccess<'de>>(self, mut map: A) -> Result<Value, A::Error> {
+        let mut members = serde_json::Map::new();
+        while let Some(key) = map.next_key::<String>()? {
+            let Unique(v) = map.next_value()?;
+            if members.contains_key(&key) {
+                return Err(serde::de::Error::custom(format_args!(
+                    "the member `{key}` is given twice in one object"
+                )));
+            }
+            members.insert(key, v);
+        }
+        Ok(Value::Object(members))
+    }
 }
 
 /// A parsed value checked against the component schema `schema` and deserialized, with
