@@ -12,12 +12,14 @@ pub struct ClutchSet {
     pub time_constant_s: f64,
     pub handover_s: f64,
     pub hold_off_s: f64,
+    pub shift_back_accel_m_s2: f64,
 }
 
 impl ClutchSet {
     pub const TIME_CONSTANT_S: Range = Range::new(1e-3, 1.0);
     pub const HANDOVER_S: Range = Range::new(0.01, 5.0);
     pub const HOLD_OFF_S: Range = Range::new(0.0, 60.0);
+    pub const SHIFT_BACK_ACCEL_M_S2: Range = Range::new(0.0, 100.0);
 
     pub fn new(c: &ClutchParams, s: &ModeShiftParams) -> Result<Self, ValidationError> {
         let clutches =
@@ -34,6 +36,11 @@ impl ClutchSet {
                 .map_err(|e| e.under("clutches"))?,
             handover_s: shift("handover_s", s.handover_s, Self::HANDOVER_S)?,
             hold_off_s: shift("hold_off_s", s.hold_off_s, Self::HOLD_OFF_S)?,
+            shift_back_accel_m_s2: shift(
+                "shift_back_accel_m_s2",
+                s.shift_back_accel_m_s2,
+                Self::SHIFT_BACK_ACCEL_M_S2,
+            )?,
         })
     }
 

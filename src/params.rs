@@ -398,6 +398,10 @@ pub struct ModeShiftParams {
     pub handover_s: f64,
     /// No new shift within this time of the last one.
     pub hold_off_s: f64,
+    /// A shift's overlap that ends while the car accelerates against it by more than this
+    /// (into High braking, into Low speeding up) leaves past the synchronous point: the
+    /// shift back is pending, started at the hold-off's end.
+    pub shift_back_accel_m_s2: f64,
 }
 
 impl Default for ModeShiftParams {
@@ -405,6 +409,7 @@ impl Default for ModeShiftParams {
         Self {
             handover_s: 0.20,
             hold_off_s: 1.0,
+            shift_back_accel_m_s2: 1.0,
         }
     }
 }

@@ -409,3 +409,32 @@ fn a_kickdown_on_a_low_slip_setpoint_launches() {
         .count();
     assert_eq!(standstills, 0, "{:?}", r.diagnostics.mode_events);
 }
+
+#[test]
+fn a_synchronous_point_passed_within_the_hold_off_still_shifts() {
+    // A heavier engine reaches the upshift later, while the car starts braking: at 0.4 kg m²
+    // C1's synchronous point came 0.63 s after the upshift (inside the 1 s hold-off), at
+    // 0.5 kg m² the braking began in the upshift's overlap, so C1 released with the car
+    // already past the point. Both stayed in High and stopped there with the ratio on its
+    // low stop, the belt slipping at up to 100 % (macro slip 11.8 and 12.4 s).
+    for inertia in [0.4, 0.5] {
+        let r = run_json(json!({"scenario": "launch_and_stop",
+            "parameters": {"engine": {"inertia_kg_m2": inertia}}}));
+        let s = &r.summary;
+        assert_eq!(
+            (s.shifts_up, s.shifts_down),
+            (1, 1),
+            "{inertia}: {:?}",
+            r.diagnostics.mode_events
+        );
+        assert!(s.time_macro_slip_s < 0.05, "{inertia}: {s:?}");
+        assert!(s.energy_loss_clutch_j < 1000.0, "{inertia}: {s:?}");
+        assert_eq!(s.final_vehicle_speed_m_s, 0.0);
+        assert!(
+            r.diagnostics.invariants.ok,
+            "{:?}",
+            r.diagnostics.invariants
+        );
+        assert!(r.diagnostics.energy_residual_rel < 1e-6);
+    }
+}

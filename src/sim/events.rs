@@ -48,6 +48,9 @@ pub enum ModeEventKind {
     /// An off-going clutch's capacity ramp reached zero.
     #[serde(rename = "handover done")]
     HandoverDone,
+    /// A shift held back by the hold-off could not start at its end (the car stood).
+    #[serde(rename = "pending shift dropped")]
+    PendingShiftDropped,
     /// TC-CVT: a belt that slipped at rest grips (its turbine slowed into the slip's
     /// regularisation band and stops).
     #[serde(rename = "belt grips")]
@@ -98,14 +101,17 @@ pub fn resolve(
         (Guard::RatioLow | Guard::RatioHigh, _) => ratio_event(model, which, &mut next, &mut y),
         (Guard::ClutchC1, _) => clutch_event(model, seg, &mut next, 0, te_s, &mut y)?,
         (Guard::ClutchC2, _) => clutch_event(model, seg, &mut next, 1, te_s, &mut y)?,
-        (Guard::Handover, _) => {
-            for c in next.clutches.command.iter_mut() {
-                if matches!(c, CapacityCommand::RampDown { .. }) {
-                    *c = CapacityCommand::Zero;
+        (Guard::Handover, _) => match next.clutches.pending_shift_s {
+            Some(at_s) if at_s <= te_s => start_pending_shift(&mut next, te_s),
+            _ => {
+                for c in next.clutches.command.iter_mut() {
+                    if matches!(c, CapacityCommand::RampDown { .. }) {
+                        *c = CapacityCommand::Zero;
+                    }
                 }
+                ModeEventKind::HandoverDone
             }
-            ModeEventKind::HandoverDone
-        }
+        },
     };
     Ok((next, y, kind))
 }
@@ -238,6 +244,28 @@ fn clutch_event(
             if leaving_overlap {
                 // The output state followed r_F w_in in the overlap; keep it exact.
                 y[W_OUT] = model.gear.chain_ratio * y[W_IN];
+                // Leaving the overlap against the car's speed (into High while it brakes,
+                // into Low while it speeds up) is leaving past the synchronous point at
+                // once, with no crossing left to start the shift back: it is pending, as a
+                // crossing within the hold-off is (a launch braked during its upshift's
+                // overlap stopped in High with the belt slipping at up to 100 %). Only
+                // beyond `shift_back_accel_m_s2`: on any sign of the acceleration a cruise
+                // near the synchronous speed shifted up and down every hold-off.
+                let a = p.sample.vehicle_accel_m_s2;
+                let a_back = model.clutches.shift_back_accel_m_s2;
+                let forward = next.motion == Motion::Moving(Direction::Forward);
+                let against = match next.clutches.drive() {
+                    Some(DriveState::High) => a < -a_back,
+                    Some(DriveState::Low) => {
+                        forward && a > a_back && p.sample.torque_out_demand_nm >= 0.0
+                    }
+                    _ => false,
+                };
+                if against {
+                    let c = &mut next.clutches;
+                    c.pending_shift_s =
+                        Some((c.last_shift_s + model.clutches.hold_off_s).max(te_s));
+                }
             }
             Ok([ModeEventKind::C1Released, ModeEventKind::C2Released][i])
         }
@@ -299,6 +327,14 @@ fn clutch_event(
 /// stop allows, where only belt slip lets it slow further (UDDS with a 2 % slip setpoint:
 /// 20-93 % slip for 9 s, the car never reaching rest). The upshift's own condition mirrors
 /// the downshift's, so neither fires against the direction the car's speed goes.
+///
+/// A synchronous point within the hold-off is not dropped: the car that passed it would be
+/// left in the old mode beyond the speed its ratio range allows (a launch that upshifts
+/// and brakes at once passed C1's synchronous point 0.63 s after the upshift, stayed in
+/// High and stopped there with the ratio on its low stop and the belt slipping at up to
+/// 100 %). The shift then starts at the hold-off's end ([`start_pending_shift`]), with the
+/// on-coming clutch slipping until its slip speed crosses zero, unless the clutch crosses
+/// back to its side before (the car no longer past the point).
 fn start_shift(
     model: &Model,
     next: &mut Mode,
@@ -309,7 +345,12 @@ fn start_shift(
     let drive = next.drive();
     let forward = next.motion == Motion::Moving(Direction::Forward);
     let c = &mut next.clutches;
-    if c.command[i] != CapacityCommand::Zero || te_s - c.last_shift_s < model.clutches.hold_off_s {
+    if c.command[i] != CapacityCommand::Zero {
+        return None;
+    }
+    let in_hold_off = te_s - c.last_shift_s < model.clutches.hold_off_s;
+    // Crossing back: the car is on the old mode's side of the point again.
+    if c.pending_shift_s.take().is_some() && in_hold_off {
         return None;
     }
     let (kind, flow) = match (i, drive) {
@@ -325,8 +366,34 @@ fn start_shift(
         }
         _ => return None,
     };
+    if in_hold_off {
+        c.pending_shift_s = Some(c.last_shift_s + model.clutches.hold_off_s);
+        return None;
+    }
     c.command[i] = CapacityCommand::Full;
     c.flow = flow;
     c.last_shift_s = te_s;
     Some(kind)
+}
+
+/// A shift held back by the hold-off starts at its end (see [`start_shift`]): the
+/// on-coming clutch of the present mode's shift (C2 in Low, C1 in High) is commanded to
+/// full capacity while it still slips. While the car stands (it stopped within the
+/// hold-off) the shift is not made: the car starts again in the mode it stands in.
+fn start_pending_shift(next: &mut Mode, te_s: f64) -> ModeEventKind {
+    let moving = next.motion != Motion::Held;
+    let c = &mut next.clutches;
+    c.pending_shift_s = None;
+    let (i, kind, flow) = match c.drive() {
+        Some(DriveState::Low) => (1, ModeEventKind::UpshiftStarted, PowerFlow::High),
+        Some(DriveState::High) => (0, ModeEventKind::DownshiftStarted, PowerFlow::Low),
+        _ => return ModeEventKind::PendingShiftDropped,
+    };
+    if !moving || c.command[i] != CapacityCommand::Zero {
+        return ModeEventKind::PendingShiftDropped;
+    }
+    c.command[i] = CapacityCommand::Full;
+    c.flow = flow;
+    c.last_shift_s = te_s;
+    kind
 }

@@ -125,6 +125,10 @@ pub struct Clutches {
     pub flow: PowerFlow,
     /// When the last shift began (`-inf` before the first).
     pub last_shift_s: f64,
+    /// When a shift whose synchronous point came within the hold-off of the last shift
+    /// starts (the hold-off's end), unless the clutch crosses back first (see
+    /// `events::start_shift`).
+    pub pending_shift_s: Option<f64>,
 }
 
 impl Clutches {
@@ -136,6 +140,7 @@ impl Clutches {
         command: [CapacityCommand::Zero, CapacityCommand::Full],
         flow: PowerFlow::High,
         last_shift_s: f64::NEG_INFINITY,
+        pending_shift_s: None,
     };
 
     /// Low mode at rest: C1 locked at full capacity, C2 open.
@@ -145,6 +150,7 @@ impl Clutches {
         command: [CapacityCommand::Full, CapacityCommand::Zero],
         flow: PowerFlow::Low,
         last_shift_s: f64::NEG_INFINITY,
+        pending_shift_s: None,
     };
 
     pub fn drive(&self) -> Option<DriveState> {

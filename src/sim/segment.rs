@@ -62,7 +62,8 @@ pub enum Guard {
     ClutchC1 = 3,
     /// The same for C2.
     ClutchC2 = 4,
-    /// The end of a capacity ramp (a kink the integrator should not step over).
+    /// The end of a capacity ramp (a kink the integrator should not step over), or the
+    /// time a pending shift starts.
     Handover = 5,
 }
 
@@ -187,7 +188,13 @@ impl<'a> Segment<'a> {
                 }
                 _ => f64::INFINITY,
             })
-            .fold(f64::INFINITY, f64::min);
+            .fold(f64::INFINITY, f64::min)
+            .min(
+                self.mode
+                    .clutches
+                    .pending_shift_s
+                    .map_or(f64::INFINITY, |at_s| at_s - t_s),
+            );
         [motion, lo, hi, c1, c2, handover]
     }
 
