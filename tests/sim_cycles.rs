@@ -223,19 +223,32 @@ fn a_steady_cruise_settles_on_the_slip_setpoint() {
 }
 
 #[test]
-fn udds_runs_at_1700_kg() {
-    // Right after the ratio left its low stop (the guard at exactly zero), C2 crossed in the
-    // same step; judged on the guards' minimum the crossing was located at the step's start
-    // and read as the ratio meeting its stop again: 10 000 events at 1262 s and a failed
-    // run for 1700, 1800, 2000 and 2100 kg.
-    let mut req = SimulationRequest::named("cycle_udds");
-    req.parameters.vehicle.mass_kg = 1700.0;
-    req.sample_interval_s = Some(1.0);
-    let r = simulate(&req).unwrap_or_else(|e| panic!("{e}"));
-    assert!(
-        r.diagnostics.invariants.ok,
-        "{:?}",
-        r.diagnostics.invariants
-    );
-    assert!(r.summary.time_macro_slip_s < 0.5, "{:?}", r.summary);
+fn udds_runs_where_events_met_a_guard_at_zero() {
+    // 1700 kg: right after the ratio left its low stop (the guard at exactly zero), C2
+    // crossed in the same step; judged on the guards' minimum the crossing was located at
+    // the step's start and read as the ratio meeting its stop again: 10 000 events at 1262 s
+    // (1800, 2000 and 2100 kg too). 0.34 m wheels and a 900 rpm idle: the car stopped just
+    // as the trace relaunched at 766 s and rolled back for microseconds while its torque
+    // reversed; the rollback's end was located at its start and "direction reversed"
+    // repeated 10 000 times.
+    for overrides in [
+        json!({"vehicle": {"mass_kg": 1700.0}}),
+        json!({"vehicle": {"wheel_radius_m": 0.34}}),
+        json!({"engine": {"idle_speed_rad_s": 94.2}}),
+    ] {
+        let req =
+            json!({"scenario": "cycle_udds", "sample_interval_s": 1.0, "parameters": overrides});
+        let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap())
+            .unwrap_or_else(|e| panic!("{overrides}: {e}"));
+        assert!(
+            r.diagnostics.invariants.ok,
+            "{overrides}: {:?}",
+            r.diagnostics.invariants
+        );
+        assert!(
+            r.summary.time_macro_slip_s < 0.5,
+            "{overrides}: {:?}",
+            r.summary
+        );
+    }
 }

@@ -401,7 +401,33 @@ where
         eps: 1e-13 * t_s.abs().max(1.0),
         max_iter: 100,
     };
-    let root = roots::find_root_brent(t_prev_s, t_s, &mut g, &mut conv).map_err(|e| {
+    // A guard at exactly zero at the step's start (a standstill just left, a ratio just
+    // off its stop) that rose into its mode and came back through zero within the step
+    // crossed where it came back, not at the start: the bracket then starts where it is
+    // highest on a few points of the step. Located at the start, the event met the same
+    // state again at the same instant (UDDS at 766 s with 0.34 m wheels: a car that had
+    // stopped as the trace relaunched rolled back for microseconds while its torque
+    // reversed, and "direction reversed" repeated 10 000 times). A guard that went
+    // straight below zero keeps its crossing at the start.
+    // Just after the start the guard's sign is its rate's there (the dense output's slope),
+    // which a rollback lasting microseconds leaves no probe to see.
+    let mut t_from_s = t_prev_s;
+    if g(t_prev_s) == 0.0 {
+        const PROBES: usize = 16;
+        let just_after_s = t_prev_s + 1e-6 * (t_s - t_prev_s);
+        let mut highest = g(just_after_s);
+        if highest > 0.0 {
+            t_from_s = just_after_s;
+        }
+        for k in 1..PROBES {
+            let tau = t_prev_s + (t_s - t_prev_s) * k as f64 / PROBES as f64;
+            let v = g(tau);
+            if v > highest {
+                (highest, t_from_s) = (v, tau);
+            }
+        }
+    }
+    let root = roots::find_root_brent(t_from_s, t_s, &mut g, &mut conv).map_err(|e| {
         let why = match e {
             roots::SearchError::NoBracketing => "the guard does not change sign over the step",
             roots::SearchError::NoConvergency => {
