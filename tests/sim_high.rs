@@ -438,3 +438,30 @@ fn a_synchronous_point_passed_within_the_hold_off_still_shifts() {
         assert!(r.diagnostics.energy_residual_rel < 1e-6);
     }
 }
+
+#[test]
+fn a_ratio_range_that_never_reaches_the_synchronous_point_is_refused_where_it_shifts() {
+    // HWFET with ratio_min 0.40 (the chain ratio) ran in Low to the engine's speed limit,
+    // 16.6 L/100 km and 565 s off the trace, without a word.
+    let start = |v: serde_json::Value| {
+        SimulationRequest::from_json(&v.to_string())
+            .unwrap()
+            .start()
+    };
+    let e = start(json!({"scenario": "cycle_hwfet",
+        "parameters": {"variator": {"ratio_min": 0.40}}}))
+    .err()
+    .expect("refused");
+    assert_eq!(e.field, "parameters.variator.ratio_min", "{e}");
+    // Held in Low (the paper's runs) or on the TC-CVT it is only a ratio range.
+    assert!(
+        start(json!({"scenario": "paper_fig8",
+        "parameters": {"variator": {"ratio_min": 0.40}}}))
+        .is_ok()
+    );
+    assert!(
+        start(json!({"scenario": "cycle_hwfet",
+        "parameters": {"variator": {"ratio_min": 0.40}, "driveline": {"kind": "tc_cvt"}}}))
+        .is_ok()
+    );
+}

@@ -285,6 +285,22 @@ impl Schedule {
     ) -> Result<Self, ValidationError> {
         if model.driveline == DrivelineKind::TcCvt {
             tc_cvt_admits(sc, prefix)?;
+        } else if sc.modes == Modes::Auto {
+            // The synchronous point lies at r_G = r_F / (1 + |s|), below the chain ratio: a
+            // ratio range that ends at or above it never reaches it, and a run that may
+            // shift modes would stay in Low without a word (HWFET at 0.40: the engine at its
+            // speed limit from 65 s, 16.6 L/100 km, 565 s off the trace).
+            let (r_min, r_f) = (model.variator.ratio_min, model.gear.chain_ratio);
+            if r_min >= r_f {
+                return Err(ValidationError::new(
+                    "parameters.variator.ratio_min",
+                    format!(
+                        "is {r_min}, at or above the chain ratio r_F = {r_f} where the synchronous \
+                         point lies (r_G = r_F / (1 + |s|)): the car could never shift to High; \
+                         lower it, or hold Low with the scenario's modes = \"low_only\""
+                    ),
+                ));
+            }
         }
         let trace = match &sc.speed_trace {
             Some(spec) => {
