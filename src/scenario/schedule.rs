@@ -250,7 +250,8 @@ fn tc_cvt_admits(sc: &CustomScenario, prefix: &str) -> Result<(), ValidationErro
         return Err(ValidationError::new(
             format!("{prefix}.modes"),
             "`low_only` applies to the GN-CVT only (the TC-CVT has no Low mode): `paper_fig8` \
-             and `reverse_launch` hold it; a custom scenario can use \"auto\"",
+             and `reverse_launch` hold it; a custom scenario can use \"auto\", or run the \
+             GN-CVT (parameters.driveline.kind = \"gn_cvt\")",
         ));
     }
     let values = std::iter::once(("initial".to_string(), sc.initial.clone())).chain(
