@@ -600,39 +600,23 @@ async fn comparisons_run_both_drivelines() {
         assert_eq!(c[side]["signals"]["time_s"].as_array().unwrap().len(), 301);
         assert!(c[side]["signals"]["power_loss_converter_w"].is_array());
     }
-    // What a comparison cannot take is named.
-    let e = s
-        .post_raw(
-            "/api/v1/comparisons",
-            "application/json",
-            json!({"parameters": {"driveline": {"kind": "tc_cvt"}}}).to_string(),
-        )
-        .await
-        .error(StatusCode::UNPROCESSABLE_ENTITY)
-        .await;
-    assert_eq!(e["field"], "parameters.driveline.kind", "{e}");
-    let e = s
-        .post_raw(
-            "/api/v1/comparisons",
-            "application/json",
-            json!({"scenario": "paper_fig8"}).to_string(),
-        )
-        .await
-        .error(StatusCode::UNPROCESSABLE_ENTITY)
-        .await;
+    // What a comparison cannot take is named: a driveline, the simulation default
+    // (gn_cvt, which was taken) included, and a scenario the TC-CVT refuses.
+    let server = &s;
+    let refused = |body: Value| async move {
+        server
+            .post_raw("/api/v1/comparisons", "application/json", body.to_string())
+            .await
+            .error(StatusCode::UNPROCESSABLE_ENTITY)
+            .await
+    };
+    for kind in ["tc_cvt", "gn_cvt"] {
+        let e = refused(json!({"parameters": {"driveline": {"kind": kind}}})).await;
+        assert_eq!(e["field"], "parameters.driveline.kind", "{kind}: {e}");
+    }
+    let e = refused(json!({"scenario": "paper_fig8"})).await;
     assert_eq!(e["field"], "scenario.modes", "{e}");
     assert!(e["message"].as_str().unwrap().contains("tc_cvt"), "{e}");
-    // The simulation default named explicitly is refused as well (it was taken).
-    let e = s
-        .post_raw(
-            "/api/v1/comparisons",
-            "application/json",
-            json!({"parameters": {"driveline": {"kind": "gn_cvt"}}}).to_string(),
-        )
-        .await
-        .error(StatusCode::UNPROCESSABLE_ENTITY)
-        .await;
-    assert_eq!(e["field"], "parameters.driveline.kind", "{e}");
     // Without a scenario a comparison runs stall_compare (it ran paper_fig8, Low only,
     // which the TC-CVT refused).
     let r = s

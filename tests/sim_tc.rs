@@ -51,21 +51,18 @@ fn stall_matches_the_k_table() {
 
 #[test]
 fn stall_compare_reports_both_drivelines() {
-    let c = compare(
-        &SimulationRequest::named("stall_compare"),
-        false,
-        None,
-        Threads::Two,
-    )
-    .unwrap();
+    let run = |threads| {
+        compare(
+            &SimulationRequest::named("stall_compare"),
+            false,
+            None,
+            threads,
+        )
+        .unwrap()
+    };
+    let c = run(Threads::Two);
     // The two runs side by side give what they give one after the other.
-    let one = compare(
-        &SimulationRequest::named("stall_compare"),
-        false,
-        None,
-        Threads::One,
-    )
-    .unwrap();
+    let one = run(Threads::One);
     assert_eq!(one.gn_cvt.summary, c.gn_cvt.summary);
     assert_eq!(one.tc_cvt.summary, c.tc_cvt.summary);
     assert_eq!(one.differences, c.differences);

@@ -220,9 +220,15 @@ pub fn speed_trace_refuses(channel: Channel, value: f64, initial: bool) -> Optio
     }
 }
 
-/// What the driver model and the operating line set on a speed trace is refused in the
-/// scenario, not ignored.
-fn speed_trace_admits(sc: &CustomScenario, prefix: &str) -> Result<(), ValidationError> {
+/// The first of `channels`' values in the scenario's `initial` and steps that `refuses`
+/// (given the channel, the value and whether it is the initial value) gives a reason for,
+/// as the error naming it.
+fn first_refused(
+    sc: &CustomScenario,
+    prefix: &str,
+    channels: &[Channel],
+    refuses: impl Fn(Channel, f64, bool) -> Option<&'static str>,
+) -> Result<(), ValidationError> {
     let values = std::iter::once(("initial".to_string(), sc.initial.clone(), true)).chain(
         sc.steps
             .iter()
@@ -230,9 +236,9 @@ fn speed_trace_admits(sc: &CustomScenario, prefix: &str) -> Result<(), Validatio
             .map(|(i, st)| (format!("steps[{i}]"), st.values(), false)),
     );
     for (at, v, initial) in values {
-        for ch in [Channel::EngineSpeed, Channel::TorqueDemand, Channel::Brake] {
+        for &ch in channels {
             if let Some(x) = ch.of(&v)
-                && let Some(why) = speed_trace_refuses(ch, x, initial)
+                && let Some(why) = refuses(ch, x, initial)
             {
                 return Err(ValidationError::new(
                     format!("{prefix}.{at}.{}", ch.name()),
@@ -242,6 +248,13 @@ fn speed_trace_admits(sc: &CustomScenario, prefix: &str) -> Result<(), Validatio
         }
     }
     Ok(())
+}
+
+/// What the driver model and the operating line set on a speed trace is refused in the
+/// scenario, not ignored.
+fn speed_trace_admits(sc: &CustomScenario, prefix: &str) -> Result<(), ValidationError> {
+    let channels = [Channel::EngineSpeed, Channel::TorqueDemand, Channel::Brake];
+    first_refused(sc, prefix, &channels, speed_trace_refuses)
 }
 
 /// What a scenario asks of the GN-CVT alone is a clear error on the TC-CVT, not ignored.
@@ -254,25 +267,12 @@ fn tc_cvt_admits(sc: &CustomScenario, prefix: &str) -> Result<(), ValidationErro
              GN-CVT (parameters.driveline.kind = \"gn_cvt\")",
         ));
     }
-    let values = std::iter::once(("initial".to_string(), sc.initial.clone())).chain(
-        sc.steps
-            .iter()
-            .enumerate()
-            .map(|(i, st)| (format!("steps[{i}]"), st.values())),
-    );
-    for (at, v) in values {
-        for ch in [Channel::Slip, Channel::TorqueDemand] {
-            if let Some(x) = ch.of(&v)
-                && let Some(why) = tc_cvt_refuses(ch, x)
-            {
-                return Err(ValidationError::new(
-                    format!("{prefix}.{at}.{}", ch.name()),
-                    why,
-                ));
-            }
-        }
-    }
-    Ok(())
+    first_refused(
+        sc,
+        prefix,
+        &[Channel::Slip, Channel::TorqueDemand],
+        |ch, x, _| tc_cvt_refuses(ch, x),
+    )
 }
 
 impl Schedule {

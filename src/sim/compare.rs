@@ -95,15 +95,20 @@ pub fn comparison_request(
     mut req: SimulationRequest,
 ) -> Result<SimulationRequest, ValidationError> {
     if !value["parameters"]["driveline"]["kind"].is_null() {
-        return Err(ValidationError::new(
-            "parameters.driveline.kind",
-            "must be left out of a comparison: it runs both drivelines",
-        ));
+        return Err(driveline_named());
     }
     if value["scenario"].is_null() {
         req.scenario = super::request::ScenarioSpec::Named(DEFAULT_SCENARIO.into());
     }
     Ok(req)
+}
+
+/// A comparison's request names a driveline, which the comparison sets itself.
+fn driveline_named() -> ValidationError {
+    ValidationError::new(
+        "parameters.driveline.kind",
+        "must be left out of a comparison: it runs both drivelines",
+    )
 }
 
 /// How a comparison uses the cores it may take.
@@ -126,11 +131,7 @@ pub fn compare(
     threads: Threads,
 ) -> Result<Comparison, SimulationError> {
     if req.parameters.driveline.kind != DrivelineKind::default() {
-        return Err(ValidationError::new(
-            "parameters.driveline.kind",
-            "must be left out of a comparison: it runs both drivelines",
-        )
-        .into());
+        return Err(driveline_named().into());
     }
     let run = |kind: DrivelineKind| -> Result<DrivelineRun, SimulationError> {
         let mut r = req.clone();

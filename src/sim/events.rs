@@ -370,10 +370,16 @@ fn start_shift(
         c.pending_shift_s = Some(c.last_shift_s + model.clutches.hold_off_s);
         return None;
     }
+    begin_shift(c, i, flow, te_s);
+    Some(kind)
+}
+
+/// A shift begins at `te_s`: clutch `i` is the on-coming one, commanded to full capacity,
+/// and the controller takes `flow`'s slip sign.
+fn begin_shift(c: &mut super::mode::Clutches, i: usize, flow: PowerFlow, te_s: f64) {
     c.command[i] = CapacityCommand::Full;
     c.flow = flow;
     c.last_shift_s = te_s;
-    Some(kind)
 }
 
 /// A shift held back by the hold-off starts at its end (see [`start_shift`]): the
@@ -392,8 +398,6 @@ fn start_pending_shift(next: &mut Mode, te_s: f64) -> ModeEventKind {
     if !moving || c.command[i] != CapacityCommand::Zero {
         return ModeEventKind::PendingShiftDropped;
     }
-    c.command[i] = CapacityCommand::Full;
-    c.flow = flow;
-    c.last_shift_s = te_s;
+    begin_shift(c, i, flow, te_s);
     kind
 }

@@ -518,9 +518,9 @@ impl Simulation {
                 let ye = solver
                     .interpolate(te)
                     .map_err(|e| self.fail(te, solver_failure(&e)))?;
-                let ge = seg.guards(te, &seg.point(te, &ye));
-                let which = crossed.first(&ge).unwrap_or(Guard::Motion);
-                event = Some((te, ye, which));
+                let pe = seg.point(te, &ye);
+                let which = crossed.first(&seg.guards(te, &pe)).unwrap_or(Guard::Motion);
+                event = Some((te, ye, which, pe));
                 te
             } else {
                 t_s
@@ -528,7 +528,7 @@ impl Simulation {
             g_prev = g;
             // The summary's figures on this step (up to the event, if any).
             let end = match event {
-                Some((te, ye, _)) => seg.point(te, &ye),
+                Some((.., pe)) => pe,
                 None => p,
             };
             {
@@ -557,7 +557,7 @@ impl Simulation {
             self.emit_sample(tk, &yk, t0_s);
         }
         match event {
-            Some((te, ye, which)) => self.apply_event(te, ye, which),
+            Some((te, ye, which, _)) => self.apply_event(te, ye, which),
             None => {
                 self.t_s = t_end_s;
                 self.x = *solver.y();
