@@ -230,11 +230,16 @@ fn udds_runs_where_events_met_a_guard_at_zero() {
     // (1800, 2000 and 2100 kg too). 0.34 m wheels and a 900 rpm idle: the car stopped just
     // as the trace relaunched at 766 s and rolled back for microseconds while its torque
     // reversed; the rollback's end was located at its start and "direction reversed"
-    // repeated 10 000 times.
+    // repeated 10 000 times. A 0.05 s belt relaxation at the same instant: the held mode
+    // could not hold the car backwards by 0.4 N m, but the moving mode at rest accelerated it
+    // forwards (the relaxed belt's torque changes with the output's acceleration), so it
+    // reversed and met rest again 10 000 times; now it stays at rest until a departure is
+    // consistent with both.
     for overrides in [
         json!({"vehicle": {"mass_kg": 1700.0}}),
         json!({"vehicle": {"wheel_radius_m": 0.34}}),
         json!({"engine": {"idle_speed_rad_s": 94.2}}),
+        json!({"variator": {"slip_relaxation_time_s": 0.05}}),
     ] {
         let req =
             json!({"scenario": "cycle_udds", "sample_interval_s": 1.0, "parameters": overrides});

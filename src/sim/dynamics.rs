@@ -254,6 +254,34 @@ impl Model {
     /// the power path; everything else is the same for every path.
     #[inline(always)]
     pub fn point(&self, t_s: f64, x: &State, sp: &Setpoints, mode: Mode, noise: f64) -> Point {
+        let mut p = self.point_as(t_s, x, sp, mode, noise);
+        if mode.motion == Motion::Held && p.unhold_margin_nm > 0.0 {
+            // The held evaluation's margin is the torque with the output shaft fixed. Once
+            // the output may move, the driveline's torque at the output changes with the
+            // car's acceleration (the relaxed belt's torque holds the slip against the shaft
+            // accelerations, and those include the output's), and the car can only leave
+            // rest the way the moving mode then accelerates it. Where the two disagree — the
+            // held mode cannot hold the car, and the moving one at rest accelerates it
+            // against the way it would go — neither departure is a solution and the car
+            // stays at rest (the sliding mode of the stick-slip): the margin is the smaller
+            // of the two. Without this the car reversed and met rest again in the same
+            // instant 10 000 times (UDDS at 766 s with a 0.05 s belt relaxation). Evaluated
+            // only where the held margin is positive, which is the instant of a departure.
+            let dir = self.departure_direction(&p);
+            let moving = Mode {
+                motion: Motion::Moving(dir),
+                ..mode
+            };
+            let push_nm = dir.sign()
+                * self.point_as(t_s, x, sp, moving, noise).derivative[W_OUT]
+                * self.inertia_out_kg_m2;
+            p.unhold_margin_nm = p.unhold_margin_nm.min(push_nm);
+        }
+        p
+    }
+
+    /// [`Self::point`] in exactly `mode`, the held margin as the held evaluation gives it.
+    fn point_as(&self, t_s: f64, x: &State, sp: &Setpoints, mode: Mode, noise: f64) -> Point {
         let driven;
         let (sp, driver_integral_rate_m_s) = match sp.speed_target {
             Some(target) => {
