@@ -257,3 +257,27 @@ fn udds_runs_where_events_met_a_guard_at_zero() {
         );
     }
 }
+
+#[test]
+fn a_light_car_upshifts_without_macro_slip() {
+    // An 800 kg car: the shift-rate floor of the engine speed (large for a small output
+    // inertia) asked for 120 rad/s right after each upshift at 11 km/h, where the variator's
+    // low stop allows 102: the belt slipped at up to 13 % for a second (WLTC 1.95 s of macro
+    // slip in all). Driving, the floor now stays within the ratio range.
+    let req = json!({"scenario": "cycle_wltc_class3b", "sample_interval_s": 0.1,
+                     "parameters": {"vehicle": {"mass_kg": 800.0}}});
+    let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap()).unwrap();
+    assert!(
+        r.diagnostics.invariants.ok,
+        "{:?}",
+        r.diagnostics.invariants
+    );
+    assert!(
+        r.summary.time_macro_slip_s < 0.5,
+        "macro slip {} s",
+        r.summary.time_macro_slip_s
+    );
+    let slip = r.signals.column(Signal::Slip);
+    let worst = slip.iter().fold(0.0f64, |m, s| m.max(s.abs()));
+    assert!(worst < 0.1, "largest slip {worst}");
+}

@@ -764,15 +764,17 @@ impl Model {
         // its stop at zero slip and the belt carry nothing. MODEL.md §12 states the range
         // without slip; twice the setpoint slip keeps the controller off the stop.
         let k = &self.slip_controller;
-        if high {
+        let (lo, hi) = if high {
             let r_top = var.ratio_max * (1.0 - 2.0 * k.slip_setpoint_high);
             let r_bottom = var.ratio_min * (1.0 + 2.0 * k.slip_setpoint_high);
             let (lo, hi) = (w_out.abs() / r_top, w_out.abs() / r_bottom);
-            w = w.max(lo).min(hi.max(lo));
+            (lo, hi.max(lo))
         } else {
             let r_bottom = var.ratio_min * (1.0 + 2.0 * sp.slip_setpoint);
-            w = w.max(g.planetary_ratio * w_out.abs() / (g.ratio_geared_neutral() - r_bottom));
-        }
+            let lo = g.planetary_ratio * w_out.abs() / (g.ratio_geared_neutral() - r_bottom);
+            (lo, f64::INFINITY)
+        };
+        w = w.max(lo).min(hi);
         if mode.motion != Motion::Held {
             // The variator shifts at most k_r w_in K_p s_ref per second; a launch needs
             // dr_w/dt = rho (dw_out/dt) / w_in (Eq. 14), in High dr_w/dt = (dw_out/dt) / w_in.
@@ -792,6 +794,16 @@ impl Model {
                 / (self.inertia_out_kg_m2 * var.shift.gain_per_n_rad * k.slip_gain_n * s_ref))
                 .sqrt();
             w = w.max(floor);
+            // Driving (no brake) in High, the floor stays inside the ratio range: on the low
+            // stop the engine turns with the car, and the ratio need not shift at all until
+            // the car is fast enough to leave it, while a floor above the stop's speed (a
+            // light car's small output inertia makes it large: 120 against 102 rad/s at
+            // 11 km/h for 800 kg) asks for an engine speed the belt can only reach by macro
+            // slip (13 % for a second after an upshift of WLTC). Braking towards the stop
+            // the ratio must shift as fast as the car slows, and the floor holds.
+            if sp.brake == 0.0 {
+                w = w.min(hi);
+            }
         }
         w.clamp(e.idle_speed_rad_s, e.speed_max_rad_s)
     }
