@@ -281,3 +281,32 @@ fn a_light_car_upshifts_without_macro_slip() {
     let worst = slip.iter().fold(0.0f64, |m, s| m.max(s.abs()));
     assert!(worst < 0.1, "largest slip {worst}");
 }
+
+#[test]
+fn high_mode_on_the_low_stop_while_slowing_downshifts() {
+    // A High slip setpoint of 0.0075: WLTC upshifted at 378 s on a light acceleration
+    // within a deceleration, met the variator's low stop past C1's synchronous point and
+    // stopped in High, the belt slipping to 100 % (26 s of macro slip). High on the low stop
+    // while the car slows now downshifts (at the hold-off's end).
+    let req = json!({"scenario": "cycle_wltc_class3b", "sample_interval_s": 0.1,
+                     "parameters": {"controller": {"slip_setpoint_high": 0.0075}}});
+    let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap()).unwrap();
+    assert!(
+        r.diagnostics.invariants.ok,
+        "{:?}",
+        r.diagnostics.invariants
+    );
+    assert!(
+        r.summary.time_macro_slip_s < 0.5,
+        "macro slip {} s",
+        r.summary.time_macro_slip_s
+    );
+    let (v, mode) = (
+        r.signals.column(Signal::VehicleSpeed),
+        r.signals.column(Signal::Mode),
+    );
+    let in_high_at_rest = (0..v.len())
+        .filter(|&i| v[i] == 0.0 && mode[i] == 2.0)
+        .count();
+    assert_eq!(in_high_at_rest, 0, "samples at rest in High");
+}

@@ -98,7 +98,13 @@ pub fn resolve(
     let mut next = mode;
     let kind = match (which, mode.ratio) {
         (Guard::Motion, _) => motion_event(model, seg, &mut next, te_s, &mut y),
-        (Guard::RatioLow | Guard::RatioHigh, _) => ratio_event(model, which, &mut next, &mut y),
+        (Guard::RatioLow | Guard::RatioHigh, _) => {
+            let kind = ratio_event(model, which, &mut next, &mut y);
+            if kind == ModeEventKind::RatioAtLowLimit {
+                downshift_from_low_stop(model, seg, &mut next, te_s, &y);
+            }
+            kind
+        }
         (Guard::ClutchC1, _) => clutch_event(model, seg, &mut next, 0, te_s, &mut y)?,
         (Guard::ClutchC2, _) => clutch_event(model, seg, &mut next, 1, te_s, &mut y)?,
         (Guard::Handover, _) => match next.clutches.pending_shift_s {
@@ -114,6 +120,29 @@ pub fn resolve(
         },
     };
     Ok((next, y, kind))
+}
+
+/// High mode met the variator's low stop while the car slows: it has passed C1's
+/// synchronous point (which lies just above the stop) without the downshift — the point
+/// came during an upshift's overlap, or a shift made within the hold-off — and below the
+/// stop's speed High can only go on with the belt slipping, to 100 % at rest (WLTC with a
+/// High slip setpoint of 0.0075 upshifted at 378 s on a light acceleration in a
+/// deceleration, met the stop and stopped in High: 26 s of macro slip). The downshift is
+/// made as a shift held back by the hold-off is: at once, or at the hold-off's end, with C1
+/// slipping until it locks ([`start_pending_shift`]).
+fn downshift_from_low_stop(model: &Model, seg: &Segment, next: &mut Mode, te_s: f64, y: &State) {
+    if next.drive() != DriveState::High
+        || next.motion != Motion::Moving(Direction::Forward)
+        || next.clutches.command[0] != CapacityCommand::Zero
+        || next.clutches.pending_shift_s.is_some()
+    {
+        return;
+    }
+    if seg.point_in(*next, te_s, y).sample.vehicle_accel_m_s2 >= 0.0 {
+        return;
+    }
+    let c = &mut next.clutches;
+    c.pending_shift_s = Some(te_s.max(c.last_shift_s + model.clutches.hold_off_s));
 }
 
 /// A ratio stop reached (the ratio put exactly on it) or left.
