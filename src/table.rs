@@ -284,6 +284,35 @@ impl Table2 {
         (z0 + fx * (z1 - z0), slope)
     }
 
+    /// The smallest `y` in `[y_0, y_max]` where the interpolant of the row cell reaches
+    /// `z_target` (it is piecewise linear in `y` for a fixed row position, so this is its
+    /// exact inverse on the first rise to `z_target`); `y_max` if it does not reach it there.
+    #[inline]
+    pub fn inverse_y_in_row_cell(&self, (i, fx): (usize, f64), z_target: f64, y_max: f64) -> f64 {
+        let ny = self.y.grid.len();
+        let z_at = |j: usize| {
+            let (a, b) = (self.z[i * ny + j], self.z[(i + 1) * ny + j]);
+            a + fx * (b - a)
+        };
+        let mut z0 = z_at(0);
+        if z0 >= z_target {
+            return self.y.grid[0].min(y_max);
+        }
+        for j in 0..ny - 1 {
+            let y0 = self.y.grid[j];
+            if y0 >= y_max {
+                break;
+            }
+            let z1 = z_at(j + 1);
+            if z1 >= z_target {
+                let y = y0 + (z_target - z0) / (z1 - z0) * (self.y.grid[j + 1] - y0);
+                return y.min(y_max);
+            }
+            z0 = z1;
+        }
+        y_max
+    }
+
     pub fn x(&self) -> &[f64] {
         &self.x.grid
     }
@@ -322,6 +351,32 @@ mod tests {
         assert_eq!(t.eval(-1.0), 0.0);
         assert_eq!(t.eval(9.0), 30.0);
         assert_eq!(t.eval(1.0), 10.0);
+    }
+
+    #[test]
+    fn table2_inverts_a_row_exactly() {
+        // Rows rise, then (row 1) fall back: the inverse is the first rise.
+        let t = Table2::new(
+            "x",
+            vec![0.0, 1.0],
+            "y",
+            vec![0.0, 1.0, 2.0, 4.0],
+            &[vec![0.0, 2.0, 3.0, 4.0], vec![0.0, 4.0, 5.0, 3.0]],
+        )
+        .unwrap();
+        for x in [0.0, 0.25, 0.7, 1.0] {
+            let cell = t.locate_x(x);
+            for y in [0.0, 0.3, 1.0, 1.6, 2.0] {
+                let z = t.eval(x, y);
+                let back = t.inverse_y_in_row_cell(cell, z, 4.0);
+                assert!((back - y).abs() < 1e-12, "x {x}, y {y}: {back}");
+            }
+        }
+        // Not reached below y_max: y_max; a target at or below the first value: y_0.
+        let cell = t.locate_x(0.5);
+        assert_eq!(t.inverse_y_in_row_cell(cell, 10.0, 3.0), 3.0);
+        assert_eq!(t.inverse_y_in_row_cell(cell, 4.0, 1.5), 1.5);
+        assert_eq!(t.inverse_y_in_row_cell(cell, -1.0, 3.0), 0.0);
     }
 
     #[test]

@@ -310,3 +310,39 @@ fn high_mode_on_the_low_stop_while_slowing_downshifts() {
         .count();
     assert_eq!(in_high_at_rest, 0, "samples at rest in High");
 }
+
+#[test]
+fn a_light_cruise_delivers_what_the_driver_demands() {
+    // 36 km/h: the road takes 16.4 N m at the output, below what the minimum clamping
+    // carries at the 1.5 % High setpoint. The belt delivered that floor whatever the
+    // demand, and the driver's integral wound the demand down to 3 N m. On the floor the
+    // slip target now carries the feedforward's share, so demand and output agree.
+    let req = json!({
+        "scenario": {"speed_trace": {"time_s": [0, 20, 120], "speed_m_s": [0, 10, 10]}},
+        "sample_interval_s": 0.1,
+    });
+    let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap()).unwrap();
+    assert!(
+        r.diagnostics.invariants.ok,
+        "{:?}",
+        r.diagnostics.invariants
+    );
+    let (t, demand, out, slip, setpoint) = (
+        r.signals.column(Signal::Time),
+        r.signals.column(Signal::TorqueOutDemand),
+        r.signals.column(Signal::TorqueOut),
+        r.signals.column(Signal::Slip),
+        r.signals.column(Signal::SlipSetpoint),
+    );
+    for i in (0..t.len()).filter(|&i| t[i] >= 80.0) {
+        assert!(
+            (demand[i] - out[i]).abs() < 0.5,
+            "t {}: demand {} N m, output {} N m",
+            t[i],
+            demand[i],
+            out[i]
+        );
+        // Below the plain setpoint, and held on the scaled target.
+        assert!(setpoint[i] < 0.015 && (slip[i] - setpoint[i]).abs() < 1e-4);
+    }
+}

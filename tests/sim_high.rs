@@ -346,14 +346,16 @@ fn braking_through_the_synchronous_speed_at_idle_stays_in_low() {
     // at the idle engine's synchronous speed (about 9 km/h) while it brakes, and the engine
     // speed's swing after the shift brought C2 to zero slip speed again. Upshifting there
     // (demand 0, the car slowing) put the car in High on the variator's low stop below the
-    // speed that stop allows: 20-93 % belt slip for 3 s, the car never at rest.
+    // speed that stop allows: 20-93 % belt slip for 3 s, the car never at rest. (The trace
+    // stands for its last second: a car lagging it by a few mm/s when it reaches zero is
+    // braked to rest at the stop deceleration then.)
     let r = run_json(json!({
         "scenario": {"speed_trace": {
             "time_s": [0, 12, 13, 14, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, 26, 27, 28,
-                29, 30, 31, 32],
+                29, 30, 31, 32, 33],
             "speed_m_s": [0, 8.04685, 6.70571, 5.49868, 4.96222, 4.7387, 4.47047, 4.24695,
                 4.06813, 3.88931, 3.84461, 3.93402, 4.02343, 3.88931, 3.84461, 3.57638,
-                3.12933, 2.23524, 1.8776, 1.16232, 0.447047, 0]}},
+                3.12933, 2.23524, 1.8776, 1.16232, 0.447047, 0, 0]}},
         "parameters": {"controller": {"slip_setpoint": 0.02}}
     }));
     let shifts: Vec<_> = r

@@ -429,7 +429,7 @@ impl Model {
         // Under coordination: the shafts' torques and the vehicle with the belt torque the
         // demand sets at the slip target (the engine's load and the ratio-rate feedforward's
         // accelerations; see `Model::belt_estimate`).
-        let belt_demand = self.belt_demand(sp, &demand, &belt, mode.clutches.flow);
+        let belt_demand = self.belt_demand(sp, &demand, &belt, mode.clutches.flow, x[R_G]);
         let at_demand = coordinated
             .then(|| shafts_with(&self.belt_estimate(&belt, &belt_demand, x[R_G], w_in)));
         // The ratio-rate feedforward follows the accelerations the shafts have with that
@@ -956,21 +956,67 @@ impl Model {
         demand: &Demand,
         belt: &BeltStage,
         flow: PowerFlow,
+        r_g: f64,
     ) -> BeltDemand {
         let torque_sec_nm = crate::driveline::torque_sec_for_output_nm(
             &self.gear,
             flow == PowerFlow::High,
             demand.torque_out_nm,
         );
+        let var = &self.variator;
+        let force_clamp_ff_n = self.slip_controller.clamp_force_n(
+            torque_sec_nm,
+            var.cos_beta,
+            belt.mu_max,
+            belt.radius_sec_m,
+        );
         BeltDemand {
-            slip_target: self.slip_target(sp, demand.torque_out_nm, flow),
-            force_clamp_ff_n: self.slip_controller.clamp_force_n(
+            slip_target: self.slip_target_on_floor(
+                flow,
+                self.slip_target(sp, demand.torque_out_nm, flow),
                 torque_sec_nm,
-                self.variator.cos_beta,
+                r_g,
                 belt.mu_max,
                 belt.radius_sec_m,
             ),
+            force_clamp_ff_n,
         }
+    }
+
+    /// The slip target where the clamp-force feedforward rests on its minimum: the
+    /// feedforward carries the demand's belt torque at `mu_eff(s*) / mu_max` of it (the
+    /// plateau design), and at the minimum clamping, larger than the demand needs, the
+    /// setpoint slip would carry more: the output over-delivered light demands by the
+    /// minimum clamping's torque (a 36 km/h cruise: 16.4 N m at the output against a
+    /// driver's demand of 3 N m, the driver's integral absorbing the rest; on WLTC 55 s
+    /// with the output more than 8 N m above a demand below 5 N m). The target is then the
+    /// slip at which the traction curve carries the feedforward's share of the setpoint's
+    /// traction, `F_ff,raw / F_min`, so the belt carries the same fraction of the demand
+    /// as above the minimum (MODEL.md §6 is silent on the floor; the paper's runs clamp
+    /// above it). In High only: in Low the same scaling moved the slip target with every
+    /// light launch's demand, and with a weak slip loop (`slip_gain_n` 2e5) the slip then
+    /// overshot near the synchronous point, C2 never crossed it and WLTC ran in Low to
+    /// 75 km/h (240 s off the trace); Low's light demands are launches, not cruises.
+    #[inline(always)]
+    fn slip_target_on_floor(
+        &self,
+        flow: PowerFlow,
+        slip_target: f64,
+        torque_sec_demand_nm: f64,
+        r_g: f64,
+        mu_max: f64,
+        radius_sec_m: f64,
+    ) -> f64 {
+        let var = &self.variator;
+        let f_min = self.slip_controller.clamp_force_min_n;
+        let f_raw = torque_sec_demand_nm.abs() * var.cos_beta / (2.0 * mu_max * radius_sec_m);
+        // `f_raw.is_nan()`: a far-off trial stage keeps the plain target.
+        if flow == PowerFlow::Low || slip_target == 0.0 || f_raw >= f_min || f_raw.is_nan() {
+            return slip_target;
+        }
+        var.traction
+            .slip_at_share(r_g, slip_target.abs(), f_raw / f_min)
+            .copysign(slip_target)
     }
 
     /// The belt stage with the micro-slip relaxation applied (see
@@ -1233,11 +1279,22 @@ impl Model {
         let r_w = self.gear.ratio_geared_neutral();
         let offset = self.sensor.slip_offset;
         let t_d = self.clutch_protected_demand_nm(sp.torque_out_demand_nm, &x, probe_mode, sp);
-        let s_target = self.slip_target(sp, t_d, clutches.flow);
-        // s_meas = s + offset = s_target.
+        let t_sec_d = crate::driveline::torque_sec_for_output_nm(&self.gear, false, t_d);
+        let s_set = self.slip_target(sp, t_d, clutches.flow);
+        // s_meas = s + offset = s_target, on the minimum clamping's target at the ratio the
+        // setpoint gives (the two ratios differ by a fraction of the slip).
+        let r_g = var.clamp_ratio(r_w / (1.0 - (s_set - offset)));
+        let s_target = self.slip_target_on_floor(
+            clutches.flow,
+            s_set,
+            t_sec_d,
+            r_g,
+            var.traction.mu_max(r_g),
+            var.radius.radius_sec_m(r_g),
+        );
         let r_g = var.clamp_ratio(r_w / (1.0 - (s_target - offset)));
         let f_clamp = self.slip_controller.clamp_force_n(
-            crate::driveline::torque_sec_for_output_nm(&self.gear, false, t_d),
+            t_sec_d,
             var.cos_beta,
             var.traction.mu_max(r_g),
             var.radius.radius_sec_m(r_g),

@@ -122,7 +122,7 @@ pub fn resolve(
     Ok((next, y, kind))
 }
 
-/// High mode met the variator's low stop while the car slows: it has passed C1's
+/// High mode met the variator's low stop while the car slows undriven: it has passed C1's
 /// synchronous point (which lies just above the stop) without the downshift — the point
 /// came during an upshift's overlap, or a shift made within the hold-off — and below the
 /// stop's speed High can only go on with the belt slipping, to 100 % at rest (WLTC with a
@@ -138,7 +138,11 @@ fn downshift_from_low_stop(model: &Model, seg: &Segment, next: &mut Mode, te_s: 
     {
         return;
     }
-    if seg.point_in(*next, te_s, y).sample.vehicle_accel_m_s2 >= 0.0 {
+    // Slowing without a drive demand (coasting or braking): a driven car decelerates for
+    // a moment after every upshift (the shift's own transient), and read as slowing there
+    // the rule shifted back and forth each hold-off (WLTC with a weak slip loop, 1540 s).
+    let p = seg.point_in(*next, te_s, y);
+    if p.sample.vehicle_accel_m_s2 >= 0.0 || p.sample.torque_out_demand_nm > 0.0 {
         return;
     }
     let c = &mut next.clutches;

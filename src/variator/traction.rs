@@ -192,6 +192,16 @@ impl TractionMap {
         (mu.copysign(slip), slope, self.mu_max_in_cell(cell))
     }
 
+    /// The slip magnitude at which the traction curve at `r_G` first carries `share` of
+    /// what it carries at slip `slip_abs` (`share` in `[0, 1]`): the curve's exact inverse
+    /// (linear in the slip between the table's knots), at most `slip_abs`.
+    #[inline]
+    pub fn slip_at_share(&self, ratio_geometric: f64, slip_abs: f64, share: f64) -> f64 {
+        let cell = self.table.locate_x(ratio_geometric);
+        let target = share * self.table.eval_in_row_cell(cell, slip_abs);
+        self.table.inverse_y_in_row_cell(cell, target, slip_abs)
+    }
+
     /// `(mu_eff(r_G, s), mu_max(r_G))` with one look-up of the ratio (the right-hand side
     /// needs both).
     #[inline]
@@ -277,6 +287,28 @@ mod tests {
         let t = torque_sec_nm(10_000.0, 0.09, 0.05, cb);
         assert!((t - 2.0 * 10_000.0 * 0.09 * 0.05 / cb).abs() < 1e-12);
         assert!((mu_eff_from_torque(t, 10_000.0, 0.05, cb) - 0.09).abs() < 1e-15);
+    }
+
+    #[test]
+    fn slip_at_share_inverts_the_curve() {
+        let map = TractionMap::new(&TractionTruth::table()).unwrap();
+        for r_g in [0.45, 1.0, 2.0] {
+            for s in [0.005, 0.015, 0.035] {
+                assert_eq!(map.slip_at_share(r_g, s, 1.0), s);
+                assert_eq!(map.slip_at_share(r_g, s, 0.0), 0.0);
+                for share in [0.1, 0.5, 0.9] {
+                    let back = map.slip_at_share(r_g, s, share);
+                    assert!(back > 0.0 && back < s);
+                    let want = share * map.mu_eff(r_g, s);
+                    assert!((map.mu_eff(r_g, back) - want).abs() < 1e-12 * want.max(1.0));
+                    // On the analytic curve, s0 atanh(share tanh(s / s0)), to the table's
+                    // interpolation.
+                    let s0 = TractionTruth::slip_scale(r_g);
+                    let exact = s0 * (share * (s / s0).tanh()).atanh();
+                    assert!((back - exact).abs() < 0.05 * exact, "{r_g} {s} {share}");
+                }
+            }
+        }
     }
 
     #[test]
