@@ -473,3 +473,43 @@ fn a_belt_that_arrives_at_rest_slipping_slips_on_until_it_grips() {
     let residual = r.diagnostics.energy_residual_rel;
     assert!(residual < 1e-8, "{residual}");
 }
+
+#[test]
+fn the_tc_cvt_driver_brakes_against_the_creep() {
+    // The converter creeps at zero demand (up to 120 N m at the output near rest). With
+    // MODEL.md §12's brake alone the TC-CVT reached every stop of UDDS about 2.7 km/h behind
+    // the trace: 27.6 s off it (> 2 km/h), and 45.7 s with a 900 rpm idle, past issue 10's
+    // 3 % of the cycle. The driver now brakes the creep off as well.
+    for (idle, off_max_s) in [(None, 5.0), (Some(94.2), 20.0)] {
+        let mut params = json!({"driveline": {"kind": "tc_cvt"}});
+        if let Some(w) = idle {
+            params["engine"] = json!({"idle_speed_rad_s": w});
+        }
+        let req = json!({"scenario": "cycle_udds", "sample_interval_s": 0.1, "parameters": params});
+        let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap()).unwrap();
+        assert!(
+            r.diagnostics.invariants.ok,
+            "{:?}",
+            r.diagnostics.invariants
+        );
+        let s = &r.summary;
+        let off = s.trace_time_off_s.unwrap();
+        assert!(off < off_max_s, "idle {idle:?}: {off} s off the trace");
+        // At the stops: the car is never more than 2.5 km/h above a standing trace.
+        let (v, target) = (
+            r.signals.column(Signal::VehicleSpeed),
+            r.signals.column(Signal::VehicleSpeedTarget),
+        );
+        if idle.is_none() {
+            let worst = (0..v.len())
+                .filter(|&i| target[i] == 0.0)
+                .map(|i| v[i])
+                .fold(0.0f64, f64::max);
+            assert!(
+                worst * 3.6 < 2.5,
+                "{} km/h at a standing trace",
+                worst * 3.6
+            );
+        }
+    }
+}

@@ -194,6 +194,10 @@ pub(super) enum BrakeCommand {
     /// (see [`crate::driver`]). `base` is the application for the inertia alone, which
     /// stands in where the brake is needed before the driveline's torque is known.
     Stop { decel_out_rad_s2: f64, base: f64 },
+    /// A TC-CVT driver's brake on a speed trace: the application `base` for the force the
+    /// driver wants, and the driveline's push on the car up to as much again (see
+    /// [`Model::brake_command`]).
+    AgainstDrive { base: f64 },
 }
 
 impl BrakeCommand {
@@ -201,7 +205,7 @@ impl BrakeCommand {
     #[inline]
     pub(super) fn base(self) -> f64 {
         match self {
-            Self::Applied(b) | Self::Stop { base: b, .. } => b,
+            Self::Applied(b) | Self::Stop { base: b, .. } | Self::AgainstDrive { base: b } => b,
         }
     }
 }
@@ -1169,6 +1173,25 @@ impl Model {
                 decel_out_rad_s2: self.vehicle.output_speed_rad_s(a),
                 base: sp.brake,
             },
+            // A TC-CVT's driver on a trace brakes against the converter's creep too (up to
+            // 120 N m at the output near rest, at zero demand): MODEL.md §12's brake
+            // `-F r_wheel` left it to the PI, and the TC-CVT reached every stop of UDDS
+            // 2.7 km/h behind the trace (27.6 s off it; 45.7 s with a 900 rpm idle, past
+            // issue 10's 3 %), which the comparison then reported as the baseline's trace
+            // error. A driver of an automatic presses the pedal until the car slows as
+            // intended: the brake takes the driveline's push on top of the law's
+            // application, at most as much again (continuous where braking begins; the
+            // full push at once made the brake jump there and doubled the rejected steps).
+            // The GN-CVT's output follows its demand, zero while braking, so its driver
+            // keeps the law: taking its transient pushes (the belt slipping while an idle
+            // engine shifts in Low) braked WLTC's stops harder than the ratio could follow
+            // (macro slip 0.00 -> 0.44 s).
+            None if sp.speed_target.is_some()
+                && sp.brake > 0.0
+                && self.driveline == DrivelineKind::TcCvt =>
+            {
+                BrakeCommand::AgainstDrive { base: sp.brake }
+            }
             None => BrakeCommand::Applied(sp.brake),
         }
     }
@@ -1200,6 +1223,12 @@ impl Model {
                 let t_road = self.road.torque_moving_nm(dir, w_out);
                 let (b, cap) = match brake {
                     BrakeCommand::Applied(b) => applied(b),
+                    BrakeCommand::AgainstDrive { base } => {
+                        let full = self.vehicle.brake_capacity_out_nm(1.0);
+                        let own = self.vehicle.brake_capacity_out_nm(base);
+                        let cap = (own + (dir * t_out).clamp(0.0, own)).min(full);
+                        (if full > 0.0 { cap / full } else { 0.0 }, cap)
+                    }
                     BrakeCommand::Stop {
                         decel_out_rad_s2, ..
                     } => {
@@ -1469,6 +1498,25 @@ mod tests {
         let v = m.vehicle_stage(forward, 100.0, 8.0, BrakeCommand::Applied(0.3));
         assert_eq!(v.brake, 0.3);
         assert_eq!(m.vehicle_stage(Motion::Held, 100.0, 0.0, stop).brake, 0.1);
+        // Against the drive: the application's torque plus the driveline's push along the
+        // motion, at most as much again; no push against the motion; held, the base.
+        let own = m.vehicle.brake_capacity_out_nm(0.1);
+        let against = BrakeCommand::AgainstDrive { base: 0.1 };
+        let t_brake = |motion, t_out| m.vehicle_stage(motion, t_out, 8.0, against).torque_brake_nm;
+        assert!((t_brake(forward, 0.5 * own) - 1.5 * own).abs() < 1e-9);
+        assert!((t_brake(forward, 3.0 * own) - 2.0 * own).abs() < 1e-9);
+        assert!((t_brake(forward, -50.0) - own).abs() < 1e-9);
+        assert!(
+            (m.vehicle_stage(backward, -0.5 * own, -8.0, against)
+                .torque_brake_nm
+                + 1.5 * own)
+                .abs()
+                < 1e-9
+        );
+        assert_eq!(
+            m.vehicle_stage(Motion::Held, 100.0, 0.0, against).brake,
+            0.1
+        );
     }
 
     #[test]
