@@ -513,3 +513,23 @@ fn the_tc_cvt_driver_brakes_against_the_creep() {
         }
     }
 }
+
+#[test]
+fn a_rigid_belt_tc_cvt_leaves_rest() {
+    // `slip_relaxation_time_s` 0: the belt sticks at rest with the turbine standing and a
+    // moving evaluation from there carries no belt torque, so a departure check on it held
+    // the car at rest for a whole WLTC (the check is the GN-CVT's only).
+    let req = json!({
+        "scenario": {"speed_trace": {"time_s": [0, 2, 12, 30], "speed_m_s": [0, 0, 10, 10]}},
+        "sample_interval_s": 0.1,
+        "parameters": {"driveline": {"kind": "tc_cvt"}, "variator": {"slip_relaxation_time_s": 0.0}},
+    });
+    let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap()).unwrap();
+    assert!(
+        r.diagnostics.invariants.ok,
+        "{:?}",
+        r.diagnostics.invariants
+    );
+    let (d, d_ref) = (r.summary.distance_m, r.summary.trace_distance_m.unwrap());
+    assert!((d - d_ref).abs() < 0.02 * d_ref, "{d} m against {d_ref} m");
+}

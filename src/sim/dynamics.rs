@@ -259,7 +259,15 @@ impl Model {
     #[inline(always)]
     pub fn point(&self, t_s: f64, x: &State, sp: &Setpoints, mode: Mode, noise: f64) -> Point {
         let mut p = self.point_as(t_s, x, sp, mode, noise);
-        if mode.motion == Motion::Held && p.unhold_margin_nm > 0.0 {
+        // The GN-CVT only: the TC-CVT's belt sticks at rest with its turbine standing, and
+        // a moving evaluation from there carries no belt torque with a rigid belt (its slip
+        // is 0 until the turbine turns), so the check held the car for ever (WLTC with
+        // `slip_relaxation_time_s` 0 never left rest); its departures stay the held
+        // evaluation's.
+        if mode.motion == Motion::Held
+            && p.unhold_margin_nm > 0.0
+            && self.driveline == DrivelineKind::GnCvt
+        {
             // The held evaluation's margin is the torque with the output shaft fixed. Once
             // the output may move, the driveline's torque at the output changes with the
             // car's acceleration (the relaxed belt's torque holds the slip against the shaft
@@ -276,9 +284,15 @@ impl Model {
                 motion: Motion::Moving(dir),
                 ..mode
             };
-            let push_nm = dir.sign()
-                * self.point_as(t_s, x, sp, moving, noise).derivative[W_OUT]
-                * self.inertia_out_kg_m2;
+            // The car's acceleration from the sample: the TC-CVT with a rigid belt has no
+            // output-speed state of its own (its output turns with the turbine), and read
+            // from that state's rate the push was 0 and the car never left rest.
+            let accel_m_s2 = self
+                .point_as(t_s, x, sp, moving, noise)
+                .sample
+                .vehicle_accel_m_s2;
+            let push_nm =
+                dir.sign() * self.vehicle.output_speed_rad_s(accel_m_s2) * self.inertia_out_kg_m2;
             p.unhold_margin_nm = p.unhold_margin_nm.min(push_nm);
         }
         p
