@@ -284,9 +284,8 @@ impl Model {
                 motion: Motion::Moving(dir),
                 ..mode
             };
-            // The car's acceleration from the sample: the TC-CVT with a rigid belt has no
-            // output-speed state of its own (its output turns with the turbine), and read
-            // from that state's rate the push was 0 and the car never left rest.
+            // The car's acceleration as the sample gives it, in whichever state the output
+            // turns (in the overlap it turns with the engine, not with its own state).
             let accel_m_s2 = self
                 .point_as(t_s, x, sp, moving, noise)
                 .sample
