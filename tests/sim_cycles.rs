@@ -346,3 +346,26 @@ fn a_light_cruise_delivers_what_the_driver_demands() {
         assert!(setpoint[i] < 0.015 && (slip[i] - setpoint[i]).abs() < 1e-4);
     }
 }
+
+#[test]
+fn low_mode_reaches_the_synchronous_point() {
+    // The engine speed's lower bound in Low kept the speed ratio at the stop's margin
+    // (0.4066), beyond the synchronous one (the chain ratio, 0.40): C2 reached it only through
+    // the slip's swings, and a 1200 / 1400 kg car ran on the low stop with the belt at
+    // 6-7 % slip against 3.5 % (UDDS 0.71 / 1.26 s of macro slip).
+    for mass_kg in [1200.0, 1400.0] {
+        let req = json!({"scenario": "cycle_udds", "sample_interval_s": 1.0,
+                         "parameters": {"vehicle": {"mass_kg": mass_kg}}});
+        let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap()).unwrap();
+        assert!(
+            r.diagnostics.invariants.ok,
+            "{:?}",
+            r.diagnostics.invariants
+        );
+        assert!(
+            r.summary.time_macro_slip_s < 0.3,
+            "{mass_kg} kg: macro slip {} s",
+            r.summary.time_macro_slip_s
+        );
+    }
+}

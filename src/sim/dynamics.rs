@@ -787,7 +787,12 @@ impl Model {
             let (lo, hi) = (w_out.abs() / r_top, w_out.abs() / r_bottom);
             (lo, hi.max(lo))
         } else {
-            let r_bottom = var.ratio_min * (1.0 + 2.0 * sp.slip_setpoint);
+            // At most the synchronous speed ratio (the chain ratio): the stop's margin
+            // (0.4066 with the defaults) lies beyond it, and an engine held at that bound
+            // kept the speed ratio short of the synchronous point, so C2 reached it only
+            // through the slip's swings (UDDS with a 1400 kg car: 0.5 rad/s short for 1.5 s
+            // on the low stop, the slip at 6-7 % against 3.5 %).
+            let r_bottom = (var.ratio_min * (1.0 + 2.0 * sp.slip_setpoint)).min(g.chain_ratio);
             let lo = g.planetary_ratio * w_out.abs() / (g.ratio_geared_neutral() - r_bottom);
             (lo, f64::INFINITY)
         };
