@@ -11,6 +11,23 @@ use gncvt::sim::signals::Signal;
 use gncvt::sim::{SimulationRequest, simulate};
 use serde_json::json;
 
+/// A run of `req` whose invariants hold and whose macro slip is below `macro_slip_max_s`.
+fn run_within(req: serde_json::Value, macro_slip_max_s: f64) -> gncvt::sim::SimulationResult {
+    let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap())
+        .unwrap_or_else(|e| panic!("{req}: {e}"));
+    assert!(
+        r.diagnostics.invariants.ok,
+        "{req}: {:?}",
+        r.diagnostics.invariants
+    );
+    assert!(
+        r.summary.time_macro_slip_s < macro_slip_max_s,
+        "{req}: macro slip {} s",
+        r.summary.time_macro_slip_s
+    );
+    r
+}
+
 #[test]
 fn wltc_class3b_is_followed_on_the_operating_line() {
     let r = run_cycle("cycle_wltc_class3b", DrivelineKind::GnCvt);
@@ -243,18 +260,7 @@ fn udds_runs_where_events_met_a_guard_at_zero() {
     ] {
         let req =
             json!({"scenario": "cycle_udds", "sample_interval_s": 1.0, "parameters": overrides});
-        let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap())
-            .unwrap_or_else(|e| panic!("{overrides}: {e}"));
-        assert!(
-            r.diagnostics.invariants.ok,
-            "{overrides}: {:?}",
-            r.diagnostics.invariants
-        );
-        assert!(
-            r.summary.time_macro_slip_s < 0.5,
-            "{overrides}: {:?}",
-            r.summary
-        );
+        run_within(req, 0.5);
     }
 }
 
@@ -266,17 +272,7 @@ fn a_light_car_upshifts_without_macro_slip() {
     // slip in all). Driving, the floor now stays within the ratio range.
     let req = json!({"scenario": "cycle_wltc_class3b", "sample_interval_s": 0.1,
                      "parameters": {"vehicle": {"mass_kg": 800.0}}});
-    let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap()).unwrap();
-    assert!(
-        r.diagnostics.invariants.ok,
-        "{:?}",
-        r.diagnostics.invariants
-    );
-    assert!(
-        r.summary.time_macro_slip_s < 0.5,
-        "macro slip {} s",
-        r.summary.time_macro_slip_s
-    );
+    let r = run_within(req, 0.5);
     let slip = r.signals.column(Signal::Slip);
     let worst = slip.iter().fold(0.0f64, |m, s| m.max(s.abs()));
     assert!(worst < 0.1, "largest slip {worst}");
@@ -290,17 +286,7 @@ fn high_mode_on_the_low_stop_while_slowing_downshifts() {
     // while the car slows now downshifts (at the hold-off's end).
     let req = json!({"scenario": "cycle_wltc_class3b", "sample_interval_s": 0.1,
                      "parameters": {"controller": {"slip_setpoint_high": 0.0075}}});
-    let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap()).unwrap();
-    assert!(
-        r.diagnostics.invariants.ok,
-        "{:?}",
-        r.diagnostics.invariants
-    );
-    assert!(
-        r.summary.time_macro_slip_s < 0.5,
-        "macro slip {} s",
-        r.summary.time_macro_slip_s
-    );
+    let r = run_within(req, 0.5);
     let (v, mode) = (
         r.signals.column(Signal::VehicleSpeed),
         r.signals.column(Signal::Mode),
@@ -321,12 +307,7 @@ fn a_light_cruise_delivers_what_the_driver_demands() {
         "scenario": {"speed_trace": {"time_s": [0, 20, 120], "speed_m_s": [0, 10, 10]}},
         "sample_interval_s": 0.1,
     });
-    let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap()).unwrap();
-    assert!(
-        r.diagnostics.invariants.ok,
-        "{:?}",
-        r.diagnostics.invariants
-    );
+    let r = run_within(req, f64::INFINITY);
     let (t, demand, out, slip, setpoint) = (
         r.signals.column(Signal::Time),
         r.signals.column(Signal::TorqueOutDemand),
@@ -356,16 +337,6 @@ fn low_mode_reaches_the_synchronous_point() {
     for mass_kg in [1200.0, 1400.0] {
         let req = json!({"scenario": "cycle_udds", "sample_interval_s": 1.0,
                          "parameters": {"vehicle": {"mass_kg": mass_kg}}});
-        let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap()).unwrap();
-        assert!(
-            r.diagnostics.invariants.ok,
-            "{:?}",
-            r.diagnostics.invariants
-        );
-        assert!(
-            r.summary.time_macro_slip_s < 0.3,
-            "{mass_kg} kg: macro slip {} s",
-            r.summary.time_macro_slip_s
-        );
+        run_within(req, 0.3);
     }
 }
