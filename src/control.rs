@@ -72,14 +72,18 @@ impl SlipController {
         mu_max: f64,
         radius_sec_m: f64,
     ) -> f64 {
-        clamp_force_feedforward_n(
+        self.clamp_force_within_n(clamp_force_for_torque_n(
             torque_sec_demand_nm,
             cos_beta,
             mu_max,
             radius_sec_m,
-            self.clamp_force_min_n,
-            self.clamp_force_max_n,
-        )
+        ))
+    }
+
+    /// A clamping force within `[F_min, F_max]`.
+    #[inline]
+    pub fn clamp_force_within_n(&self, force_n: f64) -> f64 {
+        force_n.clamp(self.clamp_force_min_n, self.clamp_force_max_n)
     }
 }
 
@@ -151,8 +155,20 @@ pub fn clamp_force_feedforward_n(
     force_min_n: f64,
     force_max_n: f64,
 ) -> f64 {
-    (torque_sec_demand_nm.abs() * cos_beta / (2.0 * mu_max * radius_sec_m))
+    clamp_force_for_torque_n(torque_sec_demand_nm, cos_beta, mu_max, radius_sec_m)
         .clamp(force_min_n, force_max_n)
+}
+
+/// The secondary force that would just carry `T_sec,d` at the plateau friction, before the
+/// limits: `|T_sec,d| cos(beta) / (2 mu_max R_sec)`.
+#[inline]
+pub fn clamp_force_for_torque_n(
+    torque_sec_demand_nm: f64,
+    cos_beta: f64,
+    mu_max: f64,
+    radius_sec_m: f64,
+) -> f64 {
+    torque_sec_demand_nm.abs() * cos_beta / (2.0 * mu_max * radius_sec_m)
 }
 
 /// Sign of the slip to hold. A forward demand (`T_out,d > 0`) needs the secondary to drive

@@ -985,10 +985,9 @@ impl Model {
             flow == PowerFlow::High,
             demand.torque_out_nm,
         );
-        let var = &self.variator;
-        let force_clamp_ff_n = self.slip_controller.clamp_force_n(
+        let force_raw_n = control::clamp_force_for_torque_n(
             torque_sec_nm,
-            var.cos_beta,
+            self.variator.cos_beta,
             belt.mu_max,
             belt.radius_sec_m,
         );
@@ -996,12 +995,10 @@ impl Model {
             slip_target: self.slip_target_on_floor(
                 flow,
                 self.slip_target(sp, demand.torque_out_nm, flow),
-                torque_sec_nm,
+                force_raw_n,
                 r_g,
-                belt.mu_max,
-                belt.radius_sec_m,
             ),
-            force_clamp_ff_n,
+            force_clamp_ff_n: self.slip_controller.clamp_force_within_n(force_raw_n),
         }
     }
 
@@ -1024,20 +1021,21 @@ impl Model {
         &self,
         flow: PowerFlow,
         slip_target: f64,
-        torque_sec_demand_nm: f64,
+        force_raw_n: f64,
         r_g: f64,
-        mu_max: f64,
-        radius_sec_m: f64,
     ) -> f64 {
-        let var = &self.variator;
         let f_min = self.slip_controller.clamp_force_min_n;
-        let f_raw = torque_sec_demand_nm.abs() * var.cos_beta / (2.0 * mu_max * radius_sec_m);
-        // `f_raw.is_nan()`: a far-off trial stage keeps the plain target.
-        if flow == PowerFlow::Low || slip_target == 0.0 || f_raw >= f_min || f_raw.is_nan() {
+        // `force_raw_n.is_nan()`: a far-off trial stage keeps the plain target.
+        if flow == PowerFlow::Low
+            || slip_target == 0.0
+            || force_raw_n >= f_min
+            || force_raw_n.is_nan()
+        {
             return slip_target;
         }
-        var.traction
-            .slip_at_share(r_g, slip_target.abs(), f_raw / f_min)
+        self.variator
+            .traction
+            .slip_at_share(r_g, slip_target.abs(), force_raw_n / f_min)
             .copysign(slip_target)
     }
 
@@ -1330,22 +1328,18 @@ impl Model {
         let s_set = self.slip_target(sp, t_d, clutches.flow);
         // s_meas = s + offset = s_target, on the minimum clamping's target at the ratio the
         // setpoint gives (the two ratios differ by a fraction of the slip).
+        let raw_at = |r_g: f64| {
+            control::clamp_force_for_torque_n(
+                t_sec_d,
+                var.cos_beta,
+                var.traction.mu_max(r_g),
+                var.radius.radius_sec_m(r_g),
+            )
+        };
         let r_g = var.clamp_ratio(r_w / (1.0 - (s_set - offset)));
-        let s_target = self.slip_target_on_floor(
-            clutches.flow,
-            s_set,
-            t_sec_d,
-            r_g,
-            var.traction.mu_max(r_g),
-            var.radius.radius_sec_m(r_g),
-        );
+        let s_target = self.slip_target_on_floor(clutches.flow, s_set, raw_at(r_g), r_g);
         let r_g = var.clamp_ratio(r_w / (1.0 - (s_target - offset)));
-        let f_clamp = self.slip_controller.clamp_force_n(
-            t_sec_d,
-            var.cos_beta,
-            var.traction.mu_max(r_g),
-            var.radius.radius_sec_m(r_g),
-        );
+        let f_clamp = self.slip_controller.clamp_force_within_n(raw_at(r_g));
         let (f_pri, f_sec) = control::interchange_forces_n(f_clamp, var.shift.kappa(r_g), 0.0);
         let w_sec = r_w * w_in;
         x[W_IN] = w_in;

@@ -145,8 +145,7 @@ fn downshift_from_low_stop(model: &Model, seg: &Segment, next: &mut Mode, te_s: 
     if p.sample.vehicle_accel_m_s2 >= 0.0 || p.sample.torque_out_demand_nm > 0.0 {
         return;
     }
-    let c = &mut next.clutches;
-    c.pending_shift_s = Some(te_s.max(c.last_shift_s + model.clutches.hold_off_s));
+    next.clutches.pend_shift(te_s, model.clutches.hold_off_s);
 }
 
 /// A ratio stop reached (the ratio put exactly on it) or left.
@@ -295,9 +294,7 @@ fn clutch_event(
                     _ => false,
                 };
                 if against {
-                    let c = &mut next.clutches;
-                    c.pending_shift_s =
-                        Some((c.last_shift_s + model.clutches.hold_off_s).max(te_s));
+                    next.clutches.pend_shift(te_s, model.clutches.hold_off_s);
                 }
             }
             Ok([ModeEventKind::C1Released, ModeEventKind::C2Released][i])
@@ -400,7 +397,7 @@ fn start_shift(
         _ => return None,
     };
     if in_hold_off {
-        c.pending_shift_s = Some(c.last_shift_s + model.clutches.hold_off_s);
+        c.pend_shift(te_s, model.clutches.hold_off_s);
         return None;
     }
     begin_shift(c, i, flow, te_s);

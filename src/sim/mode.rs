@@ -153,6 +153,13 @@ impl Clutches {
         pending_shift_s: None,
     };
 
+    /// Hold the present mode's shift back to the hold-off's end after the last shift (at
+    /// `te_s` if that has passed): it starts then, at the `Handover` guard, unless its
+    /// clutch crosses back first (see `events::start_shift`).
+    pub fn pend_shift(&mut self, te_s: f64, hold_off_s: f64) {
+        self.pending_shift_s = Some((self.last_shift_s + hold_off_s).max(te_s));
+    }
+
     pub fn drive(&self) -> Option<DriveState> {
         match (self.c1, self.c2) {
             (ClutchState::Locked, ClutchState::Locked) => Some(DriveState::Overlap),
