@@ -533,3 +533,37 @@ fn a_rigid_belt_tc_cvt_leaves_rest() {
     let (d, d_ref) = (r.summary.distance_m, r.summary.trace_distance_m.unwrap());
     assert!((d - d_ref).abs() < 0.02 * d_ref, "{d} m against {d_ref} m");
 }
+
+#[test]
+fn a_tc_cvt_crawls_stop_and_go_at_walking_pace() {
+    // Pulses to 1-2 km/h every 6 s, the brake taking the converter's creep at each stop.
+    // Held, the brake was the driver's own application, moving twice that (it takes the
+    // push), and the relaxed belt's rigid torque came from a linearisation on the wrong
+    // side of the brake's kink: the car stopped and left again at one instant until the
+    // step budget ran out (29.86 s; on a longer crawl "too many mode changes" at 72 s).
+    let time_s: Vec<f64> = (0..=26).map(|k| 3.0 * k as f64).collect();
+    let peaks = [
+        0.23, 0.41, 0.55, 0.55, 0.55, 0.49, 0.4, 0.58, 0.45, 0.44, 0.44, 0.37, 0.24,
+    ];
+    let speed_m_s: Vec<f64> = (0..=26)
+        .map(|k| if k % 2 == 1 { peaks[k / 2] } else { 0.0 })
+        .collect();
+    let req = json!({
+        "scenario": {"speed_trace": {"time_s": time_s, "speed_m_s": speed_m_s}},
+        "sample_interval_s": 0.1,
+        "parameters": {"driveline": {"kind": "tc_cvt"}},
+    });
+    let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap())
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        r.diagnostics.invariants.ok,
+        "{:?}",
+        r.diagnostics.invariants
+    );
+    assert!(r.diagnostics.energy_residual_rel < 1e-6);
+    // At most a stop and a release per pulse, and the trace followed within 3 km/h.
+    let events = r.diagnostics.mode_events.len();
+    assert!(events <= 2 * 14, "{events} mode events");
+    let worst = r.summary.trace_speed_error_max_m_s.unwrap();
+    assert!(worst * 3.6 < 3.0, "{} km/h off the trace", worst * 3.6);
+}

@@ -208,7 +208,62 @@ impl BrakeCommand {
             Self::Applied(b) | Self::Stop { base: b, .. } | Self::AgainstDrive { base: b } => b,
         }
     }
+
+    /// Whether the brake's torque depends on the driveline's (so the car's acceleration is
+    /// piecewise linear in the belt torque, with kinks where the brake saturates).
+    #[inline]
+    pub(super) fn takes_the_push(self) -> bool {
+        !matches!(self, Self::Applied(_))
+    }
 }
+
+/// The rigid belt torque: the root of the slip's rate `slip_rate(T)` (decreasing in `T`),
+/// from the rate `rate` and slope `per_nm` at `t`. The micro-slip relaxation takes it as
+/// the torque that keeps the slip where it is, from one linearisation at `t` (exact where
+/// the rate is affine in `T`). A brake that takes the driveline's push makes the rate
+/// piecewise linear, and a linearisation on the piece of `t` can miss the root by the
+/// whole push: a TC-CVT's creep at rest against a brake of twice its own application
+/// (the brake saturating beyond the push it takes) gave a torque 2 N m above the stall's,
+/// the turbine decelerating at -17 rad/s^2 while the car accelerated, the slip crossed
+/// zero at once and the car stopped and left again 10 000 times (a stop-and-go crawl).
+/// Checks the linear estimate and, off the root, takes Newton steps with the local slope
+/// (at most [`RIGID_TORQUE_NEWTON_STEPS`]; piecewise linear, each lands on the root of its
+/// piece). `None`: the linear estimate is the root (to rounding), or a step failed.
+/// (`!(x > y)` keeps a NaN of a trial stage on the linear estimate.)
+#[allow(clippy::neg_cmp_op_on_partial_ord)]
+fn rigid_torque_sec_nm(
+    slip_rate: &impl Fn(f64) -> f64,
+    t: f64,
+    rate: f64,
+    per_nm: f64,
+) -> Option<f64> {
+    if !(per_nm < 0.0) {
+        return None;
+    }
+    let mut t_r = t - rate / per_nm;
+    let mut r = slip_rate(t_r);
+    let tol = 1e-9 * rate.abs().max(1e-9);
+    if !(r.abs() > tol) {
+        return None;
+    }
+    for _ in 0..RIGID_TORQUE_NEWTON_STEPS {
+        let delta_nm = 1.0 + 1e-3 * t_r.abs();
+        let slope = (slip_rate(t_r + delta_nm) - r) / delta_nm;
+        if !(slope < 0.0) {
+            break;
+        }
+        t_r -= r / slope;
+        r = slip_rate(t_r);
+        if !(r.abs() > tol) {
+            break;
+        }
+    }
+    t_r.is_finite().then_some(t_r)
+}
+
+/// Newton steps of [`rigid_torque_sec_nm`] past the linear estimate: the brake laws have
+/// at most two kinks.
+const RIGID_TORQUE_NEWTON_STEPS: usize = 3;
 
 /// The vehicle stage: road load, brake and output acceleration.
 #[derive(Debug, Clone, Copy)]
@@ -259,14 +314,18 @@ impl Model {
     #[inline(always)]
     pub fn point(&self, t_s: f64, x: &State, sp: &Setpoints, mode: Mode, noise: f64) -> Point {
         let mut p = self.point_as(t_s, x, sp, mode, noise);
-        // The GN-CVT only: the TC-CVT's belt sticks at rest with its turbine standing, and
-        // a moving evaluation from there carries no belt torque with a rigid belt (its slip
-        // is 0 until the turbine turns), so the check held the car for ever (WLTC with
+        // Not for a TC-CVT with a rigid belt: its belt sticks at rest with the turbine
+        // standing, and a moving evaluation from there carries no belt torque (the slip is
+        // 0 until the turbine turns), so the check held the car for ever (WLTC with
         // `slip_relaxation_time_s` 0 never left rest); its departures stay the held
-        // evaluation's.
+        // evaluation's. With the relaxation the moving belt carries the rigid torque there,
+        // and the check is needed as on the GN-CVT (a stop-and-go crawl at 1-2 km/h, the
+        // brake against the creep settling on the departure's margin, chattered 10 000
+        // times at one instant).
         if mode.motion == Motion::Held
             && p.unhold_margin_nm > 0.0
-            && self.driveline == DrivelineKind::GnCvt
+            && (self.driveline == DrivelineKind::GnCvt
+                || self.variator.slip_relaxation_time_s > 0.0)
         {
             // The held evaluation's margin is the torque with the output shaft fixed. Once
             // the output may move, the driveline's torque at the output changes with the
@@ -430,7 +489,7 @@ impl Model {
             let r_g = x[R_G];
             let r_g_rate = belt.ratio_rate_per_s(mode.ratio);
             let trial = belt;
-            self.relax_belt(&mut belt, r_g, w_in, |t_sec| {
+            self.relax_belt(&mut belt, r_g, w_in, brake, |t_sec| {
                 let (shafts, veh) = shafts_with(&trial.with_torque_sec(t_sec, r_g, w_in));
                 let a_in = (t_eng - shafts.in_nm) / e.inertia_kg_m2;
                 let r_w_rate = path.ratio_speed_rate_per_s(w_in, w_out, a_in, veh.accel_out_rad_s2);
@@ -1042,12 +1101,18 @@ impl Model {
     /// The belt stage with the micro-slip relaxation applied (see
     /// [`relaxed_torque_sec_nm`]): `slip_rate(T_sec)` is the slip's rate were the belt to
     /// carry `T_sec` (affine in it), `w_pri` the primary's speed.
+    ///
+    /// `brake` says whether the slip's rate is affine in the belt torque: a brake that
+    /// takes the driveline's push (a stop at its deceleration, the TC-CVT's driver against
+    /// the creep) makes the car's acceleration, and so the rate, piecewise linear in it,
+    /// and the rigid torque is then found on the right piece (see [`rigid_torque_sec_nm`]).
     #[inline(always)]
     pub(super) fn relax_belt(
         &self,
         belt: &mut BeltStage,
         r_g: f64,
         w_pri: f64,
+        brake: BrakeCommand,
         slip_rate: impl Fn(f64) -> f64,
     ) {
         let var = &self.variator;
@@ -1056,9 +1121,16 @@ impl Model {
             return;
         }
         let t = belt.torque_sec_nm;
-        let rate = slip_rate(t);
+        let mut rate = slip_rate(t);
         let delta_nm = 1.0 + 1e-3 * t.abs();
         let per_nm = (slip_rate(t + delta_nm) - rate) / delta_nm;
+        if brake.takes_the_push() {
+            // The same relaxation about the rigid torque of the right piece: passed as the
+            // rate that the local slope carries to it.
+            if let Some(t_rigid) = rigid_torque_sec_nm(&slip_rate, t, rate, per_nm) {
+                rate = (t - t_rigid) * per_nm;
+            }
+        }
         let relaxed = relaxed_torque_sec_nm(
             t,
             belt.torque_per_slip_nm,
@@ -1223,28 +1295,37 @@ impl Model {
     ) -> VehicleStage {
         let (t_roll, t_grade) = (self.road.rolling_nm, self.road.grade_nm);
         let applied = |b: f64| (b, self.vehicle.brake_capacity_out_nm(b));
+        // The application and capacity against a driveline pushing the car with `push_nm`
+        // (in the direction it moves, or would leave rest).
+        let against_drive = |base: f64, push_nm: f64| {
+            let full = self.vehicle.brake_capacity_out_nm(1.0);
+            let own = self.vehicle.brake_capacity_out_nm(base);
+            let cap = (own + push_nm.clamp(0.0, own)).min(full);
+            (if full > 0.0 { cap / full } else { 0.0 }, cap)
+        };
         let (t_road, t_brake, dw_out, (brake, brake_cap)) = match motion {
             Motion::Held => {
                 let hold = t_out - t_grade;
                 let roll_part = hold.clamp(-t_roll, t_roll);
-                (
-                    t_grade + roll_part,
-                    hold - roll_part,
-                    0.0,
-                    applied(brake.base()),
-                )
+                // Against the drive the held brake is the one the car would meet leaving
+                // rest the way the net torque pushes it (the moving case below at zero
+                // speed): with the driver's own application alone the converter's creep
+                // left rest, met the doubled brake, stopped in the same instant and left
+                // again (a stop-and-go crawl at 1-2 km/h: "too many mode changes").
+                let braked = match brake {
+                    BrakeCommand::AgainstDrive { base } => {
+                        against_drive(base, if hold >= 0.0 { t_out } else { -t_out })
+                    }
+                    _ => applied(brake.base()),
+                };
+                (t_grade + roll_part, hold - roll_part, 0.0, braked)
             }
             Motion::Moving(dir) => {
                 let dir = dir.sign();
                 let t_road = self.road.torque_moving_nm(dir, w_out);
                 let (b, cap) = match brake {
                     BrakeCommand::Applied(b) => applied(b),
-                    BrakeCommand::AgainstDrive { base } => {
-                        let full = self.vehicle.brake_capacity_out_nm(1.0);
-                        let own = self.vehicle.brake_capacity_out_nm(base);
-                        let cap = (own + (dir * t_out).clamp(0.0, own)).min(full);
-                        (if full > 0.0 { cap / full } else { 0.0 }, cap)
-                    }
+                    BrakeCommand::AgainstDrive { base } => against_drive(base, dir * t_out),
                     BrakeCommand::Stop {
                         decel_out_rad_s2, ..
                     } => {
@@ -1435,6 +1516,37 @@ mod tests {
     }
 
     #[test]
+    fn the_rigid_torque_is_found_on_the_right_piece_of_the_brake_law() {
+        // Affine: the linear estimate is the root, nothing to refine.
+        let affine = |t: f64| 3.0 - 0.01 * t;
+        let (t0, d) = (0.0, 1.0);
+        let slope = (affine(t0 + d) - affine(t0)) / d;
+        assert_eq!(rigid_torque_sec_nm(&affine, t0, affine(t0), slope), None);
+        // A brake that takes the push up to its own 50 N m and saturates beyond: the car's
+        // acceleration (and so the rate) is flat in the torque below the kink, steeper
+        // above. Linearised at 0 the root seems to be at 300 N m; it is at 175.
+        let kinked = |t: f64| 3.0 - 0.01 * t - 0.01 * (t - 50.0).max(0.0);
+        let slope = (kinked(t0 + d) - kinked(t0)) / d;
+        let t_r = rigid_torque_sec_nm(&kinked, t0, kinked(t0), slope).unwrap();
+        assert!((t_r - 175.0).abs() < 1e-9, "{t_r}");
+        // Three pieces (a stop's brake: zero, then all of the push, the shafts' part of the
+        // slope left, then saturated), from each of them.
+        let stop = |t: f64| 2.0 - 0.01 * t + 0.008 * (t - 40.0).clamp(0.0, 100.0);
+        for t0 in [0.0, 60.0, 200.0] {
+            let slope = (stop(t0 + d) - stop(t0)) / d;
+            let t_r =
+                rigid_torque_sec_nm(&stop, t0, stop(t0), slope).unwrap_or(t0 - stop(t0) / slope);
+            assert!(
+                stop(t_r).abs() < 1e-9,
+                "from {t0}: {t_r}, rate {}",
+                stop(t_r)
+            );
+        }
+        // A rate that does not fall with the torque is left to the linear estimate.
+        assert_eq!(rigid_torque_sec_nm(&|t: f64| 1.0 + t, 0.0, 1.0, 1.0), None);
+    }
+
+    #[test]
     fn the_demand_in_low_stays_within_what_c1_carries() {
         let m = Model::try_from(&Parameters::default()).unwrap();
         let mut sp = setpoints(true);
@@ -1511,7 +1623,8 @@ mod tests {
         assert_eq!(v.brake, 0.3);
         assert_eq!(m.vehicle_stage(Motion::Held, 100.0, 0.0, stop).brake, 0.1);
         // Against the drive: the application's torque plus the driveline's push along the
-        // motion, at most as much again; no push against the motion; held, the base.
+        // motion, at most as much again; no push against the motion; held, the brake the
+        // car would meet leaving rest the way the net torque pushes it.
         let own = m.vehicle.brake_capacity_out_nm(0.1);
         let against = BrakeCommand::AgainstDrive { base: 0.1 };
         let t_brake = |motion, t_out| m.vehicle_stage(motion, t_out, 8.0, against).torque_brake_nm;
@@ -1525,10 +1638,19 @@ mod tests {
                 .abs()
                 < 1e-9
         );
-        assert_eq!(
-            m.vehicle_stage(Motion::Held, 100.0, 0.0, against).brake,
-            0.1
-        );
+        for t_out in [100.0, 0.5 * own, -100.0] {
+            let held = m.vehicle_stage(Motion::Held, t_out, 0.0, against);
+            let dir = if t_out - m.road.grade_nm >= 0.0 {
+                forward
+            } else {
+                backward
+            };
+            let leaving = m.vehicle_stage(dir, t_out, 0.0, against);
+            assert_eq!(held.brake, leaving.brake, "{t_out}");
+            assert!(held.brake >= 0.1);
+        }
+        // Pushed forward, held with more than the base.
+        assert!(m.vehicle_stage(Motion::Held, 0.5 * own, 0.0, against).brake > 0.1);
     }
 
     #[test]

@@ -276,7 +276,7 @@ impl Model {
             // turbine's 0.05 kg m² on a steep traction curve was the TC-CVT's stiff mode.
             let r_g_rate = belt.ratio_rate_per_s(mode.ratio);
             let loss = belt.torque_loss_nm;
-            self.relax_belt(&mut belt, r_g, w_t, |t_sec| {
+            self.relax_belt(&mut belt, r_g, w_t, brake, |t_sec| {
                 let t_pri = torque_pri_nm(r_g, t_sec, loss, w_t);
                 let a_out = self
                     .vehicle_stage(mode.motion, t_sec, w_out, brake)
