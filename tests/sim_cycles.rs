@@ -7,6 +7,7 @@ mod cycle_bounds;
 
 use cycle_bounds::{assert_follows_trace, run_cycle};
 use gncvt::params::DrivelineKind;
+use gncvt::sim::events::ModeEventKind;
 use gncvt::sim::signals::Signal;
 use gncvt::sim::{SimulationRequest, simulate};
 use serde_json::json;
@@ -339,4 +340,33 @@ fn low_mode_reaches_the_synchronous_point() {
                          "parameters": {"vehicle": {"mass_kg": mass_kg}}});
         run_within(req, 0.3);
     }
+}
+
+#[test]
+fn a_downshift_braking_to_rest_lets_the_off_going_clutch_go() {
+    // NEDC's urban stop (ECE-15): 32 km/h down to 10 km/h at 0.56 m/s^2 in High at idle,
+    // then to rest at 0.93 m/s^2. The downshift comes at C1's synchronous point (about
+    // 9 km/h at idle). With the 0.2 s handover ramp of a shift under load the engine stayed
+    // tied to the braking car for 0.35 s, fell to 74.5 rad/s, and its recovery to idle in
+    // Low slipped the belt at up to 12 % (0.23 s of macro slip at each such stop, 1.82 s on
+    // NEDC). Without a drive demand the off-going clutch is let go at once.
+    let req = json!({
+        "scenario": {"speed_trace": {
+            "time_s": [0, 11, 15, 23, 25, 28, 49, 61, 85, 96, 99, 120],
+            "speed_m_s": [0, 0, 4.1667, 4.1667, 2.7778, 0, 0, 8.8889, 8.8889, 2.7778, 0, 0],
+        }},
+        "sample_interval_s": 0.1,
+    });
+    let r = run_within(req, 0.05);
+    let s = &r.summary;
+    assert_eq!((s.shifts_up, s.shifts_down), (2, 2));
+    assert!(s.max_abs_slip < 0.06, "{}", s.max_abs_slip);
+    // The power-off downshift has no handover ramp to end.
+    let handovers = r
+        .diagnostics
+        .mode_events
+        .iter()
+        .filter(|e| e.event == ModeEventKind::HandoverDone && e.time_s > 90.0)
+        .count();
+    assert_eq!(handovers, 0);
 }

@@ -330,7 +330,20 @@ fn clutch_event(
                 if next.drive() == DriveState::Overlap
                     && next.clutches.command[i] == CapacityCommand::Full
                 {
-                    next.clutches.command[1 - i] = CapacityCommand::RampDown { from_s: te_s };
+                    // Without a drive demand (a shift made coasting or braking) there is no
+                    // drive torque to hand over, and the off-going clutch is let go at once,
+                    // as an automatic's power-off shift (its capacity still falls with its
+                    // lag). The handover's ramp, made for a shift under load, tied the engine
+                    // to a braking car for 0.35 s: a downshift at the synchronous point
+                    // braking to rest (about 9 km/h at idle, NEDC's stops from 10 km/h at
+                    // 0.93 m/s^2) drew the engine from 86.8 to 74.5 rad/s, and its recovery
+                    // to idle in Low, faster than the ratio could follow, slipped the belt
+                    // at up to 12 % for 0.25 s at each of those stops (NEDC: 1.82 s).
+                    next.clutches.command[1 - i] = if at_lock.sample.torque_out_demand_nm > 0.0 {
+                        CapacityCommand::RampDown { from_s: te_s }
+                    } else {
+                        CapacityCommand::Zero
+                    };
                 }
                 return Ok(started.unwrap_or([ModeEventKind::C1Locked, ModeEventKind::C2Locked][i]));
             }
