@@ -62,25 +62,8 @@ impl SlipController {
             / ((1.0 - slip_target) * shift_gain_per_n_rad * omega_pri_rad_s.abs().max(1.0))
     }
 
-    /// The feedforward clamping force for a belt torque demand `T_sec,d`: the secondary
-    /// force that carries it at the plateau friction, within `[F_min, F_max]`.
-    #[inline]
-    pub fn clamp_force_n(
-        &self,
-        torque_sec_demand_nm: f64,
-        cos_beta: f64,
-        mu_max: f64,
-        radius_sec_m: f64,
-    ) -> f64 {
-        self.clamp_force_within_n(clamp_force_for_torque_n(
-            torque_sec_demand_nm,
-            cos_beta,
-            mu_max,
-            radius_sec_m,
-        ))
-    }
-
-    /// A clamping force within `[F_min, F_max]`.
+    /// A clamping force within `[F_min, F_max]`: with [`clamp_force_for_torque_n`] the
+    /// feedforward of MODEL.md §6.
     #[inline]
     pub fn clamp_force_within_n(&self, force_n: f64) -> f64 {
         force_n.clamp(self.clamp_force_min_n, self.clamp_force_max_n)
@@ -142,25 +125,11 @@ impl TryFrom<&ControllerParams> for SlipController {
     }
 }
 
-/// Feedforward clamping force: the secondary force that would just carry the demanded belt
-/// torque at the plateau friction, `F = |T_sec,d| cos(beta) / (2 mu_max(r_G) R_sec)`, limited
-/// to `[F_min, F_max]`. The driveline says which belt torque an output demand needs (in Low
-/// mode `T_sec,d = -T_out,d / rho`).
-#[inline]
-pub fn clamp_force_feedforward_n(
-    torque_sec_demand_nm: f64,
-    cos_beta: f64,
-    mu_max: f64,
-    radius_sec_m: f64,
-    force_min_n: f64,
-    force_max_n: f64,
-) -> f64 {
-    clamp_force_for_torque_n(torque_sec_demand_nm, cos_beta, mu_max, radius_sec_m)
-        .clamp(force_min_n, force_max_n)
-}
-
-/// The secondary force that would just carry `T_sec,d` at the plateau friction, before the
-/// limits: `|T_sec,d| cos(beta) / (2 mu_max R_sec)`.
+/// The feedforward's clamping force before its limits (MODEL.md §6): the secondary force
+/// that would just carry the demanded belt torque at the plateau friction,
+/// `F = |T_sec,d| cos(beta) / (2 mu_max(r_G) R_sec)`; the limits are
+/// [`SlipController::clamp_force_within_n`]. The driveline says which belt torque an output
+/// demand needs (in Low mode `T_sec,d = -T_out,d / rho`).
 #[inline]
 pub fn clamp_force_for_torque_n(
     torque_sec_demand_nm: f64,
@@ -221,17 +190,17 @@ mod tests {
     fn feedforward_carries_demand_at_mu_max() {
         let cb = 11f64.to_radians().cos();
         let (mu, r) = (0.095, 0.05);
-        let f = clamp_force_feedforward_n(-160.0, cb, mu, r, 2000.0, 45_000.0);
+        let k = SlipController::try_from(&ControllerParams::default()).unwrap();
+        assert_eq!(
+            (k.clamp_force_min_n, k.clamp_force_max_n),
+            (2000.0, 45_000.0)
+        );
+        let feedforward = |t: f64| k.clamp_force_within_n(clamp_force_for_torque_n(t, cb, mu, r));
+        let f = feedforward(-160.0);
         let t_sec = 2.0 * f * mu * r / cb;
         assert!((t_sec - 160.0).abs() < 1e-9);
-        assert_eq!(
-            clamp_force_feedforward_n(0.0, cb, mu, r, 2000.0, 45_000.0),
-            2000.0
-        );
-        assert_eq!(
-            clamp_force_feedforward_n(-1e6, cb, mu, r, 2000.0, 45_000.0),
-            45_000.0
-        );
+        assert_eq!(feedforward(0.0), 2000.0);
+        assert_eq!(feedforward(-1e6), 45_000.0);
     }
 
     #[test]

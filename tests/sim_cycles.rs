@@ -5,7 +5,7 @@
 
 mod cycle_bounds;
 
-use cycle_bounds::{assert_follows_trace, run_cycle};
+use cycle_bounds::{assert_follows_trace, run_checked, run_cycle};
 use gncvt::params::DrivelineKind;
 use gncvt::sim::events::ModeEventKind;
 use gncvt::sim::signals::Signal;
@@ -14,13 +14,7 @@ use serde_json::json;
 
 /// A run of `req` whose invariants hold and whose macro slip is below `macro_slip_max_s`.
 fn run_within(req: serde_json::Value, macro_slip_max_s: f64) -> gncvt::sim::SimulationResult {
-    let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap())
-        .unwrap_or_else(|e| panic!("{req}: {e}"));
-    assert!(
-        r.diagnostics.invariants.ok,
-        "{req}: {:?}",
-        r.diagnostics.invariants
-    );
+    let r = run_checked(&req);
     assert!(
         r.summary.time_macro_slip_s < macro_slip_max_s,
         "{req}: macro slip {} s",

@@ -6,7 +6,7 @@
 
 mod cycle_bounds;
 
-use cycle_bounds::{assert_follows_trace, run_cycle};
+use cycle_bounds::{assert_follows_trace, run_checked, run_cycle};
 use gncvt::params::DrivelineKind;
 use gncvt::sim::compare::{Threads, compare};
 use gncvt::sim::dynamics::N_STATES;
@@ -486,12 +486,7 @@ fn the_tc_cvt_driver_brakes_against_the_creep() {
             params["engine"] = json!({"idle_speed_rad_s": w});
         }
         let req = json!({"scenario": "cycle_udds", "sample_interval_s": 0.1, "parameters": params});
-        let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap()).unwrap();
-        assert!(
-            r.diagnostics.invariants.ok,
-            "{:?}",
-            r.diagnostics.invariants
-        );
+        let r = run_checked(&req);
         let s = &r.summary;
         let off = s.trace_time_off_s.unwrap();
         assert!(off < off_max_s, "idle {idle:?}: {off} s off the trace");
@@ -518,18 +513,13 @@ fn the_tc_cvt_driver_brakes_against_the_creep() {
 fn a_rigid_belt_tc_cvt_leaves_rest() {
     // `slip_relaxation_time_s` 0: the belt sticks at rest with the turbine standing and a
     // moving evaluation from there carries no belt torque, so a departure check on it held
-    // the car at rest for a whole WLTC (the check is the GN-CVT's only).
+    // the car at rest for a whole WLTC (the rigid TC-CVT belt is exempt from the check).
     let req = json!({
         "scenario": {"speed_trace": {"time_s": [0, 2, 12, 30], "speed_m_s": [0, 0, 10, 10]}},
         "sample_interval_s": 0.1,
         "parameters": {"driveline": {"kind": "tc_cvt"}, "variator": {"slip_relaxation_time_s": 0.0}},
     });
-    let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap()).unwrap();
-    assert!(
-        r.diagnostics.invariants.ok,
-        "{:?}",
-        r.diagnostics.invariants
-    );
+    let r = run_checked(&req);
     let (d, d_ref) = (r.summary.distance_m, r.summary.trace_distance_m.unwrap());
     assert!((d - d_ref).abs() < 0.02 * d_ref, "{d} m against {d_ref} m");
 }
@@ -553,13 +543,7 @@ fn a_tc_cvt_crawls_stop_and_go_at_walking_pace() {
         "sample_interval_s": 0.1,
         "parameters": {"driveline": {"kind": "tc_cvt"}},
     });
-    let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap())
-        .unwrap_or_else(|e| panic!("{e}"));
-    assert!(
-        r.diagnostics.invariants.ok,
-        "{:?}",
-        r.diagnostics.invariants
-    );
+    let r = run_checked(&req);
     assert!(r.diagnostics.energy_residual_rel < 1e-6);
     // At most a stop and a release per pulse, and the trace followed within 3 km/h.
     let events = r.diagnostics.mode_events.len();

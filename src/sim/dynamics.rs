@@ -1314,7 +1314,7 @@ impl Model {
                 // again (a stop-and-go crawl at 1-2 km/h: "too many mode changes").
                 let braked = match brake {
                     BrakeCommand::AgainstDrive { base } => {
-                        against_drive(base, if hold >= 0.0 { t_out } else { -t_out })
+                        against_drive(base, Direction::of(hold).sign() * t_out)
                     }
                     _ => applied(brake.base()),
                 };
@@ -1361,11 +1361,7 @@ impl Model {
     /// Direction the net torque pushes a standing vehicle, from a point evaluated in the
     /// held mode.
     pub fn departure_direction(&self, held: &Point) -> Direction {
-        if held.sample.torque_out_nm - self.road.grade_nm >= 0.0 {
-            Direction::Forward
-        } else {
-            Direction::Reverse
-        }
+        Direction::of(held.sample.torque_out_nm - self.road.grade_nm)
     }
 
     /// What a standing vehicle does, from a point evaluated in the held mode: stays held
@@ -1640,11 +1636,7 @@ mod tests {
         );
         for t_out in [100.0, 0.5 * own, -100.0] {
             let held = m.vehicle_stage(Motion::Held, t_out, 0.0, against);
-            let dir = if t_out - m.road.grade_nm >= 0.0 {
-                forward
-            } else {
-                backward
-            };
+            let dir = Motion::Moving(Direction::of(t_out - m.road.grade_nm));
             let leaving = m.vehicle_stage(dir, t_out, 0.0, against);
             assert_eq!(held.brake, leaving.brake, "{t_out}");
             assert!(held.brake >= 0.1);

@@ -17,6 +17,19 @@ pub fn run_cycle(name: &str, driveline: DrivelineKind) -> SimulationResult {
     simulate(&req).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
 
+/// Runs the request `req`; the run must succeed and hold every invariant on every sample
+/// (MODEL.md §10). The messages name the request.
+pub fn run_checked(req: &serde_json::Value) -> SimulationResult {
+    let r = simulate(&SimulationRequest::from_json(&req.to_string()).unwrap())
+        .unwrap_or_else(|e| panic!("{req}: {e}"));
+    assert!(
+        r.diagnostics.invariants.ok,
+        "{req}: {:?}",
+        r.diagnostics.invariants
+    );
+    r
+}
+
 /// Asserts every bound; the message names the cycle and the figure.
 pub fn assert_follows_trace(name: &str, r: &SimulationResult) {
     let s = &r.summary;
