@@ -35,17 +35,54 @@ window.gncvtDebug = Object.assign(window.gncvtDebug || {}, {
 });
 
 // ---------------------------------------------------------------- driveline modes (MODEL §11)
-// One table gives the band's canvas fill and the legend swatch, so they cannot disagree.
-const MODES = {
-  0: { label: 'Low', fill: 'rgba(31, 95, 191, 0.09)' },
-  1: { label: 'overlap', fill: 'rgba(233, 162, 59, 0.38)' },
-  2: { label: 'High', fill: 'rgba(42, 157, 143, 0.16)' },
+// The speed plot's background band: the GN-CVT's mode (§11), or on a TC-CVT run (whose `mode`
+// is always 2 by CONTRACT) the lock-up clutch (§13), converter or locked. One table per
+// driveline gives the canvas fill and the legend swatch, so they cannot disagree.
+const BANDS = {
+  gn: {
+    sig: 'mode', title: 'Mode band:',
+    values: {
+      0: { label: 'Low', fill: 'rgba(31, 95, 191, 0.09)' },
+      1: { label: 'overlap', fill: 'rgba(233, 162, 59, 0.38)' },
+      2: { label: 'High', fill: 'rgba(42, 157, 143, 0.16)' },
+    },
+  },
+  tc: {
+    sig: 'lockup', title: 'Lock-up band:',
+    values: {
+      0: { label: 'converter', fill: 'rgba(233, 162, 59, 0.16)' },
+      1: { label: 'lock-up', fill: 'rgba(42, 157, 143, 0.16)' },
+    },
+  },
 };
-const modeFills = Object.fromEntries(Object.entries(MODES).map(([v, m]) => [v, m.fill]));
+const currentBand = () => (state.view.tc ? BANDS.tc : BANDS.gn);
+const bandSpec = (b) => ({ sig: b.sig, fills: Object.fromEntries(Object.entries(b.values).map(([v, m]) => [v, m.fill])) });
 
 function modeRuns() {
-  return runsOf(state.cols?.time_s, state.cols?.mode)
-    .map((r) => ({ mode: r.value, label: MODES[r.value]?.label ?? `mode ${r.value}`, t0: r.t0, t1: r.t1 }));
+  const b = currentBand();
+  return runsOf(state.cols?.time_s, state.cols?.[b.sig])
+    .map((r) => ({ mode: r.value, label: b.values[r.value]?.label ?? `${b.sig} ${r.value}`, t0: r.t0, t1: r.t1 }));
+}
+
+// The band's key (title and swatches), for the driveline being viewed.
+function renderModeKeys() {
+  const b = currentBand();
+  const box = $('#mode-keys');
+  box.textContent = '';
+  const title = document.createElement('span');
+  title.className = 'mode-key';
+  title.textContent = b.title;
+  box.append(title);
+  for (const [v, m] of Object.entries(b.values)) {
+    const key = document.createElement('span');
+    key.className = 'mode-key';
+    const sw = document.createElement('i');
+    sw.className = 'swatch';
+    sw.dataset.mode = v;
+    sw.style.background = m.fill;
+    key.append(sw, m.label);
+    box.append(key);
+  }
 }
 
 // The legend line below the speed plot: each run of a mode with its time span.
@@ -77,12 +114,17 @@ const PARAMS = [
   ['parameters.transmission.chain_ratio', 'Chain ratio', '–'],
   ['parameters.variator.ratio_min', 'Variator ratio min', '–'],
   ['parameters.variator.ratio_max', 'Variator ratio max', '–'],
-  ['parameters.controller.slip_setpoint', 'Slip setpoint', '– (fraction)'],
-  ['parameters.controller.slip_gain_n', 'Slip gain', 'N'],
-  ['parameters.controller.clamp_force_min_n', 'Clamp force min', 'N'],
+  // The slip control (GN-CVT) and the TC-CVT's own clamping and lock-up (MODEL §13): each
+  // shows with its driveline; a value set on the other driveline's row is still sent.
+  ['parameters.controller.slip_setpoint', 'Slip setpoint', '– (fraction)', 'gn_cvt'],
+  ['parameters.controller.slip_gain_n', 'Slip gain', 'N', 'gn_cvt'],
+  ['parameters.controller.clamp_force_min_n', 'Clamp force min', 'N', 'gn_cvt'],
+  ['parameters.tc_cvt_control.safety_factor', 'Clamping safety factor', '–', 'tc_cvt'],
+  ['parameters.tc_cvt_control.clamp_force_min_n', 'Clamp force min', 'N', 'tc_cvt'],
+  ['parameters.torque_converter.lockup_capacity_nm', 'Lock-up capacity', 'N m', 'tc_cvt'],
   ['parameters.controller.clamp_force_max_n', 'Clamp force max', 'N'],
   ['parameters.engine.inertia_kg_m2', 'Engine inertia', 'kg m²'],
-  ['parameters.sensor.slip_noise_std', 'Slip sensor noise σ', '–'],
+  ['parameters.sensor.slip_noise_std', 'Slip sensor noise σ', '–', 'gn_cvt'],
   ['sample_interval_s', 'Sample interval', 's'],
   ['t_end_s', 'Run to (blank = scenario)', 's'],
 ];
@@ -105,10 +147,11 @@ function defaultOf(path) {
 function buildParamFields() {
   const box = $('#param-fields');
   box.textContent = '';
-  for (const [path, label, unit] of PARAMS) {
+  for (const [path, label, unit, driveline] of PARAMS) {
     const id = `p-${path.replace(/[^a-z0-9]+/gi, '-')}`;
     const div = document.createElement('div');
     div.className = 'param';
+    if (driveline) div.dataset.driveline = driveline;
     const def = defaultOf(path);
     div.innerHTML = `<label for="${id}">${label} <span class="unit">${unit}</span></label>
       <input type="number" step="any" id="${id}" data-field="${path}" data-testid="param-${path.replace(/^parameters\./, '')}">
@@ -118,6 +161,13 @@ function buildParamFields() {
     input.placeholder = def == null ? 'scenario' : String(def);
     box.append(div);
   }
+  showDrivelineParams();
+}
+
+// The key parameters of the picked driveline (rows without one apply to both).
+function showDrivelineParams() {
+  const kind = $('#driveline').value;
+  for (const div of document.querySelectorAll('#param-fields [data-driveline]')) div.hidden = div.dataset.driveline !== kind;
 }
 
 // ---------------------------------------------------------------- custom scenario editor
@@ -392,14 +442,14 @@ function plotSpecs() {
         { label: 'trace v_ref', sig: 'vehicle_speed_target_m_s', color: '#9aa5b1', width: 3.5, scale: 'y2', k: vehK, trace: true },
         { label: `vehicle v [${kmh ? 'km/h' : 'm/s'}]`, sig: 'vehicle_speed_m_s', color: COLORS[2], scale: 'y2', k: vehK },
       ],
-      band: { sig: 'mode', fills: modeFills },
+      band: bandSpec(currentBand()),
     },
     slip: {
       title: 'Slip', yLabel: 'slip [%]', y2Label: 'μ_eff',
       series: [
         { label: 'slip [%]', sig: 'slip', color: COLORS[1], k: 100 },
-        { label: 'setpoint [%]', sig: 'slip_setpoint', color: COLORS[5], dash: [6, 4], k: 100 },
-        { label: '−setpoint [%]', sig: 'slip_setpoint', color: COLORS[5], dash: [2, 4], k: -100 },
+        { label: 'setpoint [%]', sig: 'slip_setpoint', gn: true, color: COLORS[5], dash: [6, 4], k: 100 },
+        { label: '−setpoint [%]', sig: 'slip_setpoint', gn: true, color: COLORS[5], dash: [2, 4], k: -100 },
         { label: 'μ_eff', sig: 'mu_eff', color: COLORS[4], scale: 'y2' },
       ],
     },
@@ -452,11 +502,12 @@ function plotSpecs() {
   };
 }
 
-// Series marked tc (torque converter, lock-up) show on TC-CVT runs, trace on runs with a speed trace.
+// Series marked tc (torque converter, lock-up) show on TC-CVT runs, gn (the slip control's
+// setpoint) on GN-CVT runs only, trace on runs with a speed trace.
 function viewedSpecs() {
   const specs = plotSpecs();
   for (const spec of Object.values(specs)) {
-    spec.series = spec.series.filter((d) => (!d.tc || state.view.tc) && (!d.trace || state.view.trace));
+    spec.series = spec.series.filter((d) => (!d.tc || state.view.tc) && (!d.gn || !state.view.tc) && (!d.trace || state.view.trace));
   }
   return specs;
 }
@@ -472,6 +523,7 @@ function viewFor(req) {
   if (view.tc === state.view.tc && view.trace === state.view.trace) return;
   state.view = view;
   buildPlots();
+  renderModeKeys();
 }
 
 const plots = {};
@@ -537,7 +589,7 @@ const SUMMARY_GROUPS = [
   ['Drive', {
     time_0_100_kmh_s: '0–100 km/h', shifts_up: 'upshifts', shifts_down: 'downshifts', distance_m: 'distance',
     final_vehicle_speed_m_s: 'final vehicle speed', fuel_g: 'fuel', fuel_l_per_100km: 'fuel consumption',
-    energy_loss_clutch_j: 'clutch heat', lockups: 'lock-ups',
+    energy_loss_clutch_j: 'clutch heat', lockups: 'lock-ups', peak_decel_m_s2: 'peak deceleration',
   }],
   ['Launch', {
     time_0_30_kmh_s: '0–30 km/h', time_0_50_kmh_s: '0–50 km/h', launch_accel_mean_m_s2: 'mean launch acceleration',
@@ -804,8 +856,8 @@ async function main() {
       }
     });
   }
-  for (const sw of document.querySelectorAll('#mode-band .swatch')) sw.style.background = MODES[sw.dataset.mode]?.fill ?? '';
   buildPlots();
+  renderModeKeys();
   $('#unit-rpm').addEventListener('change', buildPlots);
   $('#unit-kmh').addEventListener('change', buildPlots);
   $('#unit-kmh').addEventListener('change', () => previewCycle($('#cycle-preview'), API, $('#cycle').value, $('#unit-kmh').checked).catch(() => {}));
@@ -841,6 +893,7 @@ async function main() {
     else if (!name && sel.value.startsWith('cycle_')) sel.value = plain;
     sel.dispatchEvent(new Event('change'));
   });
+  $('#driveline').addEventListener('change', showDrivelineParams);
   await loadCycles();
   $('#add-step').addEventListener('click', () => {
     const sc = readCustom();

@@ -155,6 +155,8 @@ try {
   check('summary panel shows the REST figures', shownDiff.length === 0, shownDiff.join('; '));
   const summaryText = await tid('summary').textContent();
   check('summary shows the energy residual', summaryText.includes('energy residual'));
+  const groups = await page.locator('[data-testid="summary"] h3').allTextContents();
+  check('every summary figure has a label (none falls under "Other")', !groups.includes('Other'), groups.join(' | '));
   const liveT = await debug(() => window.gncvtDebug.column('time_s'));
   check('live samples equal the REST time grid', liveT.length === rest.signals.time_s.length && liveT.every((t, i) => t === rest.signals.time_s[i]));
   await page.screenshot({ path: join(shots, '02-live-done-1280.png'), fullPage: true });
@@ -328,10 +330,16 @@ try {
 
   // ------------------------------------------------------------ driveline: the TC-CVT
   await tid('driveline-select').selectOption('tc_cvt');
+  check('TC-CVT: the key parameters show its clamping and lock-up, not the slip control',
+    await tid('param-tc_cvt_control.safety_factor').isVisible() && await tid('param-torque_converter.lockup_capacity_nm').isVisible()
+    && !(await tid('param-controller.slip_gain_n').isVisible()) && !(await tid('param-sensor.slip_noise_std').isVisible()) && await tid('param-controller.clamp_force_max_n').isVisible());
+  await tid('param-tc_cvt_control.safety_factor').fill('1.4');
   await tid('scenario-select').selectOption('full_launch');
   await tid('run-rest').click();
   await waitStatus('done: REST', 'full_launch', 20000);
   const tcReq = await debug(() => window.gncvtDebug.lastRequest());
+  check('TC-CVT: a key parameter of its own goes into the request', tcReq.parameters?.tc_cvt_control?.safety_factor === 1.4, JSON.stringify(tcReq.parameters));
+  await tid('param-tc_cvt_control.safety_factor').fill('');
   const tcRest = await restRun(tcReq);
   const tcShown = await shownSummary();
   const tcDiff = sameSummary(Object.fromEntries(Object.keys(tcRest.summary).map((k) => [k, tcShown[k]])), tcRest.summary, 1e-9);
@@ -341,6 +349,15 @@ try {
   check('TC-CVT runs plot the converter signals (turbine, pump, lock-up, converter loss)', tcLengths.speeds['turbine ω_t'] === 2501
     && tcLengths.torques.T_pump === 2501 && tcLengths.torques['T_lock-up'] === 2501 && tcLengths.ratio['lock-up (0/1)'] === 2501
     && tcLengths.powers['P_converter loss'] === 2501, JSON.stringify(tcLengths.torques));
+  check('TC-CVT runs do not plot a slip setpoint (no slip control)', !('setpoint [%]' in tcLengths.slip) && !('−setpoint [%]' in tcLengths.slip),
+    JSON.stringify(tcLengths.slip));
+  // The TC-CVT's mode is always 2 (CONTRACT): its band shows the lock-up clutch instead.
+  const tcBand = await tid('mode-band').locator('.run').evaluateAll((els) => els.map((e) => e.dataset.mode));
+  const tcKeys = await tid('mode-band').locator('.mode-key').allTextContents();
+  const lockedAt = tcRest.signals.time_s[tcRest.signals.lockup.indexOf(1)];
+  const tcRuns = await debug(() => window.gncvtDebug.modeRuns());
+  check('TC-CVT: the band shows converter, then lock-up (not the GN-CVT modes)', tcBand.join(',') === 'converter,lock-up'
+    && tcKeys.join('|') === 'Lock-up band:|converter|lock-up' && tcRuns[1].t0 === lockedAt, `${tcBand} ${tcKeys} ${tcRuns[1]?.t0} ${lockedAt}`);
   await page.screenshot({ path: join(shots, '11-tc-cvt-1280.png'), fullPage: true });
 
   // The TC-CVT refuses low_only (paper_fig8): the server's 422 message beside the controls.
