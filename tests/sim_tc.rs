@@ -32,6 +32,22 @@ fn stall_matches_the_k_table() {
     assert!((1000.0..=1600.0).contains(&rpm), "stall at {rpm} rpm");
     assert!((6.0..=14.0).contains(&heat_kw), "stall heat {heat_kw} kW");
     assert!(s.stall_torque_out_nm.unwrap() >= 0.95 * 400.0);
+    // The stall figures are the steady stall's (its last 0.5 s, to the release at 4 s): the
+    // converter's run-up overshoot (about 454 N m at 2.6 s) is over and the torque
+    // correction holds the demand. From 0.5 s after the demand on, the mean was 415 N m.
+    let stall_torque = s.stall_torque_out_nm.unwrap();
+    assert!(
+        (stall_torque - 400.0).abs() < 4.0,
+        "steady stall torque {stall_torque}"
+    );
+    let t = r.signals.column(Signal::Time);
+    let j = t.iter().position(|&t| t >= 3.99).unwrap();
+    let w_e = r.signals.column(Signal::EngineSpeed)[j];
+    let w_stall = s.stall_engine_speed_rad_s.unwrap();
+    assert!(
+        (w_stall - w_e).abs() < 0.005 * w_e,
+        "{w_stall} against {w_e} at 3.99 s"
+    );
     // Held, the belt sticks and the turbine stands: the converter alone slips.
     let (w_t, held) = (
         r.signals.column(Signal::TurbineSpeed),

@@ -340,7 +340,7 @@ impl Simulation {
                 stats: self.stats.clone(),
                 events: self.events.len(),
                 samples: self.signals.len(),
-                observed: self.observed,
+                observed: self.observed.clone(),
             });
         }
     }

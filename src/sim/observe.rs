@@ -4,12 +4,19 @@
 //! the dense output, the time in macro slip between located crossings, and the stall means
 //! integrated over the braked standstill under demand that precedes the launch.
 
+use std::collections::VecDeque;
+
 use super::dynamics::Point;
 
 /// Slip magnitude beyond which the belt is in macro slip (damage expected, MODEL.md §4).
 pub const MACRO_SLIP: f64 = 0.06;
 /// Settling time after the first demand before the stall window opens.
 pub const STALL_SETTLE_S: f64 = 0.5;
+/// The stall figures are the steady stall's: means over the last this long of the stall
+/// window (all of it when it is shorter). A converter takes 1–2 s to settle at stall (its
+/// engine runs up and its torque correction overshoots, 454 N m for 400 on `stall_compare`),
+/// so a window from the settling time on reported the TC-CVT 4 % above its steady torque.
+pub const STALL_WINDOW_S: f64 = 0.5;
 /// Launch speeds whose times are reported (km/h).
 pub const LAUNCH_SPEEDS_KMH: [f64; 3] = [30.0, 50.0, 100.0];
 /// Window of the mean launch acceleration.
@@ -18,7 +25,7 @@ pub const LAUNCH_WINDOW_S: f64 = 2.0;
 /// acceleration and deceleration (a stop or a start is located to about 1e-12 m/s).
 pub const AT_REST_M_S: f64 = 1e-6;
 
-/// Running integrals over the stall window.
+/// Integrals over the steady stall ([`STALL_WINDOW_S`]).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct StallIntegrals {
     pub duration_s: f64,
@@ -32,20 +39,84 @@ pub struct StallIntegrals {
 }
 
 impl StallIntegrals {
-    fn add(&mut self, a: &Point, b: &Point, dt_s: f64) {
-        let trap = |f: fn(&Point) -> f64| trapezoid(a, b, dt_s, f);
+    /// The trapezoid of `a` and `b`'s values over `dt_s`.
+    fn add(&mut self, a: &StallValues, b: &StallValues, dt_s: f64) {
+        let trap = |i: usize| 0.5 * (a.0[i] + b.0[i]) * dt_s;
         self.duration_s += dt_s;
-        self.torque_out_nm_s += trap(|p| p.sample.torque_out_nm);
-        self.slip_abs_s += trap(|p| p.sample.slip.abs());
-        self.power_variator_j += trap(|p| p.sample.power_secondary_w.abs());
-        self.power_engine_j += trap(|p| p.sample.power_engine_w);
-        self.engine_speed_rad_s_s += trap(|p| p.sample.engine_speed_rad_s);
-        self.heat_j += trap(launch_device_heat_w);
+        self.torque_out_nm_s += trap(0);
+        self.slip_abs_s += trap(1);
+        self.power_variator_j += trap(2);
+        self.power_engine_j += trap(3);
+        self.engine_speed_rad_s_s += trap(4);
+        self.heat_j += trap(5);
     }
 
     /// The mean of an integral over the window, if it has any length.
     pub fn mean(&self, integral: f64) -> Option<f64> {
         mean_over(integral, self.duration_s)
+    }
+}
+
+/// What the stall figures average, at one instant (in [`StallIntegrals`]' order).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct StallValues([f64; 6]);
+
+impl StallValues {
+    fn of(p: &Point) -> Self {
+        let s = &p.sample;
+        Self([
+            s.torque_out_nm,
+            s.slip.abs(),
+            s.power_secondary_w.abs(),
+            s.power_engine_w,
+            s.engine_speed_rad_s,
+            launch_device_heat_w(p),
+        ])
+    }
+
+    /// The value on the straight line from `a` at `t0` to `b` at `t1`, at `t`.
+    fn between(a: &Self, b: &Self, t0: f64, t1: f64, t: f64) -> Self {
+        let f = (t - t0) / (t1 - t0);
+        Self(std::array::from_fn(|i| a.0[i] + f * (b.0[i] - a.0[i])))
+    }
+}
+
+/// The stall window's accepted steps (in the window, from its opening), as far back as the
+/// steady stall reaches from the latest one: `(t0, t1, values at t0, values at t1)`.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct StallWindow {
+    pieces: VecDeque<(f64, f64, StallValues, StallValues)>,
+}
+
+impl StallWindow {
+    fn push(&mut self, t0: f64, a: &Point, t1: f64, b: &Point) {
+        self.pieces
+            .push_back((t0, t1, StallValues::of(a), StallValues::of(b)));
+        while self
+            .pieces
+            .front()
+            .is_some_and(|&(_, end, _, _)| end <= t1 - STALL_WINDOW_S)
+        {
+            self.pieces.pop_front();
+        }
+    }
+
+    /// Integrals over the last [`STALL_WINDOW_S`] of the window (all of it if shorter), the
+    /// step the window starts in cut there on its trapezoid's straight line.
+    pub fn steady(&self) -> StallIntegrals {
+        let mut total = StallIntegrals::default();
+        let Some(&(_, end, _, _)) = self.pieces.back() else {
+            return total;
+        };
+        let start = end - STALL_WINDOW_S;
+        for (t0, t1, a, b) in &self.pieces {
+            if *t0 >= start {
+                total.add(a, b, t1 - t0);
+            } else if *t1 > start {
+                total.add(&StallValues::between(a, b, *t0, *t1, start), b, t1 - start);
+            }
+        }
+        total
     }
 }
 
@@ -84,7 +155,7 @@ impl ForceIntegrals {
 }
 
 /// What the summary needs of the run, updated at every accepted step.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Observed {
     /// When the output-torque demand first became non-zero, and its sign then.
     pub first_demand: Option<(f64, f64)>,
@@ -95,7 +166,7 @@ pub struct Observed {
     pub time_to_speed_s: [Option<f64>; 3],
     /// `|v|` at the end of the launch window, and when.
     pub launch_window_end: Option<(f64, f64)>,
-    pub stall: StallIntegrals,
+    pub stall: StallWindow,
     /// Whether the stall window has closed (the launch happened).
     pub stall_closed: bool,
     pub peak_power_variator_w: f64,
@@ -129,7 +200,7 @@ impl Default for Observed {
             time_to_90pct_torque_s: None,
             time_to_speed_s: [None; 3],
             launch_window_end: None,
-            stall: StallIntegrals::default(),
+            stall: StallWindow::default(),
             stall_closed: false,
             peak_power_variator_w: 0.0,
             peak_power_engine_w: f64::NEG_INFINITY,
@@ -295,10 +366,10 @@ impl Observed {
         }
         if t0 < open {
             if let Some(p) = probe(open) {
-                self.stall.add(&p, b, t1 - open);
+                self.stall.push(open, &p, t1, b);
             }
         } else {
-            self.stall.add(a, b, t1 - t0);
+            self.stall.push(t0, a, t1, b);
         }
     }
 
@@ -347,6 +418,47 @@ fn p_demand(p: &Point) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_stall_figures_are_the_last_half_second_of_the_window() {
+        // The output torque falls linearly from 460 N m at t = 2.5 s to 400 at 3.5 s, then
+        // holds to 4.0 s, in steps of 0.3 s (so one straddles the steady window's start).
+        let at = |t: f64| {
+            let mut p = Point::default();
+            p.sample.torque_out_nm = if t < 3.5 {
+                460.0 - 60.0 * (t - 2.5)
+            } else {
+                400.0
+            };
+            p.sample.engine_speed_rad_s = 100.0 * t;
+            p
+        };
+        let mut w = StallWindow::default();
+        assert_eq!(w.steady(), StallIntegrals::default(), "no step, no window");
+        let ts = [2.5, 2.8, 3.1, 3.4, 3.7, 4.0];
+        for k in 1..ts.len() {
+            w.push(ts[k - 1], &at(ts[k - 1]), ts[k], &at(ts[k]));
+        }
+        // Older steps are dropped: only those reaching into [3.5, 4.0] stay.
+        assert_eq!(w.pieces.len(), 2);
+        let st = w.steady();
+        assert!((st.duration_s - 0.5).abs() < 1e-12);
+        // The straddling step [3.4, 3.7] (406 to 400 N m) is cut at 3.5 on its trapezoid's
+        // line, at 404 N m: the step's own values, not the signal's 400 there.
+        let line_3_5 = 406.0 + (400.0 - 406.0) * (0.1 / 0.3);
+        let expect = 0.5 * (line_3_5 + 400.0) * 0.2 + 400.0 * 0.3;
+        assert!(
+            (st.torque_out_nm_s - expect).abs() < 1e-9,
+            "{}",
+            st.torque_out_nm_s
+        );
+        // A linear signal's mean over the window is its midpoint value.
+        assert!((st.mean(st.engine_speed_rad_s_s).unwrap() - 375.0).abs() < 1e-9);
+        // A window shorter than the steady one counts whole.
+        let mut short = StallWindow::default();
+        short.push(2.5, &at(2.5), 2.8, &at(2.8));
+        assert!((short.steady().duration_s - 0.3).abs() < 1e-12);
+    }
 
     #[test]
     fn the_force_means_are_trapezoids_over_the_steps() {

@@ -25,8 +25,9 @@ use crate::scenario::CustomScenario;
 /// Figures of a run (CONTRACT.md `summary`); `None` where the run never got there.
 #[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct Summary {
-    /// Mean output torque over the stall: the braked standstill under demand that precedes
-    /// the launch, from 0.5 s after the first demand.
+    /// Mean output torque over the steady stall: the last 0.5 s of the braked standstill
+    /// under demand that precedes the launch (from 0.5 s after the first demand on, if it
+    /// is shorter).
     pub stall_torque_out_nm: Option<f64>,
     /// Mean |slip| in that window.
     pub stall_slip_abs: Option<f64>,
@@ -384,7 +385,7 @@ pub fn summarize(sim: &Simulation) -> Summary {
         .last()
         .copied()
         .unwrap_or(0.0);
-    let st = &o.stall;
+    let st = o.stall.steady();
     let trace = sim.trace();
     let t_end_s = sim.time_s().max(1e-9);
     // Step-response and launch figures, for scripted runs only.
