@@ -28,6 +28,7 @@ function figureUnit(name) {
   if (name.endsWith('_g')) return ['g', 1];
   if (name.endsWith('_m')) return ['m', 1];
   if (name.endsWith('_s')) return ['s', 1];
+  if (name.endsWith('_n')) return ['N', 1];
   return ['', 1];
 }
 
@@ -47,8 +48,11 @@ const WORDS = {
   trace_speed_error_max_m_s: 'trace speed error (max)',
   trace_time_off_s: 'time off the trace (> 2 km/h)',
   energy_engine_j: 'engine energy',
+  energy_loss_torque_j: 'torque loss energy',
+  force_clamp_ref_mean_n: 'mean clamping force',
+  force_secondary_mean_n: 'mean secondary force',
 };
-const SUFFIX = /_(l_per_100km|rad_s|m_s2|m_s|nm|w|j|g|m|s)$/;
+const SUFFIX = /_(l_per_100km|rad_s|m_s2|m_s|nm|w|j|g|m|s|n)$/;
 const wordsOf = (name) => WORDS[name] ?? name.replace(SUFFIX, '').replace(/_/g, ' ');
 
 function fmt(v) {

@@ -397,6 +397,8 @@ try {
   const rpmRow = unitOf('stall_engine_speed_rad_s'); const heatRow = unitOf('stall_heat_power_w'); const tRow = unitOf('time_to_90pct_torque_s');
   check('compare-table units: rad/s as rpm, W as kW, s', rpmRow?.unit === 'rpm' && heatRow?.unit === 'kW' && tRow?.unit === 's'
     && Math.abs(Number(rpmRow.text[2].replace(/,/g, '')) - rpmRow.gn_cvt * 60 / (2 * Math.PI)) < 1, JSON.stringify([rpmRow?.text, heatRow?.text]));
+  const unitless = cmpTable.filter((r) => !r.unit || r.text[0] === r.figure || /\b(n|nm|j|w)$/.test(r.text[0]));
+  check('every compare-table row has a unit and a name in words', unitless.length === 0, JSON.stringify(unitless.map((r) => r.text.slice(0, 2))));
   const cmpPlots = await debug(() => window.gncvtDebug.compare.plots());
   const cmpEmpty = ['speed', 'torque', 'engine', 'heat', 'fuel'].flatMap((p) => ['GN-CVT', 'TC-CVT'].filter((k) => cmpPlots[p]?.[k] !== 1501).map((k) => `${p}/${k}`));
   const cmpInk = await page.evaluate(() => [...document.querySelectorAll('[data-testid="plot-compare"] canvas')].map((c) => {
