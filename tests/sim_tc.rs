@@ -495,17 +495,27 @@ fn the_tc_cvt_driver_brakes_against_the_creep() {
     // The converter creeps at zero demand (up to 120 N m at the output near rest). With
     // MODEL.md §12's brake alone the TC-CVT reached every stop of UDDS about 2.7 km/h behind
     // the trace: 27.6 s off it (> 2 km/h), and 45.7 s with a 900 rpm idle, past issue 10's
-    // 3 % of the cycle. The driver now brakes the creep off as well.
-    for (idle, off_max_s) in [(None, 5.0), (Some(94.2), 20.0)] {
+    // 3 % of the cycle. The driver now brakes the creep off as well, the whole push once
+    // the law asks for a twentieth of it: up to as much again as the law's application, a
+    // light car (900 kg, where the creep weighs most) was 2 km/h behind every stop, 4.9 s
+    // off (now 0.0 s), the default car 2.8 s (0.0 s), the 900 rpm idle 10.9 s (3.4 s).
+    for (mass, idle, off_max_s) in [
+        (None, None, 0.5),
+        (Some(900.0), None, 0.5),
+        (None, Some(94.2), 6.0),
+    ] {
         let mut params = json!({"driveline": {"kind": "tc_cvt"}});
         if let Some(w) = idle {
             params["engine"] = json!({"idle_speed_rad_s": w});
+        }
+        if let Some(m) = mass {
+            params["vehicle"] = json!({"mass_kg": m});
         }
         let req = json!({"scenario": "cycle_udds", "sample_interval_s": 0.1, "parameters": params});
         let r = run_checked(&req);
         let s = &r.summary;
         let off = s.trace_time_off_s.unwrap();
-        assert!(off < off_max_s, "idle {idle:?}: {off} s off the trace");
+        assert!(off < off_max_s, "{params}: {off} s off the trace");
         // At the stops: the car is never more than 2.5 km/h above a standing trace.
         let (v, target) = (
             r.signals.column(Signal::VehicleSpeed),

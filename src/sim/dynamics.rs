@@ -195,10 +195,20 @@ pub(super) enum BrakeCommand {
     /// stands in where the brake is needed before the driveline's torque is known.
     Stop { decel_out_rad_s2: f64, base: f64 },
     /// A TC-CVT driver's brake on a speed trace: the application `base` for the force the
-    /// driver wants, and the driveline's push on the car up to as much again (see
-    /// [`Model::brake_command`]).
+    /// driver wants, and the driveline's push on the car up to [`PUSH_PER_APPLICATION`]
+    /// times that (see [`Model::brake_command`]).
     AgainstDrive { base: f64 },
 }
+
+/// How much of the driveline's push a TC-CVT's braking driver takes on top of the law's
+/// application, per unit of that application: the whole push once the law asks for a
+/// twentieth of it, in proportion below (so the brake stays continuous where braking
+/// begins). With 1 (the push up to as much again, 2026-12-21 morning) the law's small
+/// applications at the end of a stop left a light car's creep to the PI: a 900 kg TC-CVT
+/// 2 km/h behind every stop of UDDS (4.9 s off the trace; 0.0 s now), the 1500 kg car 8.5 s
+/// on WLTC (0.2 s). The whole push at once (no proportion) made the brake jump where it
+/// begins: 35–160 % more steps. Twenty takes the same steps as one (BENCHMARKS.md).
+pub const PUSH_PER_APPLICATION: f64 = 20.0;
 
 impl BrakeCommand {
     /// The application the controllers read ahead of the driveline.
@@ -1268,8 +1278,9 @@ impl Model {
             // issue 10's 3 %), which the comparison then reported as the baseline's trace
             // error. A driver of an automatic presses the pedal until the car slows as
             // intended: the brake takes the driveline's push on top of the law's
-            // application, at most as much again (continuous where braking begins; the
-            // full push at once made the brake jump there and doubled the rejected steps).
+            // application, at most `PUSH_PER_APPLICATION` times that (continuous where
+            // braking begins; the full push at once made the brake jump there and doubled
+            // the rejected steps).
             // The GN-CVT's output follows its demand, zero while braking, so its driver
             // keeps the law: taking its transient pushes (the belt slipping while an idle
             // engine shifts in Low) braked WLTC's stops harder than the ratio could follow
@@ -1300,7 +1311,7 @@ impl Model {
         let against_drive = |base: f64, push_nm: f64| {
             let full = self.vehicle.brake_capacity_out_nm(1.0);
             let own = self.vehicle.brake_capacity_out_nm(base);
-            let cap = (own + push_nm.clamp(0.0, own)).min(full);
+            let cap = (own + push_nm.clamp(0.0, PUSH_PER_APPLICATION * own)).min(full);
             (if full > 0.0 { cap / full } else { 0.0 }, cap)
         };
         let (t_road, t_brake, dw_out, (brake, brake_cap)) = match motion {
@@ -1619,13 +1630,16 @@ mod tests {
         assert_eq!(v.brake, 0.3);
         assert_eq!(m.vehicle_stage(Motion::Held, 100.0, 0.0, stop).brake, 0.1);
         // Against the drive: the application's torque plus the driveline's push along the
-        // motion, at most as much again; no push against the motion; held, the brake the
-        // car would meet leaving rest the way the net torque pushes it.
-        let own = m.vehicle.brake_capacity_out_nm(0.1);
-        let against = BrakeCommand::AgainstDrive { base: 0.1 };
+        // motion, at most PUSH_PER_APPLICATION times the application; no push against the
+        // motion; held, the brake the car would meet leaving rest the way the net torque
+        // pushes it.
+        let k = PUSH_PER_APPLICATION;
+        let against = BrakeCommand::AgainstDrive { base: 0.01 };
+        let own = m.vehicle.brake_capacity_out_nm(0.01);
         let t_brake = |motion, t_out| m.vehicle_stage(motion, t_out, 8.0, against).torque_brake_nm;
         assert!((t_brake(forward, 0.5 * own) - 1.5 * own).abs() < 1e-9);
-        assert!((t_brake(forward, 3.0 * own) - 2.0 * own).abs() < 1e-9);
+        assert!((t_brake(forward, 0.5 * k * own) - (1.0 + 0.5 * k) * own).abs() < 1e-9);
+        assert!((t_brake(forward, 2.0 * k * own) - (1.0 + k) * own).abs() < 1e-9);
         assert!((t_brake(forward, -50.0) - own).abs() < 1e-9);
         assert!(
             (m.vehicle_stage(backward, -0.5 * own, -8.0, against)
@@ -1639,10 +1653,10 @@ mod tests {
             let dir = Motion::Moving(Direction::of(t_out - m.road.grade_nm));
             let leaving = m.vehicle_stage(dir, t_out, 0.0, against);
             assert_eq!(held.brake, leaving.brake, "{t_out}");
-            assert!(held.brake >= 0.1);
+            assert!(held.brake >= 0.01);
         }
         // Pushed forward, held with more than the base.
-        assert!(m.vehicle_stage(Motion::Held, 0.5 * own, 0.0, against).brake > 0.1);
+        assert!(m.vehicle_stage(Motion::Held, 0.5 * own, 0.0, against).brake > 0.01);
     }
 
     #[test]
