@@ -2,7 +2,8 @@
 //! do not depend on `sample_interval_s`: peaks and extremes at every accepted step, the
 //! times a launch takes to 90 % torque and to 30/50/100 km/h located by Brent's method on
 //! the dense output, the time in macro slip between located crossings, and the stall means
-//! integrated over the braked standstill under demand that precedes the launch.
+//! integrated over the last [`STALL_WINDOW_S`] of the braked standstill under demand that
+//! precedes the launch (the steady stall).
 
 use std::collections::VecDeque;
 
