@@ -257,8 +257,7 @@ fn rigid_torque_sec_nm(
         return None;
     }
     for _ in 0..RIGID_TORQUE_NEWTON_STEPS {
-        let delta_nm = 1.0 + 1e-3 * t_r.abs();
-        let slope = (slip_rate(t_r + delta_nm) - r) / delta_nm;
+        let slope = slip_rate_slope_per_nm(slip_rate, t_r, r);
         if !(slope < 0.0) {
             break;
         }
@@ -269,6 +268,14 @@ fn rigid_torque_sec_nm(
         }
     }
     t_r.is_finite().then_some(t_r)
+}
+
+/// The slope of the slip's rate in the belt torque at `t` (where the rate is `rate`), by a
+/// forward difference of 1 N m plus 0.1 % of the torque.
+#[inline(always)]
+fn slip_rate_slope_per_nm(slip_rate: &impl Fn(f64) -> f64, t: f64, rate: f64) -> f64 {
+    let delta_nm = 1.0 + 1e-3 * t.abs();
+    (slip_rate(t + delta_nm) - rate) / delta_nm
 }
 
 /// Newton steps of [`rigid_torque_sec_nm`] past the linear estimate: the brake laws have
@@ -1132,8 +1139,7 @@ impl Model {
         }
         let t = belt.torque_sec_nm;
         let mut rate = slip_rate(t);
-        let delta_nm = 1.0 + 1e-3 * t.abs();
-        let per_nm = (slip_rate(t + delta_nm) - rate) / delta_nm;
+        let per_nm = slip_rate_slope_per_nm(&slip_rate, t, rate);
         if brake.takes_the_push() {
             // The same relaxation about the rigid torque of the right piece: passed as the
             // rate that the local slope carries to it.
