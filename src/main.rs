@@ -306,6 +306,12 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 req.parameters.driveline.kind = kind;
             }
             let result = gncvt::sim::simulate(&req)?;
+            for path in &result.diagnostics.parameters_without_effect {
+                eprintln!(
+                    "note: {path} has no effect on the {} driveline (diagnostics.parameters_without_effect)",
+                    req.parameters.driveline.kind.name()
+                );
+            }
             match format {
                 Format::Json => {
                     let mut text =
@@ -504,6 +510,20 @@ fn compare_table(c: &gncvt::sim::compare::Comparison) -> String {
             cell(d.tc_cvt),
             cell(d.difference)
         );
+    }
+    // A comparison shares one parameter set: each driveline's own parts are lost on the
+    // other, which is said here rather than left to the reader.
+    for (kind, diagnostics) in [
+        (DrivelineKind::GnCvt, &c.gn_cvt.diagnostics),
+        (DrivelineKind::TcCvt, &c.tc_cvt.diagnostics),
+    ] {
+        if !diagnostics.parameters_without_effect.is_empty() {
+            out += &format!(
+                "\n{} does not read: {}\n",
+                kind.name(),
+                diagnostics.parameters_without_effect.join(", ")
+            );
+        }
     }
     out
 }

@@ -53,6 +53,106 @@ impl DrivelineKind {
             DrivelineKind::TcCvt => "tc_cvt",
         }
     }
+
+    /// The parameters (sections, or fields of a section) this driveline never reads: the
+    /// other one's parts. Both drivelines validate every field, so that a comparison never
+    /// fails on one half; a run reports what it was sent here
+    /// ([`Parameters::without_effect_on`]), so nothing a user set goes without a word.
+    ///
+    /// The TC-CVT has no epicyclic gear, no mode clutches and no slip control: it clamps by
+    /// a safety factor (`tc_cvt_control`), holds the engine with its torque control and
+    /// idle governor instead of the speed PI, and its operating line has no run-up reserve
+    /// or power cap. It shares the rest: the variator and its limits
+    /// (`controller.clamp_force_max_n`), the zero-demand threshold its torque PI fades
+    /// over, the clutch lag of its lock-up, the engine, vehicle, driver, fuel and solver.
+    /// `tests/sim_tc.rs` checks both lists by changing every field on them at once.
+    pub const fn unread_parameters(self) -> &'static [&'static str] {
+        match self {
+            DrivelineKind::GnCvt => &["torque_converter", "tc_cvt_control"],
+            DrivelineKind::TcCvt => &[
+                "transmission",
+                "engine.speed_kp_nm_s_per_rad",
+                "engine.speed_ki_nm_per_rad",
+                "controller.slip_setpoint",
+                "controller.slip_setpoint_high",
+                "controller.slip_gain_n",
+                "controller.clamp_force_min_n",
+                "controller.coordinated_control",
+                "controller.ratio_feedforward_low",
+                "controller.ratio_feedforward_high",
+                "controller.engine_rate_shift_share",
+                "controller.ratio_feedforward_engine_band_rad_s",
+                "sensor",
+                "clutches.capacity_c1_nm",
+                "clutches.capacity_c2_nm",
+                "mode_shift",
+                "operating_line.power_cap_fraction",
+                "operating_line.run_up_time_s",
+                "operating_line.run_up_reserve_max_share",
+            ],
+        }
+    }
+
+    /// Whether this driveline reads the parameter at `path` (dotted, under `parameters`):
+    /// false at or below one of [`Self::unread_parameters`].
+    pub fn reads(self, path: &str) -> bool {
+        !self.unread_parameters().iter().any(|u| {
+            path.strip_prefix(u)
+                .is_some_and(|rest| rest.is_empty() || rest.starts_with('.'))
+        })
+    }
+}
+
+impl Parameters {
+    /// The fields set away from their defaults that driveline `kind` does not read, as
+    /// request paths (`parameters.controller.slip_gain_n`), sorted.
+    /// A value equal to its default is not listed: the run is the same with or without it.
+    pub fn without_effect_on(&self, kind: DrivelineKind) -> Vec<String> {
+        fn differing(
+            path: String,
+            set: &serde_json::Value,
+            default: &serde_json::Value,
+            out: &mut Vec<String>,
+        ) {
+            match (set, default) {
+                (serde_json::Value::Object(s), serde_json::Value::Object(d)) => {
+                    for (k, v) in s {
+                        let below = format!("{path}.{k}");
+                        match d.get(k) {
+                            Some(dv) => differing(below, v, dv, out),
+                            None => out.push(below),
+                        }
+                    }
+                }
+                _ if set != default => out.push(path),
+                _ => {}
+            }
+        }
+        let (Ok(set), Ok(default)) = (
+            serde_json::to_value(self),
+            serde_json::to_value(Parameters::default()),
+        ) else {
+            return Vec::new();
+        };
+        let mut out = Vec::new();
+        for unread in kind.unread_parameters() {
+            let at = |v: &serde_json::Value| {
+                unread
+                    .split('.')
+                    .try_fold(v, |v, k| v.get(k))
+                    .cloned()
+                    .unwrap_or(serde_json::Value::Null)
+            };
+            differing(
+                format!("parameters.{unread}"),
+                &at(&set),
+                &at(&default),
+                &mut out,
+            );
+        }
+        out.sort();
+        out
+    }
 }
 
 /// The driveline choice.
@@ -595,6 +695,47 @@ mod tests {
         assert_eq!(p.vehicle.mass_kg, 1200.0);
         assert_eq!(p.vehicle.wheel_radius_m, 0.30);
         assert_eq!(p.engine, EngineParams::default());
+    }
+
+    #[test]
+    fn a_run_names_what_it_was_sent_for_the_other_driveline() {
+        use DrivelineKind::{GnCvt, TcCvt};
+        let p = Parameters::default();
+        assert!(p.without_effect_on(GnCvt).is_empty() && p.without_effect_on(TcCvt).is_empty());
+        let p: Parameters = serde_json::from_str(
+            r#"{"controller": {"slip_gain_n": 5e5, "clamp_force_max_n": 40000, "slip_setpoint": 0.035},
+                "sensor": {"seed": 7},
+                "torque_converter": {"speed_ratio": [0, 0.3, 0.5, 0.75, 0.9], "lockup_ramp_s": 0.4},
+                "vehicle": {"mass_kg": 1200}}"#,
+        )
+        .unwrap();
+        // The shared clamping limit and the mass are read by both; a value at its default
+        // (the slip setpoint) changes nothing and is not listed; a table is one entry.
+        assert_eq!(
+            p.without_effect_on(TcCvt),
+            [
+                "parameters.controller.slip_gain_n",
+                "parameters.sensor.seed"
+            ]
+        );
+        assert_eq!(
+            p.without_effect_on(GnCvt),
+            [
+                "parameters.torque_converter.lockup_ramp_s",
+                "parameters.torque_converter.speed_ratio"
+            ]
+        );
+    }
+
+    #[test]
+    fn an_unread_entry_covers_its_fields_and_no_namesake() {
+        use DrivelineKind::{GnCvt, TcCvt};
+        assert!(!TcCvt.reads("mode_shift.handover_s") && !TcCvt.reads("mode_shift"));
+        assert!(!TcCvt.reads("controller.slip_setpoint_high"));
+        assert!(TcCvt.reads("controller.clamp_force_max_n") && TcCvt.reads("controller"));
+        assert!(TcCvt.reads("clutches.time_constant_s") && TcCvt.reads("torque_converter"));
+        assert!(!GnCvt.reads("tc_cvt_control.safety_factor") && GnCvt.reads("transmission"));
+        assert!(GnCvt.reads("torque_converter_x"));
     }
 
     #[test]

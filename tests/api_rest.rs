@@ -614,6 +614,27 @@ async fn comparisons_run_both_drivelines() {
         let e = refused(json!({"parameters": {"driveline": {"kind": kind}}})).await;
         assert_eq!(e["field"], "parameters.driveline.kind", "{kind}: {e}");
     }
+    // One parameter set for both: each half names what it does not read.
+    let r = s
+        .post_raw(
+            "/api/v1/comparisons",
+            "application/json",
+            json!({"scenario": "stall_compare", "t_end_s": 3, "parameters": {
+                "controller": {"slip_gain_n": 5e5}, "torque_converter": {"lockup_ramp_s": 0.4}}})
+            .to_string(),
+        )
+        .await;
+    assert_eq!(r.status(), 200);
+    let c = r.json().await;
+    let unread = |side: &str| c[side]["diagnostics"]["parameters_without_effect"].clone();
+    assert_eq!(
+        unread("gn_cvt"),
+        json!(["parameters.torque_converter.lockup_ramp_s"])
+    );
+    assert_eq!(
+        unread("tc_cvt"),
+        json!(["parameters.controller.slip_gain_n"])
+    );
     let e = refused(json!({"scenario": "paper_fig8"})).await;
     assert_eq!(e["field"], "scenario.modes", "{e}");
     assert!(e["message"].as_str().unwrap().contains("tc_cvt"), "{e}");

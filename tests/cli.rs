@@ -231,6 +231,35 @@ fn compare_prints_both_drivelines_and_simulate_takes_one() {
 }
 
 #[test]
+fn a_parameter_the_driveline_does_not_read_is_named() {
+    let req = r#"{"scenario": "stall_compare", "t_end_s": 3,
+        "parameters": {"driveline": {"kind": "tc_cvt"}, "controller": {"slip_gain_n": 5e5}}}"#;
+    let o = gncvt(&["simulate", "--request", "-"], Some(req));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        doc["diagnostics"]["parameters_without_effect"],
+        serde_json::json!(["parameters.controller.slip_gain_n"])
+    );
+    assert!(
+        stderr(&o).contains("parameters.controller.slip_gain_n has no effect on the tc_cvt"),
+        "{}",
+        stderr(&o)
+    );
+    // A comparison shares the set: the table says which half did not read what.
+    let req = r#"{"scenario": "stall_compare", "t_end_s": 3,
+        "parameters": {"tc_cvt_control": {"safety_factor": 1.4}}}"#;
+    let o = gncvt(&["compare", "--request", "-"], Some(req));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(
+        text.contains("gn_cvt does not read: parameters.tc_cvt_control.safety_factor")
+            && !text.contains("tc_cvt does not read"),
+        "{text}"
+    );
+}
+
+#[test]
 fn a_reader_that_leaves_early_is_no_error() {
     // `gncvt simulate ... | head -1` printed "error: Broken pipe (os error 32)" and exited 1.
     use std::io::{BufRead, BufReader};

@@ -285,6 +285,97 @@ fn what_only_the_gn_cvt_does_is_refused_by_name() {
     assert_eq!(field(json!({"scenario": "paper_fig8"})), None);
 }
 
+/// Every field on `kind`'s list of parameters it does not read, changed at once: numbers by
+/// −7 % (0 to 0.01), a table's points but its last (the coupling point) too, the seed by
+/// one, flags flipped; with the paths changed.
+fn change_what_is_not_read(kind: DrivelineKind) -> (serde_json::Value, Vec<String>) {
+    fn change(v: &mut serde_json::Value, path: String, changed: &mut Vec<String>) {
+        use serde_json::Value;
+        match v {
+            Value::Object(m) => {
+                for (k, v) in m.iter_mut() {
+                    change(v, format!("{path}.{k}"), changed);
+                }
+                return;
+            }
+            Value::Bool(b) => *b = !*b,
+            Value::Number(n) if n.is_u64() => *v = json!(n.as_u64().unwrap() + 1),
+            Value::Number(n) => {
+                let x = n.as_f64().unwrap();
+                *v = json!(if x == 0.0 { 0.01 } else { 0.93 * x });
+            }
+            Value::Array(a) => {
+                let last = a.len() - 1;
+                a[..last]
+                    .iter_mut()
+                    .for_each(|x| *x = json!(0.93 * x.as_f64().unwrap()));
+            }
+            _ => panic!("{path}: no change made for {v}"),
+        }
+        changed.push(path);
+    }
+    let mut p = serde_json::to_value(gncvt::params::Parameters::default()).unwrap();
+    p["driveline"]["kind"] = json!(kind.name());
+    let mut changed = Vec::new();
+    for unread in kind.unread_parameters() {
+        let at = unread
+            .split('.')
+            .try_fold(&mut p, |v, k| v.get_mut(k))
+            .unwrap_or_else(|| panic!("{unread} is not a parameter"));
+        change(at, format!("parameters.{unread}"), &mut changed);
+    }
+    changed.sort();
+    (p, changed)
+}
+
+#[test]
+fn what_a_driveline_does_not_read_changes_nothing_and_is_named() {
+    let runs: [(DrivelineKind, &[&str]); 2] = [
+        (
+            DrivelineKind::TcCvt,
+            &["launch_and_stop", "stall_compare", "kickdown"],
+        ),
+        (DrivelineKind::GnCvt, &["launch_and_stop", "stall_compare"]),
+    ];
+    for (kind, scenarios) in runs {
+        let (changed_params, changed) = change_what_is_not_read(kind);
+        assert!(changed.len() >= 2, "{changed:?}");
+        for scenario in scenarios {
+            let run = |parameters: serde_json::Value| {
+                let req = json!({"scenario": scenario, "t_end_s": 12, "parameters": parameters});
+                simulate(&SimulationRequest::from_json(&req.to_string()).unwrap()).unwrap()
+            };
+            let base = run(json!({"driveline": {"kind": kind.name()}}));
+            let other = run(changed_params.clone());
+            assert!(base.diagnostics.parameters_without_effect.is_empty());
+            assert_eq!(
+                other.diagnostics.parameters_without_effect, changed,
+                "{kind:?} {scenario}"
+            );
+            let same = |r: &gncvt::sim::SimulationResult| {
+                serde_json::to_string(&(&r.summary, &r.signals)).unwrap()
+            };
+            assert!(
+                same(&base) == same(&other),
+                "{kind:?} on {scenario}: a parameter it does not read changed the run"
+            );
+        }
+    }
+    // A field it reads is not listed, and does change the run.
+    let mut req = tc("stall_compare");
+    req.parameters.controller.clamp_force_max_n = 30_000.0;
+    req.parameters.clutches.time_constant_s = 0.06;
+    let r = simulate(&req).unwrap();
+    assert!(r.diagnostics.parameters_without_effect.is_empty());
+    assert_ne!(
+        r.summary.stall_heat_power_w,
+        simulate(&tc("stall_compare"))
+            .unwrap()
+            .summary
+            .stall_heat_power_w
+    );
+}
+
 /// A hill start: the trace stands for 5 s and ramps to 15 m/s in 10 s; the brake comes off at
 /// 5 s with the engine at idle.
 fn hill_start(kind: &str, grade_rad: f64) -> gncvt::sim::SimulationResult {

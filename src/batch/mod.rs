@@ -20,10 +20,12 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use crate::error::ValidationError;
+use crate::params::DrivelineKind;
 use crate::sim::SimulationRequest;
 use crate::sim::report::Summary;
 
 pub use path::RequestPath;
+use path::Segment;
 pub use run::{Row, RowError, run_rows, thread_pool};
 pub use table::{MergeError, Table, TableDoc, csv_header, merge, write_csv_row};
 
@@ -185,6 +187,8 @@ impl BatchRequest {
         let mut paths = Vec::new();
         let mut values = Vec::new();
         let mut longest_s = run_seconds(&base);
+        // The drivelines the runs use: those of a path that sets the kind, else the base's.
+        let mut kinds: Vec<DrivelineKind> = Vec::new();
         for (name, vary) in &self.vary {
             let field = format!("vary.{name}");
             let path = RequestPath::parse(name).map_err(|m| ValidationError::new(&field, m))?;
@@ -202,10 +206,17 @@ impl BatchRequest {
                 let req =
                     parse_request(&probe, "").map_err(|e| value_error(&field, i, v, &path, e))?;
                 longest_s = longest_s.max(run_seconds(&req));
+                if sets_driveline(&path) && !kinds.contains(&req.parameters.driveline.kind) {
+                    kinds.push(req.parameters.driveline.kind);
+                }
             }
             paths.push(path);
             values.push(list);
         }
+        if kinds.is_empty() {
+            kinds.push(base.parameters.driveline.kind);
+        }
+        unread_by_every_run(&self.vary, &kinds)?;
         let runs = self.count_runs(&values)?;
         let work_s = runs as f64 * longest_s;
         if work_s > Self::MAX_WORK_S {
@@ -284,6 +295,43 @@ impl BatchRequest {
     }
 }
 
+/// Whether setting `path` may change a run's driveline.
+fn sets_driveline(path: &RequestPath) -> bool {
+    let kind = ["parameters", "driveline", "kind"];
+    let segs = path.segments();
+    segs.len() <= kind.len()
+        && segs
+            .iter()
+            .zip(kind)
+            .all(|(s, k)| matches!(s, Segment::Member(m) if m == k))
+}
+
+/// A varied parameter that no run's driveline reads would give rows that differ in it
+/// alone: refused, naming it, rather than run.
+fn unread_by_every_run(
+    vary: &[(String, VaryValues)],
+    kinds: &[DrivelineKind],
+) -> Result<(), ValidationError> {
+    for (name, _) in vary {
+        let Some(rest) = name.strip_prefix("parameters.") else {
+            continue;
+        };
+        if kinds.iter().all(|k| !k.reads(rest)) {
+            let names: Vec<&str> = kinds.iter().map(|k| k.name()).collect();
+            return Err(ValidationError::new(
+                format!("vary.{name}"),
+                format!(
+                    "is not read by the {} driveline, which every run of this batch uses: \
+                     its rows would differ in this value alone (vary parameters.driveline.kind \
+                     as well, or leave it out)",
+                    names.join(" or ")
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 impl utoipa::PartialSchema for BatchRequest {
     /// Written out, since `vary` is a map of paths to one of two value shapes and every cap
     /// is this type's constant.
@@ -292,7 +340,7 @@ impl utoipa::PartialSchema for BatchRequest {
         let schema = serde_json::json!({
             "type": "object", "additionalProperties": false,
             "description": format!(
-                "A batch (MODEL.md §14): runs of `base` with the values of `vary` laid over it. At most {max} runs and {} simulated seconds in all (runs × the longest run); a path that a simulation request cannot hold is refused naming `vary.<path>`, a value its schema rejects naming `vary.<path>[i]`. Unless `base` sets `sample_interval_s`, runs sample every {} s (the summary does not depend on it).",
+                "A batch (MODEL.md §14): runs of `base` with the values of `vary` laid over it. At most {max} runs and {} simulated seconds in all (runs × the longest run); a path that a simulation request cannot hold, or a parameter that no run's driveline reads (`parameters.controller.slip_gain_n` on a TC-CVT base), is refused naming `vary.<path>`, a value its schema rejects naming `vary.<path>[i]`. Unless `base` sets `sample_interval_s`, runs sample every {} s (the summary does not depend on it).",
                 Self::MAX_WORK_S, Self::SAMPLE_INTERVAL_S),
             "properties": {
                 "base": {"$ref": "#/components/schemas/SimulationRequest"},
@@ -590,6 +638,33 @@ mod tests {
         let req = p.request(4).unwrap();
         assert_eq!(req.parameters.vehicle.mass_kg, 1800.0);
         assert_eq!(req.sample_interval_s, Some(BatchRequest::SAMPLE_INTERVAL_S));
+    }
+
+    #[test]
+    fn a_parameter_no_run_reads_is_refused_by_name() {
+        let tc = json!({"parameters": {"driveline": {"kind": "tc_cvt"}}});
+        let gain = json!([3e5, 4e5]);
+        let e = plan(json!({"base": tc, "vary": {"parameters.controller.slip_gain_n": gain}}))
+            .unwrap_err();
+        assert_eq!(e.field, "vary.parameters.controller.slip_gain_n");
+        assert!(e.message.contains("tc_cvt"), "{}", e.message);
+        let e = plan(json!({"vary": {"parameters.torque_converter.lockup_ramp_s": [0.3, 0.5]}}))
+            .unwrap_err();
+        assert_eq!(e.field, "vary.parameters.torque_converter.lockup_ramp_s");
+        // Read by one of the runs' drivelines, or by the TC-CVT too: kept.
+        let both = json!(["gn_cvt", "tc_cvt"]);
+        let p = plan(json!({"vary": {"parameters.driveline.kind": both,
+            "parameters.controller.slip_gain_n": gain}}))
+        .unwrap();
+        assert_eq!(p.runs, 4);
+        let p = plan(
+            json!({"vary": {"parameters.driveline": [{"kind": "tc_cvt"}],
+            "parameters.tc_cvt_control.safety_factor": [1.2, 1.4]}}),
+        )
+        .unwrap();
+        assert_eq!(p.runs, 2);
+        plan(json!({"base": tc, "vary": {"parameters.controller.clamp_force_max_n": [4e4]}}))
+            .unwrap();
     }
 
     #[test]

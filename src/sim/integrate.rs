@@ -111,6 +111,8 @@ pub struct Simulation {
     cancel: Option<Arc<AtomicBool>>,
     /// Segment starts still reachable by a live change (live runs only).
     restarts: Option<Vec<Restart>>,
+    /// What the request set that this driveline does not read (reported, not refused).
+    parameters_without_effect: Vec<String>,
 }
 
 impl Simulation {
@@ -141,6 +143,7 @@ impl Simulation {
             observed: Observed::default(),
             cancel: None,
             restarts: None,
+            parameters_without_effect: Vec::new(),
         };
         sim.emit_sample(0.0, &x, 0.0);
         let p0 = sim.segment().point(0.0, &x);
@@ -175,6 +178,17 @@ impl Simulation {
 
     pub fn stats(&self) -> &Stats {
         &self.stats
+    }
+
+    /// Note the request's parameters this run's driveline does not read
+    /// ([`crate::params::Parameters::without_effect_on`]), for its diagnostics.
+    pub fn with_parameters_without_effect(mut self, paths: Vec<String>) -> Self {
+        self.parameters_without_effect = paths;
+        self
+    }
+
+    pub fn parameters_without_effect(&self) -> &[String] {
+        &self.parameters_without_effect
     }
 
     pub fn events(&self) -> &[ModeEvent] {

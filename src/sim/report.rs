@@ -138,6 +138,11 @@ pub struct Diagnostics {
     pub mode_events: Vec<ModeEvent>,
     pub invariants: Invariants,
     pub wall_time_s: f64,
+    /// The request's parameters, set away from their defaults, that this run's driveline
+    /// does not read (`parameters.controller.slip_gain_n` on the TC-CVT, which has no slip
+    /// control; `parameters.torque_converter.*` on the GN-CVT): the run is the same without
+    /// them. Empty when everything sent was used.
+    pub parameters_without_effect: Vec<String>,
 }
 
 /// The result document of CONTRACT.md.
@@ -206,6 +211,7 @@ pub fn report(sim: &Simulation, started: Instant) -> (Summary, Diagnostics) {
         mode_events: sim.events().to_vec(),
         invariants: invariants(model, sig),
         wall_time_s: started.elapsed().as_secs_f64(),
+        parameters_without_effect: sim.parameters_without_effect().to_vec(),
     };
     (summarize(sim), diagnostics)
 }

@@ -164,7 +164,8 @@ impl SimulationRequest {
                 ),
             ));
         }
-        Ok(Simulation::new(model, schedule, dt_s))
+        let unread = self.parameters.without_effect_on(model.driveline);
+        Ok(Simulation::new(model, schedule, dt_s).with_parameters_without_effect(unread))
     }
 }
 

@@ -655,6 +655,15 @@ function renderSummary(summary, diagnostics) {
       <div class="fig"><dt>solver steps / rejected</dt><dd>${diagnostics.steps ?? '–'} / ${diagnostics.rejected_steps ?? '–'}</dd></div>
       <div class="fig"><dt>samples</dt><dd>${diagnostics.samples ?? '–'}</dd></div>
     </dl><p class="hint">${diagnostics.solver ?? ''}${diagnostics.rtol != null ? ` at rtol ${diagnostics.rtol}, atol ${diagnostics.atol}` : ''}${events ? ` — events: ${events}` : ''}</p>`;
+    // What the request set that this driveline does not read: said, not dropped in silence.
+    const unread = diagnostics.parameters_without_effect || [];
+    if (unread.length) {
+      const p = document.createElement('p');
+      p.className = 'hint unread';
+      p.dataset.testid = 'parameters-without-effect';
+      p.textContent = `Not read by this driveline, so without effect on this run: ${unread.join(', ')}`;
+      d.append(p);
+    }
     box.append(d);
   }
 }

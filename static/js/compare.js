@@ -177,6 +177,11 @@ export function initCompare({ api, buildRequest, showError, clearErrors, scenari
       renderTable(cmp.differences || []);
       $('#plot-compare').hidden = false;
       build();
+      // One parameter set for both: each driveline's own parts are lost on the other.
+      const unread = KINDS.map((d) => [d.label, cmp[d.key].diagnostics?.parameters_without_effect || []]).filter(([, u]) => u.length);
+      const note = $('#compare-unread');
+      note.hidden = unread.length === 0;
+      note.textContent = unread.map(([label, u]) => `${label} does not read ${u.join(', ')}.`).join(' ');
       const n = cmp.gn_cvt.signals.time_s.length;
       const inv = KINDS.filter((d) => cmp[d.key].diagnostics?.invariants && !cmp[d.key].diagnostics.invariants.ok).map((d) => d.label);
       const sc = typeof req.scenario === 'string' ? req.scenario : 'custom scenario';

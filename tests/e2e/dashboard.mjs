@@ -359,6 +359,19 @@ try {
   check('TC-CVT: the band shows converter, then lock-up (not the GN-CVT modes)', tcBand.join(',') === 'converter,lock-up'
     && tcKeys.join('|') === 'Lock-up band:|converter|lock-up' && tcRuns[1].t0 === lockedAt, `${tcBand} ${tcKeys} ${tcRuns[1]?.t0} ${lockedAt}`);
   await page.screenshot({ path: join(shots, '11-tc-cvt-1280.png'), fullPage: true });
+  // A GN-CVT value left on its row is still sent on a TC-CVT run, and the run names it.
+  await tid('driveline-select').selectOption('gn_cvt');
+  await tid('param-controller.slip_gain_n').fill('500000');
+  await tid('driveline-select').selectOption('tc_cvt');
+  await tid('run-rest').click();
+  await waitStatus('done: REST', 'full_launch', 20000);
+  const unreadNote = await tid('parameters-without-effect').textContent();
+  const unreadReq = await debug(() => window.gncvtDebug.lastRequest());
+  check('a GN-CVT parameter sent on a TC-CVT run is named under the summary as without effect',
+    unreadReq.parameters?.controller?.slip_gain_n === 500000 && unreadNote.includes('parameters.controller.slip_gain_n'), unreadNote);
+  await tid('driveline-select').selectOption('gn_cvt');
+  await tid('param-controller.slip_gain_n').fill('');
+  await tid('driveline-select').selectOption('tc_cvt');
 
   // The TC-CVT refuses low_only (paper_fig8): the server's 422 message beside the controls.
   expect422 = true;
@@ -408,6 +421,15 @@ try {
   }));
   check('plot-compare draws both drivelines on 5 plots (speed, torque, engine speed, heat, fuel)', cmpEmpty.length === 0 && cmpInk.length === 5
     && cmpInk.every((n) => n > 500), `${cmpEmpty.join(' ')} ${cmpInk}`);
+  check('no compare-unread note when both drivelines read everything sent', await tid('compare-unread').isHidden());
+  // The TC-CVT's own parameter in a comparison: the GN-CVT half says it does not read it.
+  await tid('param-tc_cvt_control.safety_factor').fill('1.4');
+  await tid('run-compare').click();
+  await page.waitForFunction(() => /^(done|error)/.test(document.querySelector('[data-testid="compare-status"]').textContent)
+    && !document.querySelector('[data-testid="compare-unread"]').hidden, null, { timeout: 30000 });
+  const cmpUnread = await tid('compare-unread').textContent();
+  check('a comparison names what one driveline does not read', cmpUnread === 'GN-CVT does not read parameters.tc_cvt_control.safety_factor.', cmpUnread);
+  await tid('param-tc_cvt_control.safety_factor').fill('');
   await tid('driveline-select').selectOption('gn_cvt');
   await page.locator('#compare-panel').scrollIntoViewIfNeeded();
   await page.screenshot({ path: join(shots, '13-compare-1280.png'), fullPage: true });
