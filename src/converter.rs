@@ -221,6 +221,7 @@ pub struct TcControl {
     pub torque_ki_per_s: f64,
     pub idle_kp_nm_s_per_rad: f64,
     pub idle_ki_nm_per_rad: f64,
+    pub slip_regularisation_speed_rad_s: f64,
 }
 
 impl TcControl {
@@ -228,6 +229,10 @@ impl TcControl {
     pub const VARIATOR_EFFICIENCY: Range = Range::new(0.5, 1.0);
     pub const TORQUE_KP: Range = Range::new(0.0, 10.0);
     pub const TORQUE_KI_PER_S: Range = Range::new(0.0, 1000.0);
+    /// Below 0.05 rad/s the regularised traction's slope at rest, `mu' / W_REG` per rad/s,
+    /// makes a mode faster than any step budget; above 20 rad/s the band takes in a
+    /// walking pace (about 0.9 m/s at the wheel on the lowest ratio).
+    pub const SLIP_REGULARISATION_SPEED_RAD_S: Range = Range::new(0.05, 20.0);
 }
 
 impl TryFrom<&TcCvtControlParams> for TcControl {
@@ -244,6 +249,10 @@ impl TryFrom<&TcCvtControlParams> for TcControl {
             torque_ki_per_s: Self::TORQUE_KI_PER_S.check("torque_ki_per_s", p.torque_ki_per_s)?,
             idle_kp_nm_s_per_rad: Fields::positive("idle_kp_nm_s_per_rad", p.idle_kp_nm_s_per_rad)?,
             idle_ki_nm_per_rad: Fields::non_negative("idle_ki_nm_per_rad", p.idle_ki_nm_per_rad)?,
+            slip_regularisation_speed_rad_s: Self::SLIP_REGULARISATION_SPEED_RAD_S.check(
+                "slip_regularisation_speed_rad_s",
+                p.slip_regularisation_speed_rad_s,
+            )?,
         })
     }
 }

@@ -232,6 +232,10 @@ pub struct TcCvtControlParams {
     /// Idle governor: PI on `w_idle - w_e`.
     pub idle_kp_nm_s_per_rad: f64,
     pub idle_ki_nm_per_rad: f64,
+    /// The variator slip at rest is regularised,
+    /// `s = (r_G w_pri - w_sec) / max(r_G |w_pri|, this)`: the traction fades within it of
+    /// standstill instead of jumping with the slip's sign.
+    pub slip_regularisation_speed_rad_s: f64,
 }
 
 impl Default for TcCvtControlParams {
@@ -245,6 +249,7 @@ impl Default for TcCvtControlParams {
             torque_ki_per_s: 3.0,
             idle_kp_nm_s_per_rad: 2.0,
             idle_ki_nm_per_rad: 4.0,
+            slip_regularisation_speed_rad_s: 1.0,
         }
     }
 }

@@ -361,6 +361,27 @@ fn what_a_driveline_does_not_read_changes_nothing_and_is_named() {
             );
         }
     }
+    // The slip's regularisation speed at rest (MODEL.md §13's 1 rad/s) is a parameter: it
+    // moves a launch and a stop, within the invariants, and is bounded by name.
+    let mut req = tc("launch_and_stop");
+    let base = simulate(&req).unwrap();
+    req.parameters
+        .tc_cvt_control
+        .slip_regularisation_speed_rad_s = 0.3;
+    let r = simulate(&req).unwrap();
+    assert!(r.diagnostics.invariants.ok && r.diagnostics.energy_residual_rel < 1e-4);
+    assert_ne!(
+        r.signals.column(Signal::Slip),
+        base.signals.column(Signal::Slip)
+    );
+    req.parameters
+        .tc_cvt_control
+        .slip_regularisation_speed_rad_s = 0.01;
+    let e = req.start().err().unwrap();
+    assert_eq!(
+        e.field,
+        "parameters.tc_cvt_control.slip_regularisation_speed_rad_s"
+    );
     // A field it reads is not listed, and does change the run.
     let mut req = tc("stall_compare");
     req.parameters.controller.clamp_force_max_n = 30_000.0;

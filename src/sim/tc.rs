@@ -26,16 +26,16 @@ use crate::scenario::Setpoints;
 use crate::variator::loss::torque_pri_nm;
 use crate::variator::traction::mu_eff_from_torque;
 
-/// The regularisation speed of the variator slip at rest, `s = (r_G w_pri - w_sec) /
-/// max(r_G |w_pri|, W_REG)` (MODEL.md §13).
-pub const SLIP_REGULARISATION_RAD_S: f64 = 1.0;
+// `w_reg` below is the regularisation speed of the variator slip at rest, `s = (r_G w_pri -
+// w_sec) / max(r_G |w_pri|, W_REG)` (MODEL.md §13: 1 rad/s,
+// `tc_cvt_control.slip_regularisation_speed_rad_s`).
 
 /// The turbine speed at which a belt slipping at rest grips: the edge of the slip's
 /// regularisation band at zero output speed, `W_REG / r_G` (inside it the regularised
 /// traction fades with the turbine's speed).
 #[inline]
-pub fn grip_speed_rad_s(ratio_geometric: f64) -> f64 {
-    SLIP_REGULARISATION_RAD_S / ratio_geometric
+pub fn grip_speed_rad_s(w_reg: f64, ratio_geometric: f64) -> f64 {
+    w_reg / ratio_geometric
 }
 
 /// An open lock-up clutch (commanded to zero) whose decaying capacity is below this counts
@@ -54,14 +54,15 @@ pub fn lockup_open(mode: Mode, cap_nm: f64) -> bool {
 
 /// The regularised variator slip `s = (r_G w_t - w_out) / max(r_G |w_t|, W_REG)`.
 #[inline(always)]
-pub fn regularised_slip(r_g: f64, w_t: f64, w_out: f64) -> f64 {
-    (r_g * w_t - w_out) / (r_g * w_t.abs()).max(SLIP_REGULARISATION_RAD_S)
+pub fn regularised_slip(w_reg: f64, r_g: f64, w_t: f64, w_out: f64) -> f64 {
+    (r_g * w_t - w_out) / (r_g * w_t.abs()).max(w_reg)
 }
 
 /// Rate of the regularised slip `s = (r_G w_t - w_out) / max(r_G |w_t|, W_REG)` as the
 /// ratio, the turbine and the output move.
 #[inline(always)]
 pub fn regularised_slip_rate_per_s(
+    w_reg: f64,
     r_g: f64,
     r_g_rate_per_s: f64,
     w_t: f64,
@@ -72,11 +73,11 @@ pub fn regularised_slip_rate_per_s(
     let n = r_g * w_t - w_out;
     let dn = r_g_rate_per_s * w_t + r_g * a_t - a_out;
     let d_raw = r_g * w_t.abs();
-    if d_raw > SLIP_REGULARISATION_RAD_S {
+    if d_raw > w_reg {
         let dd = (r_g_rate_per_s * w_t + r_g * a_t) * w_t.signum();
         (dn * d_raw - n * dd) / (d_raw * d_raw)
     } else {
-        dn / SLIP_REGULARISATION_RAD_S
+        dn / w_reg
     }
 }
 
@@ -103,7 +104,7 @@ pub fn held_torque_sec_nm(t_pri: f64, t_loss: f64, r_g: f64, t_grade: f64) -> f6
 
 /// The share of the variator's torque loss a car rolling back feels at primary speed `w_pri`:
 /// the Coulomb loss `T_loss sign(w_pri)` of Eq. 9, regularised linearly within
-/// [`SLIP_REGULARISATION_RAD_S`] of rest (the slip's own regularisation speed).
+/// `w_reg` of rest (the slip's own regularisation speed).
 ///
 /// Rolling back, the wheels turn the primary backwards while the converter drives it
 /// forwards; once the engine has run up, the 0.05 kg m² turbine reverses while the belt
@@ -113,8 +114,8 @@ pub fn held_torque_sec_nm(t_pri: f64, t_loss: f64, r_g: f64, t_grade: f64) -> f6
 /// 280 1/s. Forwards the primary does not come to rest while the car moves, and the loss
 /// keeps Eq. 9 exactly. The loss power `T_loss,eff |w_pri|` stays non-negative.
 #[inline]
-pub fn rolling_back_loss_share(w_pri: f64) -> f64 {
-    (w_pri.abs() / SLIP_REGULARISATION_RAD_S).min(1.0)
+pub fn rolling_back_loss_share(w_reg: f64, w_pri: f64) -> f64 {
+    (w_pri.abs() / w_reg).min(1.0)
 }
 
 /// The speeds of the three shafts in a mode.
@@ -151,7 +152,8 @@ impl Model {
         if mode.motion == Motion::Held && w.turbine_rad_s == 0.0 {
             return 0.0;
         }
-        regularised_slip(r_g, w.turbine_rad_s, w.output_rad_s)
+        let w_reg = self.tc_control.slip_regularisation_speed_rad_s;
+        regularised_slip(w_reg, r_g, w.turbine_rad_s, w.output_rad_s)
     }
 
     /// The capacity the lock-up clutch is commanded to at `t_s`.
@@ -229,7 +231,8 @@ impl Model {
         let s = self.tc_slip(mode, r_g, &w);
         let mut belt = self.belt_at(x, s, w_t, w_out);
         if mode.motion == Motion::Moving(Direction::Reverse) {
-            belt.torque_loss_nm *= rolling_back_loss_share(w_t);
+            let w_reg = self.tc_control.slip_regularisation_speed_rad_s;
+            belt.torque_loss_nm *= rolling_back_loss_share(w_reg, w_t);
             belt.torque_pri_nm = torque_pri_nm(r_g, belt.torque_sec_nm, belt.torque_loss_nm, w_t);
         }
         // The lock-up clutch: Coulomb torque while slipping, else what keeps the turbine
@@ -281,7 +284,16 @@ impl Model {
                 let a_out = self
                     .vehicle_stage(mode.motion, t_sec, w_out, brake)
                     .accel_out_rad_s2;
-                regularised_slip_rate_per_s(r_g, r_g_rate, w_t, accel_turbine(t_pri), w_out, a_out)
+                let w_reg = self.tc_control.slip_regularisation_speed_rad_s;
+                regularised_slip_rate_per_s(
+                    w_reg,
+                    r_g,
+                    r_g_rate,
+                    w_t,
+                    accel_turbine(t_pri),
+                    w_out,
+                    a_out,
+                )
             });
         }
         let (t_pri, t_sec) = (belt.torque_pri_nm, belt.torque_sec_nm);
@@ -500,15 +512,19 @@ impl Model {
 mod tests {
     use super::*;
 
+    /// MODEL.md §13's regularisation speed (the default).
+    const W_REG: f64 = 1.0;
+
     #[test]
     fn the_regularised_slip_rate_matches_a_finite_difference() {
         // Moving (r_G w_t above the regularisation speed) and creeping (below it).
         for (r_g, w_t, w_out) in [(0.8, 120.0, 95.0), (0.4, 1.5, 0.5)] {
             let (dr, a_t, a_out) = (0.3, -20.0, 4.0);
-            let s_at = |t: f64| regularised_slip(r_g + dr * t, w_t + a_t * t, w_out + a_out * t);
+            let s_at =
+                |t: f64| regularised_slip(W_REG, r_g + dr * t, w_t + a_t * t, w_out + a_out * t);
             let h = 1e-7;
             let fd = (s_at(h) - s_at(-h)) / (2.0 * h);
-            let rate = regularised_slip_rate_per_s(r_g, dr, w_t, a_t, w_out, a_out);
+            let rate = regularised_slip_rate_per_s(W_REG, r_g, dr, w_t, a_t, w_out, a_out);
             assert!((rate - fd).abs() < 1e-6 * fd.abs().max(1.0), "{rate} {fd}");
         }
     }
@@ -517,26 +533,20 @@ mod tests {
     fn a_car_rolling_back_feels_the_loss_regularised_near_rest() {
         // Continuous through rest (the primary reversing), the full Coulomb loss from the
         // regularisation speed on, and the loss power `L share |w|` never negative.
-        assert_eq!(rolling_back_loss_share(0.0), 0.0);
-        assert_eq!(rolling_back_loss_share(-SLIP_REGULARISATION_RAD_S), 1.0);
-        assert_eq!(
-            rolling_back_loss_share(3.0 * SLIP_REGULARISATION_RAD_S),
-            1.0
-        );
-        let half = rolling_back_loss_share(0.5 * SLIP_REGULARISATION_RAD_S);
+        assert_eq!(rolling_back_loss_share(W_REG, 0.0), 0.0);
+        assert_eq!(rolling_back_loss_share(W_REG, -W_REG), 1.0);
+        assert_eq!(rolling_back_loss_share(W_REG, 3.0 * W_REG), 1.0);
+        let half = rolling_back_loss_share(W_REG, 0.5 * W_REG);
         assert!((half - 0.5).abs() < 1e-12);
         for w in [-2.0, -1e-3, 0.0, 1e-3, 0.7] {
             let t_pri_loss = crate::variator::loss::torque_pri_nm(
                 0.4,
                 0.0,
-                14.0 * rolling_back_loss_share(w),
+                14.0 * rolling_back_loss_share(W_REG, w),
                 w,
             );
             assert!(t_pri_loss * w >= 0.0, "{w}");
-            assert!(
-                (t_pri_loss - 14.0 * (w / SLIP_REGULARISATION_RAD_S).clamp(-1.0, 1.0)).abs()
-                    < 1e-12
-            );
+            assert!((t_pri_loss - 14.0 * (w / W_REG).clamp(-1.0, 1.0)).abs() < 1e-12);
         }
     }
 

@@ -47,7 +47,10 @@ fn motion_event(
             // The belt slips at rest: either it grips (the turbine reached the grip speed
             // first) or the car departs with it slipping (the turbine keeps its speed).
             let at_rest = seg.point_in(*next, te_s, y);
-            if y[W_TURB] - grip_speed_rad_s(y[R_G]) <= -at_rest.unhold_margin_nm {
+            if y[W_TURB]
+                - grip_speed_rad_s(model.tc_control.slip_regularisation_speed_rad_s, y[R_G])
+                <= -at_rest.unhold_margin_nm
+            {
                 // The turbine stops as the belt grips: its kinetic energy at the band's edge
                 // (0.17 J on the lowest ratio) goes into the belt as slip heat.
                 let j_t = model.converter.turbine_inertia_kg_m2;
@@ -63,6 +66,7 @@ fn motion_event(
             let at_rest = depart(model, seg, next, te_s, y);
             y[W_OUT] = 0.0;
             y[W_TURB] = departure_turbine_speed_rad_s(
+                model,
                 seg,
                 *next,
                 te_s,
@@ -76,7 +80,9 @@ fn motion_event(
             // A belt that still slips forwards beyond the regularisation band keeps its
             // turbine turning (see `Model::point_tc`); otherwise the turbine stops with the
             // car (its micro-slip speed carries micro-joules).
-            if y[W_TURB] <= grip_speed_rad_s(y[R_G]) {
+            if y[W_TURB]
+                <= grip_speed_rad_s(model.tc_control.slip_regularisation_speed_rad_s, y[R_G])
+            {
                 y[W_TURB] = 0.0;
             }
             if next.clutches.c1 == ClutchState::Locked {
@@ -93,13 +99,14 @@ fn motion_event(
 /// speed the regularised slip is `r_G w_t` up to `w_t = 1 / r_G` rad/s. The kinetic energy
 /// this gives the turbine is of the order of micro-joules.
 fn departure_turbine_speed_rad_s(
+    model: &Model,
     seg: &Segment,
     moving: Mode,
     te_s: f64,
     y: &State,
     torque_sec_nm: f64,
 ) -> f64 {
-    let w_hi = grip_speed_rad_s(y[R_G]);
+    let w_hi = grip_speed_rad_s(model.tc_control.slip_regularisation_speed_rad_s, y[R_G]);
     let at = |w_t: f64| {
         let mut z = *y;
         z[W_TURB] = w_t;
