@@ -25,6 +25,8 @@ pub struct Driver {
     pub integral_max_n: f64,
     pub tracking_time_constant_s: f64,
     pub stop_decel_m_s2: f64,
+    /// Where the summary counts the car off its trace (`|v - v_ref|` above it).
+    pub trace_off_speed_m_s: f64,
 }
 
 /// What the driver does at one instant.
@@ -45,6 +47,8 @@ impl Driver {
     pub const TRACKING_TIME_CONSTANT_S: Range = Range::new(0.01, 100.0);
     /// Admissible decelerations for braking to rest at a trace standstill (m/s²).
     pub const STOP_DECEL_M_S2: Range = Range::new(0.1, 10.0);
+    /// From a walking pace's tenth to 100 km/h off the trace.
+    pub const TRACE_OFF_SPEED_M_S: Range = Range::new(0.01, 100.0 / 3.6);
 
     /// The driver's command for target speed and slope `(v_ref, a_ref)` at vehicle speed
     /// `v` with the speed-error integral `e_int` (m); `at_rest`: the car stands still (held
@@ -115,6 +119,8 @@ impl TryFrom<&DriverParams> for Driver {
             tracking_time_constant_s: Self::TRACKING_TIME_CONSTANT_S
                 .check("tracking_time_constant_s", d.tracking_time_constant_s)?,
             stop_decel_m_s2: Self::STOP_DECEL_M_S2.check("stop_decel_m_s2", d.stop_decel_m_s2)?,
+            trace_off_speed_m_s: Self::TRACE_OFF_SPEED_M_S
+                .check("trace_off_speed_m_s", d.trace_off_speed_m_s)?,
         })
     }
 }

@@ -304,6 +304,9 @@ pub struct VariatorParams {
     /// of a few milliseconds; 0 is the rigid belt of MODEL.md §4 (product extension,
     /// README "Micro-slip relaxation").
     pub slip_relaxation_time_s: f64,
+    /// Slip magnitude beyond which the belt is in macro slip, where damage is expected: the
+    /// summary's `time_macro_slip_s` is the time above it (MODEL.md §4: about 6 %).
+    pub macro_slip_threshold: f64,
 }
 
 impl Default for VariatorParams {
@@ -328,6 +331,7 @@ impl Default for VariatorParams {
             shift_gain_per_n_rad: 1.5e-7,
             kappa_log_coefficient: 0.25,
             slip_relaxation_time_s: 0.01,
+            macro_slip_threshold: 0.06,
         }
     }
 }
@@ -566,6 +570,9 @@ pub struct DriverParams {
     /// stopped (m/s²; the brake force is the effective mass times it). Once at rest the brake
     /// holds the car fully. The default is WLTC's own largest deceleration.
     pub stop_decel_m_s2: f64,
+    /// The summary's `trace_time_off_s` is the time with `|v - v_ref|` above this (MODEL.md
+    /// §12: 2 km/h).
+    pub trace_off_speed_m_s: f64,
 }
 
 impl Default for DriverParams {
@@ -576,6 +583,7 @@ impl Default for DriverParams {
             integral_max_n: 3000.0,
             tracking_time_constant_s: 1.0,
             stop_decel_m_s2: 1.5,
+            trace_off_speed_m_s: 2.0 / 3.6,
         }
     }
 }

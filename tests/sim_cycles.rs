@@ -364,3 +364,31 @@ fn a_downshift_braking_to_rest_lets_the_off_going_clutch_go() {
         .count();
     assert_eq!(handovers, 0);
 }
+
+#[test]
+fn the_time_above_figures_count_from_their_parameters() {
+    // MODEL.md's 6 % macro slip and 2 km/h off the trace are the defaults; a request moves
+    // them, and the figures count the time above what it set.
+    let run = |extra: serde_json::Value| {
+        let mut req = json!({"scenario": "cycle_udds", "t_end_s": 120, "sample_interval_s": 1.0});
+        req["parameters"] = extra;
+        simulate(&SimulationRequest::from_json(&req.to_string()).unwrap()).unwrap()
+    };
+    let base = run(json!({}));
+    let tight = run(json!({"variator": {"macro_slip_threshold": 0.02},
+        "driver": {"trace_off_speed_m_s": 0.05}}));
+    let (b, t) = (&base.summary, &tight.summary);
+    assert!(
+        t.time_macro_slip_s > b.time_macro_slip_s + 1.0,
+        "{} against {}",
+        t.time_macro_slip_s,
+        b.time_macro_slip_s
+    );
+    let (off_b, off_t) = (b.trace_time_off_s.unwrap(), t.trace_time_off_s.unwrap());
+    assert!(off_t > off_b + 1.0, "{off_t} against {off_b}");
+    // The run itself is the same.
+    assert_eq!(
+        base.signals.column(Signal::VehicleSpeed),
+        tight.signals.column(Signal::VehicleSpeed)
+    );
+}

@@ -16,7 +16,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use serde::Serialize;
 
 use super::dynamics::{Mode, N_STATES, State, W_IN};
-use super::observe::Observed;
+use super::observe::{Observed, Thresholds};
 use super::segment::{Crossed, Guard, Segment, locate_event};
 use super::signals::Signals;
 use super::solver::{Method, SolverConfig};
@@ -127,6 +127,10 @@ impl Simulation {
         let noise = model.sensor.noise(schedule.t_end_s);
         let (x, mode) = model.initial_state(&schedule.at(0.0));
         let n_samples = samples_through(schedule.t_end_s, sample_interval_s);
+        let thresholds = Thresholds {
+            macro_slip: model.variator.macro_slip_threshold,
+            trace_off_m_s: model.driver.trace_off_speed_m_s,
+        };
         let mut sim = Self {
             model,
             schedule,
@@ -140,7 +144,7 @@ impl Simulation {
             signals: Signals::with_capacity(n_samples),
             stats: Stats::default(),
             events: Vec::new(),
-            observed: Observed::default(),
+            observed: Observed::new(thresholds),
             cancel: None,
             restarts: None,
             parameters_without_effect: Vec::new(),

@@ -9,8 +9,6 @@ use std::collections::VecDeque;
 
 use super::dynamics::Point;
 
-/// Slip magnitude beyond which the belt is in macro slip (damage expected, MODEL.md §4).
-pub const MACRO_SLIP: f64 = 0.06;
 /// Settling time after the first demand before the stall window opens.
 pub const STALL_SETTLE_S: f64 = 0.5;
 /// The stall figures are the steady stall's: means over the last this long of the stall
@@ -182,19 +180,44 @@ pub struct Observed {
     pub time_macro_slip_s: f64,
     /// Largest `|v - v_ref|` against a speed trace (0 without one).
     pub trace_error_max_m_s: f64,
-    /// Time with `|v - v_ref|` above [`TRACE_OFF_M_S`].
+    /// Time with `|v - v_ref|` above `thresholds.trace_off_m_s`.
     pub trace_time_off_s: f64,
     /// Heat of the launch device from the first launch to the end of the launch phase
     /// (GN-CVT: the first upshift; TC-CVT: the lock-up locking), and whether it ended.
     pub launch_heat_j: f64,
     pub launch_phase_over: bool,
+    pub thresholds: Thresholds,
 }
 
-/// A vehicle this far from its trace counts as off it (2 km/h).
-pub const TRACE_OFF_M_S: f64 = 2.0 / 3.6;
+/// Where the time-above figures count.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Thresholds {
+    /// Slip magnitude beyond which the belt is in macro slip (`variator.macro_slip_threshold`,
+    /// damage expected, MODEL.md §4).
+    pub macro_slip: f64,
+    /// A vehicle this far from its trace counts as off it (`driver.trace_off_speed_m_s`,
+    /// 2 km/h in MODEL.md §12).
+    pub trace_off_m_s: f64,
+}
+
+impl Default for Thresholds {
+    /// MODEL.md's: 6 % and 2 km/h.
+    fn default() -> Self {
+        Self {
+            macro_slip: 0.06,
+            trace_off_m_s: 2.0 / 3.6,
+        }
+    }
+}
 
 impl Default for Observed {
     fn default() -> Self {
+        Self::new(Thresholds::default())
+    }
+}
+
+impl Observed {
+    pub fn new(thresholds: Thresholds) -> Self {
         Self {
             first_demand: None,
             launch_s: None,
@@ -216,6 +239,7 @@ impl Default for Observed {
             trace_time_off_s: 0.0,
             launch_heat_j: 0.0,
             launch_phase_over: false,
+            thresholds,
         }
     }
 }
@@ -306,10 +330,17 @@ impl Observed {
         self.extremes(b);
         self.forces.add(a, b, t1 - t0);
         self.torque_crossing(t0, t1, b, probe);
+        let th = self.thresholds;
         self.time_macro_slip_s +=
-            time_above(t0, a, t1, b, |p| p.sample.slip.abs() - MACRO_SLIP, probe);
-        self.trace_time_off_s +=
-            time_above(t0, a, t1, b, |p| trace_error_m_s(p) - TRACE_OFF_M_S, probe);
+            time_above(t0, a, t1, b, |p| p.sample.slip.abs() - th.macro_slip, probe);
+        self.trace_time_off_s += time_above(
+            t0,
+            a,
+            t1,
+            b,
+            |p| trace_error_m_s(p) - th.trace_off_m_s,
+            probe,
+        );
         if self.launch_s.is_some() && !self.launch_phase_over {
             self.launch_heat_j += trapezoid(a, b, t1 - t0, launch_device_heat_w);
         }

@@ -32,6 +32,7 @@ pub struct Variator {
     pub shift: ShiftModel,
     /// See [`traction::relaxed_torque_sec_nm`]; 0 is the rigid belt.
     pub slip_relaxation_time_s: f64,
+    pub macro_slip_threshold: f64,
 }
 
 impl Variator {
@@ -41,6 +42,8 @@ impl Variator {
     pub const HYDRAULIC_TIME_CONSTANT_S: Range = Range::new(1e-3, 10.0);
     /// Admissible micro-slip relaxation time (0: the paper's rigid belt).
     pub const SLIP_RELAXATION_TIME_S: Range = Range::new(0.0, 0.5);
+    /// A macro-slip threshold is a slip magnitude, of a belt that saturates at 1–2.5 %.
+    pub const MACRO_SLIP_THRESHOLD: Range = Range::new(0.001, 1.0);
     /// Admissible shift gain `k_r`.
     pub const SHIFT_GAIN_PER_N_RAD: Range = Range::new(1e-12, 1e-3);
     /// Smallest thrust ratio `kappa` the shift model may reach within the ratio range.
@@ -153,6 +156,8 @@ impl TryFrom<&VariatorParams> for Variator {
             shift: shift_model(v, ratio_min, ratio_max)?,
             slip_relaxation_time_s: Self::SLIP_RELAXATION_TIME_S
                 .check("slip_relaxation_time_s", v.slip_relaxation_time_s)?,
+            macro_slip_threshold: Self::MACRO_SLIP_THRESHOLD
+                .check("macro_slip_threshold", v.macro_slip_threshold)?,
         })
     }
 }
