@@ -5,7 +5,7 @@
 mod named;
 mod schedule;
 
-pub use named::{NAMED_SCENARIOS, all_names, named};
+pub use named::{IDLE_RAD_S, NAMED_SCENARIOS, all_names, named, named_idling_at};
 pub use schedule::{Channel, Schedule, speed_trace_refuses, tc_cvt_refuses};
 
 use serde::{Deserialize, Serialize};

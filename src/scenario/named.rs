@@ -41,10 +41,14 @@ fn rpm(n: f64) -> Option<EngineSpeed> {
 
 const AUTO: Option<EngineSpeed> = Some(EngineSpeed::Auto);
 
-/// Idle at 800 rpm with the brake on and no demand.
-fn idle_braked() -> SetpointValues {
+/// The engine's idle speed the named scenarios start at unless the request's parameters set
+/// another (`engine.idle_speed_rad_s`): 800 rpm, MODEL.md §8.
+pub const IDLE_RAD_S: f64 = 800.0 * RAD_S_PER_RPM;
+
+/// Idle with the brake on and no demand.
+fn idle_braked(idle_rad_s: f64) -> SetpointValues {
     SetpointValues {
-        engine_speed_setpoint_rad_s: rpm(800.0),
+        engine_speed_setpoint_rad_s: Some(EngineSpeed::RadS(idle_rad_s)),
         torque_out_demand_nm: Some(0.0),
         brake: Some(BrakeValue::On(true)),
         slip_setpoint: None,
@@ -74,7 +78,7 @@ fn scenario(name: &str, t_end_s: f64, modes: Modes, steps: Vec<SetpointStep>) ->
     CustomScenario {
         name: Some(name.to_string()),
         t_end_s,
-        initial: idle_braked(),
+        initial: idle_braked(IDLE_RAD_S),
         steps,
         modes,
         speed_trace: None,
@@ -97,6 +101,21 @@ fn scenario(name: &str, t_end_s: f64, modes: Modes, steps: Vec<SetpointStep>) ->
 ///   operating line (stall), brake released at 4 s, to 15 s: the run both drivelines are
 ///   compared on.
 pub fn named(name: &str) -> Option<CustomScenario> {
+    named_idling_at(name, IDLE_RAD_S)
+}
+
+/// [`named`] with the engine idling at `idle_rad_s` where the scenario idles with the brake
+/// on at an explicit speed (`paper_fig8`, `reverse_launch` and `full_launch` before their
+/// demand), so that a request's `engine.idle_speed_rad_s` is the idle its run starts at.
+pub fn named_idling_at(name: &str, idle_rad_s: f64) -> Option<CustomScenario> {
+    let mut sc = named_scenario(name)?;
+    if sc.initial.engine_speed_setpoint_rad_s == Some(EngineSpeed::RadS(IDLE_RAD_S)) {
+        sc.initial = idle_braked(idle_rad_s);
+    }
+    Some(sc)
+}
+
+fn named_scenario(name: &str) -> Option<CustomScenario> {
     let paper = |demand_nm: f64| {
         scenario(
             name,

@@ -97,15 +97,18 @@ impl SimulationRequest {
     /// The scenario this request runs, with `t_end_s` applied.
     pub fn resolved_scenario(&self) -> Result<CustomScenario, ValidationError> {
         let mut sc = match &self.scenario {
-            ScenarioSpec::Named(name) => scenario::named(name).ok_or_else(|| {
-                ValidationError::new(
-                    "scenario",
-                    format!(
-                        "unknown scenario `{name}`; named scenarios are {}",
-                        scenario::all_names().join(", ")
-                    ),
-                )
-            })?,
+            ScenarioSpec::Named(name) => {
+                scenario::named_idling_at(name, self.parameters.engine.idle_speed_rad_s)
+                    .ok_or_else(|| {
+                        ValidationError::new(
+                            "scenario",
+                            format!(
+                                "unknown scenario `{name}`; named scenarios are {}",
+                                scenario::all_names().join(", ")
+                            ),
+                        )
+                    })?
+            }
             ScenarioSpec::Custom(c) => c.clone(),
         };
         if let Some(t) = self.t_end_s {
@@ -172,6 +175,39 @@ impl SimulationRequest {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scenario::{EngineSpeed, IDLE_RAD_S};
+
+    #[test]
+    fn a_named_scenario_idles_at_the_engines_idle_speed() {
+        let idle = |req: &str| {
+            SimulationRequest::from_json(req)
+                .unwrap()
+                .resolved_scenario()
+                .unwrap()
+                .initial
+                .engine_speed_setpoint_rad_s
+        };
+        let w = 900.0 * crate::params::RAD_S_PER_RPM;
+        let set = format!(r#""parameters": {{"engine": {{"idle_speed_rad_s": {w}}}}}"#);
+        for name in ["paper_fig8", "reverse_launch", "full_launch"] {
+            assert_eq!(
+                idle(&format!(r#"{{"scenario": "{name}"}}"#)),
+                Some(EngineSpeed::RadS(IDLE_RAD_S))
+            );
+            assert_eq!(
+                idle(&format!(r#"{{"scenario": "{name}", {set}}}"#)),
+                Some(EngineSpeed::RadS(w)),
+                "{name}"
+            );
+        }
+        // On the operating line from the start: its own idle already.
+        let auto = format!(r#"{{"scenario": "stall_compare", {set}}}"#);
+        assert_eq!(idle(&auto), Some(EngineSpeed::Auto));
+        assert_eq!(
+            IDLE_RAD_S,
+            crate::params::EngineParams::default().idle_speed_rad_s
+        );
+    }
 
     fn tolerances(json: &str) -> (f64, f64) {
         let s = SimulationRequest::from_json(json).unwrap().start().unwrap();
