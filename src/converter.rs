@@ -166,7 +166,8 @@ impl TryFrom<&TorqueConverterParams> for TorqueConverter {
             c_last: 1.0 / (k_last * k_last),
             turbine_inertia_kg_m2: Self::TURBINE_INERTIA_KG_M2
                 .check("turbine_inertia_kg_m2", p.turbine_inertia_kg_m2)?,
-            lockup_capacity_nm: Fields::positive("lockup_capacity_nm", p.lockup_capacity_nm)?,
+            // 0: a converter without lock-up (it never engages).
+            lockup_capacity_nm: Fields::non_negative("lockup_capacity_nm", p.lockup_capacity_nm)?,
             lockup_engage_speed_m_s: engage,
             lockup_speed_ratio: Self::LOCKUP_SPEED_RATIO
                 .check("lockup_speed_ratio", p.lockup_speed_ratio)?,

@@ -174,7 +174,7 @@ pub struct TorqueConverterParams {
     pub torque_ratio: Vec<f64>,
     /// Turbine-side inertia (turbine, primary pulley and input shaft).
     pub turbine_inertia_kg_m2: f64,
-    /// Full capacity of the lock-up clutch.
+    /// Full capacity of the lock-up clutch; 0 is a converter without lock-up.
     pub lockup_capacity_nm: f64,
     /// Lock-up engages above this vehicle speed with the speed ratio above
     /// `lockup_speed_ratio`...

@@ -211,6 +211,53 @@ fn a_light_cruise_locks_up() {
 }
 
 #[test]
+fn a_converter_without_lock_up_never_locks_and_follows_the_trace() {
+    // `lockup_capacity_nm: 0` is the plain converter car: the same light cruise never locks,
+    // keeps the converter's slip and heat, and still follows the trace.
+    let run = |capacity_nm: f64| {
+        let mut req: SimulationRequest = serde_json::from_value(json!({
+            "scenario": {"speed_trace": {"time_s": [0.0, 12.0, 40.0], "speed_m_s": [0.0, 7.8, 7.8]}},
+            "sample_interval_s": 0.5,
+        }))
+        .unwrap();
+        req.parameters.driveline.kind = DrivelineKind::TcCvt;
+        req.parameters.torque_converter.lockup_capacity_nm = capacity_nm;
+        simulate(&req).unwrap()
+    };
+    let (open, locked) = (run(0.0), run(1500.0));
+    assert_eq!(
+        open.summary.lockups, 0,
+        "{:?}",
+        open.diagnostics.mode_events
+    );
+    assert!(
+        open.signals
+            .column(Signal::Lockup)
+            .iter()
+            .all(|&l| l == 0.0)
+    );
+    assert!(
+        open.signals
+            .column(Signal::TorqueLockup)
+            .iter()
+            .all(|&t| t == 0.0)
+    );
+    assert!(open.diagnostics.invariants.ok && open.diagnostics.energy_residual_rel < 1e-4);
+    assert!(open.summary.trace_speed_error_max_m_s.unwrap() < 0.5);
+    // Cruising, the open converter slips and heats; the locked one does not.
+    let last = |r: &gncvt::sim::SimulationResult, s| *r.signals.column(s).last().unwrap();
+    assert!(last(&open, Signal::PowerLossConverter) > 50.0);
+    assert_eq!(last(&locked, Signal::PowerLossConverter), 0.0);
+    assert!(open.summary.energy_loss_converter_j > locked.summary.energy_loss_converter_j);
+    let e = {
+        let mut req = tc("stall_compare");
+        req.parameters.torque_converter.lockup_capacity_nm = -1.0;
+        req.start().err().unwrap()
+    };
+    assert_eq!(e.field, "parameters.torque_converter.lockup_capacity_nm");
+}
+
+#[test]
 fn udds_hwfet_and_us06_on_the_tc_cvt() {
     for (name, cycle) in [
         ("UDDS (TC-CVT)", "cycle_udds"),

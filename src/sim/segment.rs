@@ -239,6 +239,8 @@ impl<'a> Segment<'a> {
         };
         let v = s.vehicle_speed_m_s;
         let switch = match command {
+            // A converter without lock-up.
+            CapacityCommand::Zero if cv.lockup_capacity_nm == 0.0 => f64::INFINITY,
             CapacityCommand::Zero => {
                 let sr = s.turbine_speed_rad_s / s.engine_speed_rad_s.max(1e-9);
                 // With the engine fast enough to stay above the release speed.
