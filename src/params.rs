@@ -128,17 +128,19 @@ impl Parameters {
                 _ => {}
             }
         }
-        let (Ok(set), Ok(default)) = (
-            serde_json::to_value(self),
-            serde_json::to_value(Parameters::default()),
-        ) else {
-            return Vec::new();
-        };
+        static DEFAULT: std::sync::LazyLock<Parameters> =
+            std::sync::LazyLock::new(Parameters::default);
         let mut out = Vec::new();
         for unread in kind.unread_parameters() {
+            let (section, rest) = unread.split_once('.').unwrap_or((unread, ""));
+            // A section at its default (every run that leaves it alone) costs a comparison;
+            // only one the request changed is written out to find the fields.
+            let Some((set, default)) = self.section_if_changed(&DEFAULT, section) else {
+                continue;
+            };
             let at = |v: &serde_json::Value| {
-                unread
-                    .split('.')
+                rest.split('.')
+                    .filter(|k| !k.is_empty())
                     .try_fold(v, |v, k| v.get(k))
                     .cloned()
                     .unwrap_or(serde_json::Value::Null)
@@ -152,6 +154,42 @@ impl Parameters {
         }
         out.sort();
         out
+    }
+
+    /// Section `name` of this set and of `default` as JSON, unless they are equal.
+    fn section_if_changed(
+        &self,
+        default: &Parameters,
+        name: &str,
+    ) -> Option<(serde_json::Value, serde_json::Value)> {
+        fn pair<T: Serialize + PartialEq>(
+            a: &T,
+            b: &T,
+        ) -> Option<(serde_json::Value, serde_json::Value)> {
+            if a == b {
+                return None;
+            }
+            Some((serde_json::to_value(a).ok()?, serde_json::to_value(b).ok()?))
+        }
+        let d = default;
+        match name {
+            "transmission" => pair(&self.transmission, &d.transmission),
+            "variator" => pair(&self.variator, &d.variator),
+            "engine" => pair(&self.engine, &d.engine),
+            "vehicle" => pair(&self.vehicle, &d.vehicle),
+            "controller" => pair(&self.controller, &d.controller),
+            "sensor" => pair(&self.sensor, &d.sensor),
+            "solver" => pair(&self.solver, &d.solver),
+            "clutches" => pair(&self.clutches, &d.clutches),
+            "mode_shift" => pair(&self.mode_shift, &d.mode_shift),
+            "operating_line" => pair(&self.operating_line, &d.operating_line),
+            "fuel" => pair(&self.fuel, &d.fuel),
+            "driver" => pair(&self.driver, &d.driver),
+            "driveline" => pair(&self.driveline, &d.driveline),
+            "torque_converter" => pair(&self.torque_converter, &d.torque_converter),
+            "tc_cvt_control" => pair(&self.tc_cvt_control, &d.tc_cvt_control),
+            _ => None,
+        }
     }
 }
 
