@@ -61,7 +61,10 @@ impl TryFrom<&Parameters> for Model {
         let variator: Variator = part("variator", &p.variator)?;
         let r_gn = gear.ratio_geared_neutral();
         let (ratio_min, ratio_max) = (variator.ratio_min, variator.ratio_max);
-        if !(ratio_min < r_gn && r_gn < ratio_max) {
+        // The geared-neutral point is the GN-CVT's; the TC-CVT has no epicyclic gear
+        // (`DrivelineKind::unread_parameters`), and its ratio range is its own. A comparison
+        // still meets the check on its GN-CVT half.
+        if p.driveline.kind == DrivelineKind::GnCvt && !(ratio_min < r_gn && r_gn < ratio_max) {
             return Err(ValidationError::new(
                 "parameters.variator.ratio_min",
                 format!(

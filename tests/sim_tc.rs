@@ -429,6 +429,24 @@ fn what_a_driveline_does_not_read_changes_nothing_and_is_named() {
         e.field,
         "parameters.tc_cvt_control.slip_regularisation_speed_rad_s"
     );
+    // Nor does the GN-CVT's geared-neutral point bound the TC-CVT's ratio range: a range
+    // below r_GN = 1.4 runs on the TC-CVT, and is refused by name on the GN-CVT and in a
+    // comparison (its GN-CVT half).
+    let mut req = tc("stall_compare");
+    req.parameters.variator.ratio_max = 1.3;
+    let r = simulate(&req).unwrap();
+    assert!(r.diagnostics.invariants.ok && r.summary.min_ratio_geometric >= 0.38 - 1e-9);
+    req.parameters.driveline.kind = DrivelineKind::GnCvt;
+    assert_eq!(
+        req.start().err().unwrap().field,
+        "parameters.variator.ratio_min"
+    );
+    req.parameters.driveline.kind = DrivelineKind::default();
+    let e = compare(&req, false, None, Threads::One).err().unwrap();
+    assert!(
+        e.to_string().contains("parameters.variator.ratio_min"),
+        "{e}"
+    );
     // A field it reads is not listed, and does change the run.
     let mut req = tc("stall_compare");
     req.parameters.controller.clamp_force_max_n = 30_000.0;
