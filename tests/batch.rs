@@ -44,12 +44,28 @@ fn write_request(name: &str, body: &str) -> String {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_base_parameter_no_run_reads_is_named_in_the_status() {
+    let s = Server::start(Config::default()).await;
+    let body = json!({"base": {"scenario": "stall_compare", "t_end_s": 2,
+            "parameters": {"driveline": {"kind": "tc_cvt"}, "sensor": {"slip_offset": 0.001}}},
+        "vary": {"parameters.vehicle.mass_kg": [1400, 1600]}});
+    let loc = s.start_batch(&body.to_string()).await;
+    let status = s.wait_batch(&loc, Duration::from_secs(60)).await;
+    assert_eq!(status["state"], "done", "{status}");
+    assert_eq!(
+        status["parameters_without_effect"],
+        json!(["parameters.sensor.slip_offset"])
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_grid_is_complete_ordered_and_failed_runs_are_rows() {
     let s = Server::start(Config::default()).await;
     let loc = s.start_batch(SMALL_GRID).await;
     let status = s.wait_batch(&loc, Duration::from_secs(60)).await;
     assert_eq!(status["state"], "done", "{status}");
     assert_eq!(status["runs_total"], 9);
+    assert_eq!(status["parameters_without_effect"], json!([]));
     assert_eq!(status["runs_done"], 9);
     assert_eq!(status["runs_failed"], 3);
     let t = &status["table"];

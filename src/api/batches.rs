@@ -62,6 +62,10 @@ pub struct BatchStatus {
     pub expires_in_s: Option<f64>,
     /// Why the job failed (never a run's own error: that is its row's).
     pub error: Option<String>,
+    /// What the base sets, away from its defaults, that no run's driveline reads (e.g.
+    /// `parameters.controller.slip_gain_n` when every run is a TC-CVT): the rows are the
+    /// same without it.
+    pub parameters_without_effect: Vec<String>,
     /// The whole table, when done and asked for with `GET`.
     #[schema(value_type = Option<crate::batch::TableDoc>)]
     pub table: Option<TableRef>,
@@ -133,6 +137,7 @@ impl Job {
                 .finished
                 .map(|f| expiry.saturating_sub(f.elapsed()).as_secs_f64()),
             error: i.error.clone(),
+            parameters_without_effect: self.plan.parameters_without_effect.clone(),
             table: i.table.clone().filter(|_| with_table).map(TableRef),
         }
     }

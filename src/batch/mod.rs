@@ -118,6 +118,9 @@ pub struct BatchPlan {
     pub runs: usize,
     /// Runs × the longest simulated time any varied value gives (an upper bound).
     pub work_s: f64,
+    /// What the base sets, away from its defaults, that no run's driveline reads
+    /// ([`crate::params::Parameters::without_effect_on`]): said, not dropped in silence.
+    pub parameters_without_effect: Vec<String>,
 }
 
 impl BatchRequest {
@@ -217,6 +220,11 @@ impl BatchRequest {
             kinds.push(base.parameters.driveline.kind);
         }
         unread_by_every_run(&self.vary, &kinds)?;
+        let mut parameters_without_effect = base.parameters.without_effect_on(kinds[0]);
+        for kind in &kinds[1..] {
+            let other = base.parameters.without_effect_on(*kind);
+            parameters_without_effect.retain(|p| other.contains(p));
+        }
         let runs = self.count_runs(&values)?;
         let work_s = runs as f64 * longest_s;
         if work_s > Self::MAX_WORK_S {
@@ -236,6 +244,7 @@ impl BatchRequest {
             outputs,
             runs,
             work_s,
+            parameters_without_effect,
         })
     }
 
@@ -663,8 +672,25 @@ mod tests {
         )
         .unwrap();
         assert_eq!(p.runs, 2);
-        plan(json!({"base": tc, "vary": {"parameters.controller.clamp_force_max_n": [4e4]}}))
-            .unwrap();
+        let p =
+            plan(json!({"base": tc, "vary": {"parameters.controller.clamp_force_max_n": [4e4]}}))
+                .unwrap();
+        assert!(p.parameters_without_effect.is_empty());
+        // Set in the base: said with the plan (and the job's status), not refused.
+        let base = json!({"parameters": {"driveline": {"kind": "tc_cvt"},
+            "controller": {"slip_gain_n": 5e5}, "tc_cvt_control": {"safety_factor": 1.4}}});
+        let p =
+            plan(json!({"base": base, "vary": {"parameters.vehicle.mass_kg": [1500]}})).unwrap();
+        assert_eq!(
+            p.parameters_without_effect,
+            ["parameters.controller.slip_gain_n"]
+        );
+        let p = plan(json!({"base": base, "vary": {"parameters.driveline.kind": both}})).unwrap();
+        assert!(
+            p.parameters_without_effect.is_empty(),
+            "{:?}",
+            p.parameters_without_effect
+        );
     }
 
     #[test]

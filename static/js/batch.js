@@ -99,7 +99,9 @@ function setProgress(s) {
   bar.max = Math.max(1, s.runs_total); bar.value = s.runs_done;
   const rest = s.remaining_s != null ? `, about ${s.remaining_s.toFixed(1)} s left` : '';
   const failed = s.runs_failed ? `, ${s.runs_failed} failed` : '';
-  $('#batch-progress-text').textContent = `${s.state}: ${s.runs_done} / ${s.runs_total} runs, ${s.elapsed_s.toFixed(2)} s${rest}${failed}`;
+  // What the base sets that no run's driveline reads: said, not dropped in silence.
+  const unread = (s.parameters_without_effect || []).length ? ` — no run reads ${s.parameters_without_effect.join(', ')}` : '';
+  $('#batch-progress-text').textContent = `${s.state}: ${s.runs_done} / ${s.runs_total} runs, ${s.elapsed_s.toFixed(2)} s${rest}${failed}${unread}`;
 }
 
 function showError(e) {
