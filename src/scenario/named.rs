@@ -26,10 +26,16 @@ pub fn all_names() -> Vec<String> {
 
 /// `cycle_<name>`: the shipped trace followed by the driver model from rest, on the
 /// operating line, shifts allowed, to the trace's end.
-fn cycle_scenario(name: &str) -> Option<CustomScenario> {
+fn cycle_scenario(name: &str, idle_rad_s: f64) -> Option<CustomScenario> {
     let cycle = name.strip_prefix("cycle_")?;
     let trace = crate::cycles::Trace::shipped(cycle)?;
-    let mut sc = scenario(name, trace.duration_s(), Modes::Auto, Vec::new());
+    let mut sc = scenario(
+        name,
+        trace.duration_s(),
+        Modes::Auto,
+        Vec::new(),
+        idle_rad_s,
+    );
     sc.initial.engine_speed_setpoint_rad_s = AUTO;
     sc.speed_trace = Some(super::SpeedTraceSpec::cycle(cycle));
     Some(sc)
@@ -74,11 +80,17 @@ fn release_brake() -> SetpointValues {
     }
 }
 
-fn scenario(name: &str, t_end_s: f64, modes: Modes, steps: Vec<SetpointStep>) -> CustomScenario {
+fn scenario(
+    name: &str,
+    t_end_s: f64,
+    modes: Modes,
+    steps: Vec<SetpointStep>,
+    idle_rad_s: f64,
+) -> CustomScenario {
     CustomScenario {
         name: Some(name.to_string()),
         t_end_s,
-        initial: idle_braked(IDLE_RAD_S),
+        initial: idle_braked(idle_rad_s),
         steps,
         modes,
         speed_trace: None,
@@ -104,18 +116,11 @@ pub fn named(name: &str) -> Option<CustomScenario> {
     named_idling_at(name, IDLE_RAD_S)
 }
 
-/// [`named`] with the engine idling at `idle_rad_s` where the scenario idles with the brake
-/// on at an explicit speed (`paper_fig8`, `reverse_launch` and `full_launch` before their
-/// demand), so that a request's `engine.idle_speed_rad_s` is the idle its run starts at.
+/// [`named`] with the engine idling at `idle_rad_s` while it stands braked before the demand
+/// (where the scenario sets the speed: `paper_fig8`, `reverse_launch` and `full_launch`; the
+/// others start on the operating line), so that a request's `engine.idle_speed_rad_s` is
+/// the idle its run starts at.
 pub fn named_idling_at(name: &str, idle_rad_s: f64) -> Option<CustomScenario> {
-    let mut sc = named_scenario(name)?;
-    if sc.initial.engine_speed_setpoint_rad_s == Some(EngineSpeed::RadS(IDLE_RAD_S)) {
-        sc.initial = idle_braked(idle_rad_s);
-    }
-    Some(sc)
-}
-
-fn named_scenario(name: &str) -> Option<CustomScenario> {
     let paper = |demand_nm: f64| {
         scenario(
             name,
@@ -131,6 +136,7 @@ fn named_scenario(name: &str) -> Option<CustomScenario> {
                     },
                 ),
             ],
+            idle_rad_s,
         )
     };
     Some(match name {
@@ -147,6 +153,7 @@ fn named_scenario(name: &str) -> Option<CustomScenario> {
                 25.0,
                 Modes::Auto,
                 vec![step(2.0, demand(400.0, engine)), step(3.0, release_brake())],
+                idle_rad_s,
             );
             if name == "full_launch_auto" {
                 sc.initial.engine_speed_setpoint_rad_s = AUTO;
@@ -165,6 +172,7 @@ fn named_scenario(name: &str) -> Option<CustomScenario> {
                         ..release_brake()
                     },
                 )],
+                idle_rad_s,
             );
             sc.initial.engine_speed_setpoint_rad_s = AUTO;
             sc
@@ -191,6 +199,7 @@ fn named_scenario(name: &str) -> Option<CustomScenario> {
                         },
                     ),
                 ],
+                idle_rad_s,
             );
             sc.initial.engine_speed_setpoint_rad_s = AUTO;
             sc
@@ -201,10 +210,11 @@ fn named_scenario(name: &str) -> Option<CustomScenario> {
                 15.0,
                 Modes::Auto,
                 vec![step(2.0, demand(400.0, AUTO)), step(4.0, release_brake())],
+                idle_rad_s,
             );
             sc.initial.engine_speed_setpoint_rad_s = AUTO;
             sc
         }
-        _ => return cycle_scenario(name),
+        _ => return cycle_scenario(name, idle_rad_s),
     })
 }

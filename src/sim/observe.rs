@@ -200,22 +200,6 @@ pub struct Thresholds {
     pub trace_off_m_s: f64,
 }
 
-impl Default for Thresholds {
-    /// MODEL.md's: 6 % and 2 km/h.
-    fn default() -> Self {
-        Self {
-            macro_slip: 0.06,
-            trace_off_m_s: 2.0 / 3.6,
-        }
-    }
-}
-
-impl Default for Observed {
-    fn default() -> Self {
-        Self::new(Thresholds::default())
-    }
-}
-
 impl Observed {
     pub fn new(thresholds: Thresholds) -> Self {
         Self {

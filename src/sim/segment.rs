@@ -266,13 +266,8 @@ impl<'a> Segment<'a> {
             // turbine slows into the slip's regularisation band (below it the regularised
             // traction fades, while a gripping belt carries its torque statically): the same
             // slot, the event tells the two apart.
-            Motion::Held if s.turbine_speed_rad_s != 0.0 => (-p.unhold_margin_nm).min(
-                s.turbine_speed_rad_s
-                    - crate::sim::tc::grip_speed_rad_s(
-                        self.model.tc_control.slip_regularisation_speed_rad_s,
-                        s.ratio_geometric,
-                    ),
-            ),
+            Motion::Held if s.turbine_speed_rad_s != 0.0 => (-p.unhold_margin_nm)
+                .min(s.turbine_speed_rad_s - self.model.tc_grip_speed_rad_s(s.ratio_geometric)),
             Motion::Held => -p.unhold_margin_nm,
             // A fresh departure starts at exactly 0; `+ 0.0` keeps that from reading as -0.
             Motion::Moving(dir) => dir.sign() * s.output_speed_rad_s + 0.0,

@@ -30,14 +30,6 @@ use crate::variator::traction::mu_eff_from_torque;
 // w_sec) / max(r_G |w_pri|, W_REG)` (MODEL.md §13: 1 rad/s,
 // `tc_cvt_control.slip_regularisation_speed_rad_s`).
 
-/// The turbine speed at which a belt slipping at rest grips: the edge of the slip's
-/// regularisation band at zero output speed, `W_REG / r_G` (inside it the regularised
-/// traction fades with the turbine's speed).
-#[inline]
-pub fn grip_speed_rad_s(w_reg: f64, ratio_geometric: f64) -> f64 {
-    w_reg / ratio_geometric
-}
-
 /// An open lock-up clutch (commanded to zero) whose decaying capacity is below this counts
 /// as fully open: no torque, no stick/slip events. Its slip hovers about zero whenever the
 /// converter couples (coasting at SR = 1), and every crossing would otherwise be an event
@@ -127,6 +119,14 @@ pub struct TcSpeeds {
 }
 
 impl Model {
+    /// The turbine speed at which a belt slipping at rest grips: the edge of the slip's
+    /// regularisation band at zero output speed, `W_REG / r_G` (inside it the regularised
+    /// traction fades with the turbine's speed).
+    #[inline]
+    pub fn tc_grip_speed_rad_s(&self, ratio_geometric: f64) -> f64 {
+        self.tc_control.slip_regularisation_speed_rad_s / ratio_geometric
+    }
+
     /// Engine, turbine and output speed in `mode`: the turbine turns with the engine while
     /// the lock-up is locked, and stands with the output while the car is held.
     #[inline(always)]
@@ -244,7 +244,7 @@ impl Model {
         };
         // A belt that arrived at rest slipping (a heavy car stopped on a grade its belt
         // cannot climb, the turbine still turning) slips on with the turbine free until it
-        // grips (the turbine slows to `grip_speed_rad_s`, an event); the output stands on
+        // grips (the turbine slows to `tc_grip_speed_rad_s`, an event); the output stands on
         // stiction meanwhile.
         let belt_slipping = held && w_t != 0.0;
         if held && !belt_slipping {

@@ -6,7 +6,6 @@ use super::dynamics::{E_SLIP, J_PER_STATE, Mode, Motion, R_G, State, W_IN, W_OUT
 use super::events::{EventError, ModeEventKind, arrive, depart, ratio_event};
 use super::mode::{CapacityCommand, ClutchState, Direction};
 use super::segment::{Guard, Segment, slip_band_rad_s};
-use super::tc::grip_speed_rad_s;
 use crate::model::Model;
 
 /// The new mode and state at an event at `te_s` whose first guard is `which`.
@@ -47,10 +46,7 @@ fn motion_event(
             // The belt slips at rest: either it grips (the turbine reached the grip speed
             // first) or the car departs with it slipping (the turbine keeps its speed).
             let at_rest = seg.point_in(*next, te_s, y);
-            if y[W_TURB]
-                - grip_speed_rad_s(model.tc_control.slip_regularisation_speed_rad_s, y[R_G])
-                <= -at_rest.unhold_margin_nm
-            {
+            if y[W_TURB] - model.tc_grip_speed_rad_s(y[R_G]) <= -at_rest.unhold_margin_nm {
                 // The turbine stops as the belt grips: its kinetic energy at the band's edge
                 // (0.17 J on the lowest ratio) goes into the belt as slip heat.
                 let j_t = model.converter.turbine_inertia_kg_m2;
@@ -80,9 +76,7 @@ fn motion_event(
             // A belt that still slips forwards beyond the regularisation band keeps its
             // turbine turning (see `Model::point_tc`); otherwise the turbine stops with the
             // car (its micro-slip speed carries micro-joules).
-            if y[W_TURB]
-                <= grip_speed_rad_s(model.tc_control.slip_regularisation_speed_rad_s, y[R_G])
-            {
+            if y[W_TURB] <= model.tc_grip_speed_rad_s(y[R_G]) {
                 y[W_TURB] = 0.0;
             }
             if next.clutches.c1 == ClutchState::Locked {
@@ -106,7 +100,7 @@ fn departure_turbine_speed_rad_s(
     y: &State,
     torque_sec_nm: f64,
 ) -> f64 {
-    let w_hi = grip_speed_rad_s(model.tc_control.slip_regularisation_speed_rad_s, y[R_G]);
+    let w_hi = model.tc_grip_speed_rad_s(y[R_G]);
     let at = |w_t: f64| {
         let mut z = *y;
         z[W_TURB] = w_t;
