@@ -5,7 +5,7 @@
 
 mod cycle_bounds;
 
-use cycle_bounds::{assert_follows_trace, run_checked, run_cycle};
+use cycle_bounds::{assert_follows_trace, run_checked, run_cycle, trace_decel_max_m_s2};
 use gncvt::params::DrivelineKind;
 use gncvt::sim::events::ModeEventKind;
 use gncvt::sim::signals::Signal;
@@ -290,6 +290,45 @@ fn high_mode_on_the_low_stop_while_slowing_downshifts() {
         .filter(|&i| v[i] == 0.0 && mode[i] == 2.0)
         .count();
     assert_eq!(in_high_at_rest, 0, "samples at rest in High");
+}
+
+#[test]
+fn up_a_grade_high_downshifts_past_the_synchronous_point_and_only_there() {
+    // 1500 kg on a 3 % grade, WLTC's first 589 s: the car slowed in High under a 4 N m
+    // demand, met the variator's low stop past C1's synchronous point at 379 s, and the
+    // low-stop downshift (then undriven only) did not fire: it stopped in High and left
+    // again on the slipping belt, 15.1 s of macro slip. A 900 kg car on US06 up the same
+    // grade left an upshift's overlap in the shift's own deceleration, which pended the
+    // downshift back; it started at the hold-off's end with the car at 75 km/h, the ratio at
+    // 0.92 and C1 155 rad/s from synchronous: 21 m/s² of deceleration. A pending shift is
+    // now made only if the car is still past the point.
+    for (scenario, mass_kg) in [("cycle_wltc_low3", 1500.0), ("cycle_us06", 900.0)] {
+        let req = json!({"scenario": scenario, "sample_interval_s": 0.1,
+                         "parameters": {"vehicle": {"grade_rad": 0.03, "mass_kg": mass_kg}}});
+        let r = run_within(req, 0.5);
+        let s = &r.summary;
+        let (v, mode) = (
+            r.signals.column(Signal::VehicleSpeed),
+            r.signals.column(Signal::Mode),
+        );
+        let in_high_at_rest = (0..v.len())
+            .filter(|&i| v[i] == 0.0 && mode[i] == 2.0)
+            .count();
+        assert_eq!(in_high_at_rest, 0, "{scenario}: samples at rest in High");
+        let trace_decel = trace_decel_max_m_s2(&r);
+        assert!(
+            s.peak_decel_m_s2 < trace_decel + 1.0,
+            "{scenario}: peak deceleration {} m/s², the trace's {trace_decel} m/s²",
+            s.peak_decel_m_s2
+        );
+        let duration_s = *r.signals.column(Signal::Time).last().unwrap();
+        let off_s = s.trace_time_off_s.unwrap();
+        assert!(
+            off_s < 0.03 * duration_s,
+            "{scenario}: {off_s} s off the trace"
+        );
+        assert!(r.diagnostics.energy_residual_rel < 1e-4, "{scenario}");
+    }
 }
 
 #[test]

@@ -7,7 +7,7 @@ use serde::Serialize;
 
 use super::dynamics::{Direction, Mode, Motion, R_G, RatioStop, State, W_IN, W_OUT};
 use super::mode::{CapacityCommand, ClutchState, DriveState, PowerFlow};
-use super::segment::{Guard, Segment};
+use super::segment::{Guard, Segment, slip_band_rad_s};
 use crate::model::Model;
 use crate::params::DrivelineKind;
 
@@ -108,7 +108,7 @@ pub fn resolve(
         (Guard::ClutchC1, _) => clutch_event(model, seg, &mut next, 0, te_s, &mut y)?,
         (Guard::ClutchC2, _) => clutch_event(model, seg, &mut next, 1, te_s, &mut y)?,
         (Guard::Handover, _) => match next.clutches.pending_shift_s {
-            Some(at_s) if at_s <= te_s => start_pending_shift(&mut next, te_s),
+            Some(at_s) if at_s <= te_s => start_pending_shift(seg, &mut next, te_s, &y),
             _ => {
                 for c in next.clutches.command.iter_mut() {
                     if matches!(c, CapacityCommand::RampDown { .. }) {
@@ -122,7 +122,7 @@ pub fn resolve(
     Ok((next, y, kind))
 }
 
-/// High mode met the variator's low stop while the car slows undriven: it has passed C1's
+/// High mode met the variator's low stop while the car slows: it has passed C1's
 /// synchronous point (which lies just above the stop) without the downshift — the point
 /// came during an upshift's overlap, or a shift made within the hold-off — and below the
 /// stop's speed High can only go on with the belt slipping, to 100 % at rest (WLTC with a
@@ -138,11 +138,15 @@ fn downshift_from_low_stop(model: &Model, seg: &Segment, next: &mut Mode, te_s: 
     {
         return;
     }
-    // Slowing without a drive demand (coasting or braking): a driven car decelerates for
-    // a moment after every upshift (the shift's own transient), and read as slowing there
-    // the rule shifted back and forth each hold-off (WLTC with a weak slip loop, 1540 s).
+    // Slowing, driven or not (up a grade a driven car slows past the point too: WLTC at
+    // 1500 kg on a 3 % grade met the stop at 379 s under a 4 N m demand, stopped in High
+    // and left again on the slipping belt, 15 s of macro slip). A driven car also
+    // decelerates for a moment after an upshift (the shift's own transient); the shift
+    // pended there is dropped at the hold-off's end if the car is back above the point
+    // ([`start_pending_shift`]), where before it was made and hunted each hold-off (WLTC
+    // with a weak slip loop, 1540 s), which had limited the rule to undriven cars.
     let p = seg.point_in(*next, te_s, y);
-    if p.sample.vehicle_accel_m_s2 >= 0.0 || p.sample.torque_out_demand_nm > 0.0 {
+    if p.sample.vehicle_accel_m_s2 >= 0.0 {
         return;
     }
     next.clutches.pend_shift(te_s, model.clutches.hold_off_s);
@@ -428,9 +432,19 @@ fn begin_shift(c: &mut super::mode::Clutches, i: usize, flow: PowerFlow, te_s: f
 /// A shift held back by the hold-off starts at its end (see [`start_shift`]): the
 /// on-coming clutch of the present mode's shift (C2 in Low, C1 in High) is commanded to
 /// full capacity while it still slips. While the car stands (it stopped within the
-/// hold-off) the shift is not made: the car starts again in the mode it stands in.
-fn start_pending_shift(next: &mut Mode, te_s: f64) -> ModeEventKind {
+/// hold-off) the shift is not made: the car starts again in the mode it stands in. Nor
+/// when the car is back on the present mode's side of the synchronous point: the shift
+/// was held back for a car past it, and the on-coming clutch would engage far from its
+/// synchronous speed (a 900 kg car on US06 up a 3 % grade left an upshift's overlap in
+/// the shift's own deceleration, which pended the downshift back; at the hold-off's end
+/// it was at 75 km/h with the ratio at 0.92 and C1 155 rad/s from synchronous, and the
+/// engagement decelerated the car at 20 m/s²).
+fn start_pending_shift(seg: &Segment, next: &mut Mode, te_s: f64, y: &State) -> ModeEventKind {
     let moving = next.motion != Motion::Held;
+    let slip = {
+        let s = seg.point_in(*next, te_s, y).sample;
+        [s.slip_speed_clutch_c1_rad_s, s.slip_speed_clutch_c2_rad_s]
+    };
     let c = &mut next.clutches;
     c.pending_shift_s = None;
     let (i, kind, flow) = match c.drive() {
@@ -438,9 +452,26 @@ fn start_pending_shift(next: &mut Mode, te_s: f64) -> ModeEventKind {
         Some(DriveState::High) => (0, ModeEventKind::DownshiftStarted, PowerFlow::Low),
         _ => return ModeEventKind::PendingShiftDropped,
     };
-    if !moving || c.command[i] != CapacityCommand::Zero {
+    if !moving
+        || c.command[i] != CapacityCommand::Zero
+        || !past_synchronous(i, slip[i], slip_band_rad_s(c.command[i]))
+    {
         return ModeEventKind::PendingShiftDropped;
     }
     begin_shift(c, i, flow, te_s);
     kind
+}
+
+/// Whether the present mode has passed the synchronous point of its on-coming clutch `i`
+/// (C2 in Low, C1 in High), from that clutch's slip speed, to within `band_rad_s`. Both
+/// modes pass it the same way: the secondary slower than `r_F w_in`, the speed ratio
+/// below the chain ratio (Low's ratio falls through it as the car speeds up, High's as the
+/// car slows), which is C2's slip `w_sec - w_out` below zero in Low and C1's slip
+/// `r_F w_in - w_carrier` above zero in High.
+fn past_synchronous(i: usize, slip_rad_s: f64, band_rad_s: f64) -> bool {
+    if i == 0 {
+        slip_rad_s >= -band_rad_s
+    } else {
+        slip_rad_s <= band_rad_s
+    }
 }

@@ -75,13 +75,7 @@ pub fn assert_follows_trace(name: &str, r: &SimulationResult) {
         "{name}: residual {}",
         r.diagnostics.energy_residual_rel
     );
-    let target = r
-        .signals
-        .column(gncvt::sim::signals::Signal::VehicleSpeedTarget);
-    let time = r.signals.column(gncvt::sim::signals::Signal::Time);
-    let trace_decel_m_s2 = (1..time.len())
-        .map(|i| (target[i - 1] - target[i]) / (time[i] - time[i - 1]))
-        .fold(0.0, f64::max);
+    let trace_decel_m_s2 = trace_decel_max_m_s2(r);
     assert!(
         s.peak_decel_m_s2 < trace_decel_m_s2 + 1.0,
         "{name}: peak deceleration {} m/s², the trace's {trace_decel_m_s2} m/s²",
@@ -93,6 +87,17 @@ pub fn assert_follows_trace(name: &str, r: &SimulationResult) {
         r.diagnostics.invariants
     );
     assert_forces_match_the_signals(name, r);
+}
+
+/// The trace's steepest deceleration on the run's signal grid.
+pub fn trace_decel_max_m_s2(r: &SimulationResult) -> f64 {
+    let target = r
+        .signals
+        .column(gncvt::sim::signals::Signal::VehicleSpeedTarget);
+    let time = r.signals.column(gncvt::sim::signals::Signal::Time);
+    (1..time.len())
+        .map(|i| (target[i - 1] - target[i]) / (time[i] - time[i - 1]))
+        .fold(0.0, f64::max)
 }
 
 /// The summary's pulley-force figures, taken on the integrator's steps, against the 0.1 s
