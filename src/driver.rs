@@ -39,8 +39,35 @@ pub struct DriverOutput {
     /// Bringing a car still rolling at a trace standstill to rest: the deceleration the
     /// brake holds whatever else acts on the car (the vehicle stage sets its application).
     pub stop_decel_m_s2: Option<f64>,
-    /// Rate of the speed-error integral (m/s).
-    pub integral_rate_m_s: f64,
+    /// The speed-error integral's rate.
+    pub integral: IntegralRate,
+}
+
+/// The rate of the driver's speed-error integral and the speed error in it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IntegralRate {
+    /// With the clamp's back-calculation (m/s).
+    pub rate_m_s: f64,
+    /// The speed error `v_ref - v` the rate integrates (0 at a trace standstill, where the
+    /// integral only decays).
+    pub error_m_s: f64,
+}
+
+impl IntegralRate {
+    /// The rate when the driveline's drive is `saturated` (it cannot give the demand: the
+    /// GN-CVT's power cap or clutch protection cut it, the TC-CVT's engine is at full
+    /// load): a speed error that asks for more drive is not integrated (conditional
+    /// integration), the clamp's back-calculation stays. Integrated, it wound the integral
+    /// up to its clamp wherever a car lacked the power, and the car ran ahead of the trace
+    /// once it caught up, while the integral unwound at `K_i e` (a 2200 kg TC-CVT on US06:
+    /// 22.6 of its 56.4 s off the trace ahead of it).
+    pub fn under(self, saturated: bool) -> f64 {
+        if saturated && self.error_m_s > 0.0 {
+            self.rate_m_s - self.error_m_s
+        } else {
+            self.rate_m_s
+        }
+    }
 }
 
 impl Driver {
@@ -63,8 +90,12 @@ impl Driver {
     ) -> DriverOutput {
         let raw_i = self.ki_n_per_m * e_int_m;
         let i_term = raw_i.clamp(-self.integral_max_n, self.integral_max_n);
-        let integral_rate_m_s = (v_ref - v_m_s)
-            + (i_term - raw_i) / (self.ki_n_per_m.max(1e-9) * self.tracking_time_constant_s);
+        let error_m_s = v_ref - v_m_s;
+        let integral = IntegralRate {
+            rate_m_s: error_m_s
+                + (i_term - raw_i) / (self.ki_n_per_m.max(1e-9) * self.tracking_time_constant_s),
+            error_m_s,
+        };
         let m_eff = vehicle.mass_kg + vehicle.wheel_inertia_kg_m2 / vehicle.wheel_radius_m.powi(2);
         if v_ref <= 0.0 && a_ref <= 0.0 {
             // The trace stands still: the brake holds the car at rest and brings a car still
@@ -82,7 +113,10 @@ impl Driver {
                 torque_out_demand_nm: 0.0,
                 brake,
                 stop_decel_m_s2,
-                integral_rate_m_s: -e_int_m / self.tracking_time_constant_s,
+                integral: IntegralRate {
+                    rate_m_s: -e_int_m / self.tracking_time_constant_s,
+                    error_m_s: 0.0,
+                },
             };
         }
         let force_n = m_eff * a_ref
@@ -95,14 +129,14 @@ impl Driver {
                 torque_out_demand_nm: force_n * to_out,
                 brake: 0.0,
                 stop_decel_m_s2: None,
-                integral_rate_m_s,
+                integral,
             }
         } else {
             DriverOutput {
                 torque_out_demand_nm: 0.0,
                 brake: vehicle.brake_for_force(-force_n),
                 stop_decel_m_s2: None,
-                integral_rate_m_s,
+                integral,
             }
         }
     }
@@ -157,7 +191,29 @@ mod tests {
         }
         // The integral's term is clamped and its state pulled back.
         let out = d.command(&v, (20.0, 0.0), 20.0, 100.0, false);
-        assert!(out.integral_rate_m_s < 0.0);
+        assert!(out.integral.rate_m_s < 0.0);
         assert!((out.torque_out_demand_nm - (road + 3000.0) * 0.3 / 4.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_saturated_drive_stops_the_integral_only_where_it_asks_for_more() {
+        let v = Vehicle::try_from(&VehicleParams::default()).unwrap();
+        let d = Driver::try_from(&DriverParams::default()).unwrap();
+        // Behind the trace by 1 m/s: the rate is the error, unless the drive is saturated.
+        let out = d.command(&v, (20.0, 0.0), 19.0, 0.0, false);
+        assert_eq!(out.integral.error_m_s, 1.0);
+        assert_eq!(out.integral.under(false), 1.0);
+        assert_eq!(out.integral.under(true), 0.0);
+        // Ahead of it, saturated or not, the error unwinds the integral.
+        let out = d.command(&v, (20.0, 0.0), 21.0, 0.0, false);
+        assert_eq!(out.integral.under(true), -1.0);
+        // Past the clamp the back-calculation still pulls the integral back.
+        let out = d.command(&v, (20.0, 0.0), 19.0, 100.0, false);
+        let back = out.integral.rate_m_s - 1.0;
+        assert!(back < 0.0);
+        assert_eq!(out.integral.under(true), back);
+        // A trace standstill: the integral decays either way.
+        let out = d.command(&v, (0.0, 0.0), 0.0, 2.0, true);
+        assert_eq!(out.integral.under(true), out.integral.under(false));
     }
 }

@@ -577,16 +577,61 @@ fn an_idling_tc_cvt_rolls_back_on_a_steep_hill_and_then_climbs() {
     // friction can hold (195 N m): the car rolls back until the engine has run up, the
     // turbine reverses under a slipping belt, and the car climbs, short of the trace with
     // the lock-up engaged on the lowest ratio. The turbine's reversal with the loss's sign
-    // flip used to stop the integrator.
+    // flip used to stop the integrator. Short of power on the climb, the car joins the
+    // trace's 54 km/h from below: the driver's integral, wound up while the engine was at
+    // full load, ran it up to 60 km/h (6 km/h ahead of the trace for 5 s) before it stops
+    // integrating against a saturated drive.
     let r = hill_start("tc_cvt", 0.25);
     let v_min = slowest_m_s(&r);
     assert!((-0.1..0.0).contains(&v_min), "rolled back at {v_min} m/s");
     let s = &r.summary;
     assert!(
-        s.distance_m > 0.9 * s.trace_distance_m.unwrap(),
+        s.distance_m > 0.85 * s.trace_distance_m.unwrap(),
         "{} m",
         s.distance_m
     );
+    let (v, v_ref) = (
+        r.signals.column(Signal::VehicleSpeed),
+        r.signals.column(Signal::VehicleSpeedTarget),
+    );
+    let ahead_kmh = v
+        .iter()
+        .zip(v_ref)
+        .map(|(a, b)| (a - b) * 3.6)
+        .fold(0.0, f64::max);
+    assert!(ahead_kmh < 1.0, "{ahead_kmh} km/h ahead of the trace");
+}
+
+#[test]
+fn a_car_short_of_power_catches_up_without_running_ahead() {
+    // 2200 kg on US06: both drivelines lack the power for its steepest accelerations. The
+    // driver's integral wound up there and, once the car caught up, ran it ahead of the
+    // trace while it unwound (TC-CVT 5.4 km/h ahead, 22.6 of its 56.4 s off the trace;
+    // GN-CVT 2.5 km/h, 6.1 of 20.9 s). Against a saturated drive it no longer integrates.
+    for (kind, off_max_s) in [(DrivelineKind::GnCvt, 19.0), (DrivelineKind::TcCvt, 40.0)] {
+        let mut req = SimulationRequest::named("cycle_us06");
+        req.parameters.driveline.kind = kind;
+        req.parameters.vehicle.mass_kg = 2200.0;
+        req.sample_interval_s = Some(0.1);
+        let r = simulate(&req).unwrap();
+        let what = kind.name();
+        let (v, v_ref) = (
+            r.signals.column(Signal::VehicleSpeed),
+            r.signals.column(Signal::VehicleSpeedTarget),
+        );
+        let ahead_kmh = v
+            .iter()
+            .zip(v_ref)
+            .map(|(a, b)| (a - b) * 3.6)
+            .fold(0.0, f64::max);
+        assert!(
+            ahead_kmh < 2.0,
+            "{what}: {ahead_kmh} km/h ahead of the trace"
+        );
+        let off_s = r.summary.trace_time_off_s.unwrap();
+        assert!(off_s < off_max_s, "{what}: {off_s} s off the trace");
+        assert!(r.diagnostics.invariants.ok, "{what}");
+    }
 }
 
 #[test]

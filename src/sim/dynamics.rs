@@ -14,6 +14,7 @@ pub use super::mode::{Direction, Mode, Motion, RatioStop};
 use super::signals::Sample;
 use crate::control;
 use crate::driveline::{HighMode, LowMode, OverlapMode, PowerPath, ShaftTorques};
+use crate::driver::IntegralRate;
 use crate::model::Model;
 use crate::params::DrivelineKind;
 use crate::scenario::{Modes, Setpoints};
@@ -313,7 +314,7 @@ struct Instant<'a> {
     /// Capacities of C1 and C2.
     capacity_nm: [f64; 2],
     /// On a speed trace: the rate of the driver's speed-error integral.
-    driver_integral_rate_m_s: Option<f64>,
+    driver_integral: Option<IntegralRate>,
 }
 
 /// The demand as the controller uses it: the driver's, capped to the engine's power when
@@ -376,7 +377,7 @@ impl Model {
     /// [`Self::point`] in exactly `mode`, the held margin as the held evaluation gives it.
     fn point_as(&self, t_s: f64, x: &State, sp: &Setpoints, mode: Mode, noise: f64) -> Point {
         let driven;
-        let (sp, driver_integral_rate_m_s) = match sp.speed_target {
+        let (sp, driver_integral) = match sp.speed_target {
             Some(target) => {
                 let (with_driver, rate) = self.driven(sp, target, x, mode);
                 driven = with_driver;
@@ -385,7 +386,7 @@ impl Model {
             None => (sp, None),
         };
         if self.driveline == DrivelineKind::TcCvt {
-            return self.point_tc(t_s, x, sp, mode, driver_integral_rate_m_s);
+            return self.point_tc(t_s, x, sp, mode, driver_integral);
         }
         let cap = self.capacities_nm(x);
         let coulomb = |i: usize| match mode.clutches.state(i) {
@@ -400,7 +401,7 @@ impl Model {
             mode,
             noise,
             capacity_nm: cap,
-            driver_integral_rate_m_s,
+            driver_integral,
         };
         match mode.drive() {
             DriveState::Low => {
@@ -431,7 +432,7 @@ impl Model {
         target: (f64, f64),
         x: &State,
         mode: Mode,
-    ) -> (Setpoints, f64) {
+    ) -> (Setpoints, IntegralRate) {
         let v = self.vehicle.speed_m_s(self.output_speed_in(mode, x));
         let held = mode.motion == Motion::Held;
         let out = self
@@ -444,7 +445,7 @@ impl Model {
             engine_speed_auto: true,
             ..*sp
         };
-        (driven, out.integral_rate_m_s)
+        (driven, out.integral)
     }
 
     /// The output speed in `mode`: 0 while held, `r_F w_in` in the overlap, else the state.
@@ -478,7 +479,7 @@ impl Model {
             mode,
             noise,
             capacity_nm: cap,
-            driver_integral_rate_m_s,
+            driver_integral,
         } = *at;
         let drive = mode.drive();
         let w_in = x[W_IN];
@@ -615,7 +616,10 @@ impl Model {
         sample.fuel_rate_g_s = self.fuel.rate_g_s(e, w_in, t_eng);
         d[CAP_C1] = self.capacity_rate(0, mode, sp, t_s, x);
         d[CAP_C2] = self.capacity_rate(1, mode, sp, t_s, x);
-        quadratures(&mut d, &mut sample, sp, driver_integral_rate_m_s);
+        // The drive is saturated where the power cap or the clutch protection cut the
+        // driver's demand (see `IntegralRate::under`).
+        let saturated = demand.torque_out_nm < sp.torque_out_demand_nm;
+        quadratures(&mut d, &mut sample, sp, driver_integral, saturated);
         Point {
             sample,
             unhold_margin_nm: veh.unhold_margin_nm,
@@ -1478,7 +1482,8 @@ pub(super) fn quadratures(
     d: &mut State,
     sample: &mut Sample,
     sp: &Setpoints,
-    driver_integral_rate_m_s: Option<f64>,
+    driver_integral: Option<IntegralRate>,
+    drive_saturated: bool,
 ) {
     d[E_ENG] = sample.power_engine_w / J_PER_STATE;
     d[E_SLIP] = sample.power_loss_slip_w / J_PER_STATE;
@@ -1489,9 +1494,9 @@ pub(super) fn quadratures(
     d[E_CONV] = sample.power_loss_converter_w / J_PER_STATE;
     d[M_FUEL] = sample.fuel_rate_g_s;
     d[DIST] = sample.vehicle_speed_m_s;
-    if let (Some((v_ref, _)), Some(rate)) = (sp.speed_target, driver_integral_rate_m_s) {
+    if let (Some((v_ref, _)), Some(integral)) = (sp.speed_target, driver_integral) {
         let v = sample.vehicle_speed_m_s;
-        d[DRV_INT] = rate;
+        d[DRV_INT] = integral.under(drive_saturated);
         d[ERR2] = (v - v_ref) * (v - v_ref);
         sample.vehicle_speed_target_m_s = v_ref;
     }

@@ -21,6 +21,7 @@ use super::mode::{CapacityCommand, ClutchState, Clutches, Direction, Mode, Motio
 use super::signals::Sample;
 use crate::control;
 use crate::converter::ConverterTorques;
+use crate::driver::IntegralRate;
 use crate::model::Model;
 use crate::scenario::Setpoints;
 use crate::variator::loss::torque_pri_nm;
@@ -208,7 +209,7 @@ impl Model {
         x: &State,
         sp: &Setpoints,
         mode: Mode,
-        driver_integral_rate_m_s: Option<f64>,
+        driver_integral: Option<IntegralRate>,
     ) -> Point {
         let (e, var, tc, cv) = (
             &self.engine,
@@ -463,7 +464,10 @@ impl Model {
         d[CAP_C1] = (self.lockup_commanded_nm(mode.clutches.command[0], t_s) / NM_PER_STATE
             - x[CAP_C1])
             / self.clutches.time_constant_s;
-        super::dynamics::quadratures(&mut d, &mut sample, sp, driver_integral_rate_m_s);
+        // The drive is saturated where the drive command asks for more than full load (see
+        // `IntegralRate::under`).
+        let saturated = weight > 0.0 && raw_drive > t_max;
+        super::dynamics::quadratures(&mut d, &mut sample, sp, driver_integral, saturated);
         Point {
             sample,
             unhold_margin_nm: veh.unhold_margin_nm,
