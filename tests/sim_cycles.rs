@@ -332,6 +332,21 @@ fn up_a_grade_high_downshifts_past_the_synchronous_point_and_only_there() {
 }
 
 #[test]
+fn down_a_grade_the_shift_rate_floor_follows_the_cars_acceleration() {
+    // A 900 kg car on UDDS down 4 %: the grade accelerates it beyond its demand, and the
+    // shift-rate floor, taken on the demand alone, left the engine too slow for the shift
+    // the acceleration needs in Low (0.53 s of macro slip, up to 6.8 % while the secondary
+    // force swung between 2 and 45 kN). The floor takes the demand less the road load where
+    // that is larger.
+    let req = json!({"scenario": "cycle_udds", "sample_interval_s": 1.0,
+                     "parameters": {"vehicle": {"grade_rad": -0.04, "mass_kg": 900.0}}});
+    let r = run_within(req, 0.25);
+    assert!(r.diagnostics.energy_residual_rel < 1e-4);
+    let off_s = r.summary.trace_time_off_s.unwrap();
+    assert!(off_s < 1.0, "{off_s} s off the trace");
+}
+
+#[test]
 fn a_light_cruise_delivers_what_the_driver_demands() {
     // 36 km/h: the road takes 16.4 N m at the output, below what the minimum clamping
     // carries at the 1.5 % High setpoint. The belt delivered that floor whatever the

@@ -892,6 +892,17 @@ impl Model {
             };
             let per = if high { 1.0 } else { g.planetary_ratio };
             let torque_nm = demand_nm.abs() + self.vehicle.brake_capacity_out_nm(sp.brake);
+            // The demand stands for the torque that accelerates the car (`J_v dw_out/dt`),
+            // which it is on the flat, less the road load that only slows the car. Down a
+            // grade that pulls harder than rolling resistance and drag the car accelerates
+            // beyond the demand, and the ratio must follow that: the floor takes the larger
+            // (a 900 kg car on UDDS down 4 %: 0.53 s of macro slip, 0.11 s with it). Flat and
+            // uphill the road load is positive and the demand stays the larger.
+            let torque_nm = if mode.motion == Motion::Moving(Direction::Forward) {
+                torque_nm.max(demand_nm - self.road.torque_moving_nm(1.0, w_out))
+            } else {
+                torque_nm
+            };
             let floor = (per * torque_nm
                 / (self.inertia_out_kg_m2 * var.shift.gain_per_n_rad * k.slip_gain_n * s_ref))
                 .sqrt();
