@@ -347,6 +347,28 @@ fn down_a_grade_the_shift_rate_floor_follows_the_cars_acceleration() {
 }
 
 #[test]
+fn a_light_car_in_low_gets_its_demand_not_the_minimum_clampings_torque() {
+    // 700 kg on UDDS: at light demands in Low the minimum clamping at the 3.5 % setpoint
+    // carried about 65 N m at the output (64 N m for 5-9 N m demanded at 1199 s), and as the
+    // ratio swept the belt slipped past 6 %: 0.82 s of macro slip. The target on the
+    // minimum clamping now carries the feedforward's share in Low too. UDDS at 1700 kg up
+    // 1.5 % and up 5 %: with the share in full at rest, or blended in over the first
+    // 5 rad/s, the car stopped and left rest 10 000 times (956.9 s, 766 s).
+    run_within(
+        json!({"scenario": "cycle_udds", "sample_interval_s": 1.0,
+               "parameters": {"vehicle": {"mass_kg": 700.0}}}),
+        0.1,
+    );
+    for grade_rad in [0.015, 0.05] {
+        run_within(
+            json!({"scenario": "cycle_udds", "sample_interval_s": 1.0,
+                   "parameters": {"vehicle": {"mass_kg": 1700.0, "grade_rad": grade_rad}}}),
+            0.5,
+        );
+    }
+}
+
+#[test]
 fn a_light_cruise_delivers_what_the_driver_demands() {
     // 36 km/h: the road takes 16.4 N m at the output, below what the minimum clamping
     // carries at the 1.5 % High setpoint. The belt delivered that floor whatever the

@@ -228,6 +228,14 @@ impl BrakeCommand {
     }
 }
 
+/// The output speed above which Low's slip target on the minimum clamping carries the
+/// feedforward's share in full (see `Model::slip_target_on_floor`); below it the share
+/// blends linearly into the plain target at rest (10 rad/s: 2.7 km/h with the default
+/// wheels and final drive). Measured over the batches of BENCHMARKS.md: 5 rad/s let UDDS
+/// at 1700 kg up 5 % chatter between rest and motion at 766 s; 10 and 20 ran every run,
+/// 10 with the less macro slip.
+pub const LOW_SHARE_FULL_SPEED_RAD_S: f64 = 10.0;
+
 /// The rigid belt torque: the root of the slip's rate `slip_rate(T)` (decreasing in `T`),
 /// from the rate `rate` and slope `per_nm` at `t`. The micro-slip relaxation takes it as
 /// the torque that keeps the slip where it is, from one linearisation at `t` (exact where
@@ -523,7 +531,7 @@ impl Model {
         // Under coordination: the shafts' torques and the vehicle with the belt torque the
         // demand sets at the slip target (the engine's load and the ratio-rate feedforward's
         // accelerations; see `Model::belt_estimate`).
-        let belt_demand = self.belt_demand(sp, &demand, &belt, mode.clutches.flow, x[R_G]);
+        let belt_demand = self.belt_demand(sp, &demand, &belt, mode.clutches.flow, x[R_G], w_out);
         let at_demand = coordinated
             .then(|| shafts_with(&self.belt_estimate(&belt, &belt_demand, x[R_G], w_in)));
         // The ratio-rate feedforward follows the accelerations the shafts have with that
@@ -1061,7 +1069,7 @@ impl Model {
 
     /// What the demand asks of the belt in power flow `flow`: the slip target and the
     /// clamp-force feedforward for the demand's belt torque at the belt's present plateau
-    /// and radius.
+    /// and radius, at output speed `w_out`.
     #[inline(always)]
     fn belt_demand(
         &self,
@@ -1070,6 +1078,7 @@ impl Model {
         belt: &BeltStage,
         flow: PowerFlow,
         r_g: f64,
+        w_out: f64,
     ) -> BeltDemand {
         let torque_sec_nm = crate::driveline::torque_sec_for_output_nm(
             &self.gear,
@@ -1088,6 +1097,7 @@ impl Model {
                 self.slip_target(sp, demand.torque_out_nm, flow),
                 force_raw_n,
                 r_g,
+                w_out,
             ),
             force_clamp_ff_n: self.slip_controller.clamp_force_within_n(force_raw_n),
         }
@@ -1103,10 +1113,21 @@ impl Model {
     /// slip at which the traction curve carries the feedforward's share of the setpoint's
     /// traction, `F_ff,raw / F_min`, so the belt carries the same fraction of the demand
     /// as above the minimum (MODEL.md §6 is silent on the floor; the paper's runs clamp
-    /// above it). In High only: in Low the same scaling moved the slip target with every
-    /// light launch's demand, and with a weak slip loop (`slip_gain_n` 2e5) the slip then
-    /// overshot near the synchronous point, C2 never crossed it and WLTC ran in Low to
-    /// 75 km/h (240 s off the trace); Low's light demands are launches, not cruises.
+    /// above it).
+    ///
+    /// In Low too, since 2026-12-21: there the minimum clamping at the 3.5 % setpoint
+    /// carries about 65 N m at the output, and a light car driven at a light demand ran
+    /// ahead of it (700 kg on UDDS at 1199 s: 64 N m for a demand of 5-9 N m, the belt
+    /// then slipping past 6 % as the ratio swept: 0.82 s of macro slip, now 0). Over 390
+    /// cycle runs of car, grade and controller batches the macro slip fell from 32.8 to
+    /// 12.1 s in all (BENCHMARKS.md). Near rest the share blends in linearly with the
+    /// output speed up to [`LOW_SHARE_FULL_SPEED_RAD_S`], so that a standing car and the
+    /// moving mode at rest see the same target (with the share in full at rest, UDDS at
+    /// 1700 kg up 1.5 % stopped and left rest 10 000 times at 956.9 s). It had been left
+    /// out of Low because a weak slip loop (`slip_gain_n` 2e5) then kept C2 short of the
+    /// synchronous point (WLTC ran in Low to 75 km/h); since the Low engine-speed bound
+    /// reaches that point (README, "Operating line") that run shifts as before, with
+    /// 0.08 s less macro slip.
     #[inline(always)]
     fn slip_target_on_floor(
         &self,
@@ -1114,19 +1135,21 @@ impl Model {
         slip_target: f64,
         force_raw_n: f64,
         r_g: f64,
+        w_out: f64,
     ) -> f64 {
         let f_min = self.slip_controller.clamp_force_min_n;
         // `force_raw_n.is_nan()`: a far-off trial stage keeps the plain target.
-        if flow == PowerFlow::Low
-            || slip_target == 0.0
-            || force_raw_n >= f_min
-            || force_raw_n.is_nan()
-        {
+        if slip_target == 0.0 || force_raw_n >= f_min || force_raw_n.is_nan() {
             return slip_target;
+        }
+        let mut share = force_raw_n / f_min;
+        if flow == PowerFlow::Low {
+            let blend = (w_out.abs() / LOW_SHARE_FULL_SPEED_RAD_S).min(1.0);
+            share += (1.0 - share) * (1.0 - blend);
         }
         self.variator
             .traction
-            .slip_at_share(r_g, slip_target.abs(), force_raw_n / f_min)
+            .slip_at_share(r_g, slip_target.abs(), share)
             .copysign(slip_target)
     }
 
@@ -1446,7 +1469,7 @@ impl Model {
             )
         };
         let r_g = var.clamp_ratio(r_w / (1.0 - (s_set - offset)));
-        let s_target = self.slip_target_on_floor(clutches.flow, s_set, raw_at(r_g), r_g);
+        let s_target = self.slip_target_on_floor(clutches.flow, s_set, raw_at(r_g), r_g, 0.0);
         let r_g = var.clamp_ratio(r_w / (1.0 - (s_target - offset)));
         let f_clamp = self.slip_controller.clamp_force_within_n(raw_at(r_g));
         let (f_pri, f_sec) = control::interchange_forces_n(f_clamp, var.shift.kappa(r_g), 0.0);
