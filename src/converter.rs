@@ -223,6 +223,9 @@ pub struct TcControl {
     pub idle_kp_nm_s_per_rad: f64,
     pub idle_ki_nm_per_rad: f64,
     pub slip_regularisation_speed_rad_s: f64,
+    pub belt_protection: bool,
+    pub belt_capacity_share: f64,
+    pub belt_protection_gain: f64,
 }
 
 impl TcControl {
@@ -234,6 +237,12 @@ impl TcControl {
     /// makes a mode faster than any step budget; above 20 rad/s the band takes in a
     /// walking pace (about 0.9 m/s at the wheel on the lowest ratio).
     pub const SLIP_REGULARISATION_SPEED_RAD_S: Range = Range::new(0.05, 20.0);
+    /// Above 1 the limit lets the belt slip on its plateau; below 0.5 it takes away half of
+    /// what the clamping can carry.
+    pub const BELT_CAPACITY_SHARE: Range = Range::new(0.5, 1.0);
+    /// 1 is the steady limit alone; far above, the engine's run-up overshoots the budget
+    /// (the loop through the engine torque's lag loses its damping).
+    pub const BELT_PROTECTION_GAIN: Range = Range::new(1.0, 10.0);
 }
 
 impl TryFrom<&TcCvtControlParams> for TcControl {
@@ -254,6 +263,11 @@ impl TryFrom<&TcCvtControlParams> for TcControl {
                 "slip_regularisation_speed_rad_s",
                 p.slip_regularisation_speed_rad_s,
             )?,
+            belt_protection: p.belt_protection,
+            belt_capacity_share: Self::BELT_CAPACITY_SHARE
+                .check("belt_capacity_share", p.belt_capacity_share)?,
+            belt_protection_gain: Self::BELT_PROTECTION_GAIN
+                .check("belt_protection_gain", p.belt_protection_gain)?,
         })
     }
 }

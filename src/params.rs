@@ -274,6 +274,19 @@ pub struct TcCvtControlParams {
     /// `s = (r_G w_pri - w_sec) / max(r_G |w_pri|, this)`: the traction fades within it of
     /// standstill instead of jumping with the slip's sign.
     pub slip_regularisation_speed_rad_s: f64,
+    /// The belt's protection (product extension; false is MODEL.md §13 as written, the
+    /// engine's command whatever the belt can carry): the engine torque command is limited
+    /// so that the belt's traction (the torque into the primary with an upshift's primary
+    /// inertia, less the variator's torque loss) stays within a budget `B`...
+    pub belt_protection: bool,
+    /// ...this share of the belt's capacity at the maximum clamping,
+    /// `2 mu_max R_pri F_max / cos(beta)` with `F_max = controller.clamp_force_max_n`...
+    pub belt_capacity_share: f64,
+    /// ...by the limit `(g B - (g - 1) T + T_loss) / TR` with this gain `g`, for the belt's
+    /// present traction `T`, its torque loss and the converter's torque ratio `TR` (1 once
+    /// locked): `g = 1` is the steady limit alone, which also holds back the engine's
+    /// run-up; a larger gain lifts the limit while the belt is below its budget.
+    pub belt_protection_gain: f64,
 }
 
 impl Default for TcCvtControlParams {
@@ -288,6 +301,9 @@ impl Default for TcCvtControlParams {
             idle_kp_nm_s_per_rad: 2.0,
             idle_ki_nm_per_rad: 4.0,
             slip_regularisation_speed_rad_s: 1.0,
+            belt_protection: true,
+            belt_capacity_share: 0.97,
+            belt_protection_gain: 2.0,
         }
     }
 }

@@ -477,6 +477,24 @@ fn hill_start_of(
     sample_interval_s: f64,
     solver: serde_json::Value,
 ) -> gncvt::sim::SimulationResult {
+    hill_start_with(
+        kind,
+        grade_rad,
+        mass_kg,
+        sample_interval_s,
+        solver,
+        json!({}),
+    )
+}
+
+fn hill_start_with(
+    kind: &str,
+    grade_rad: f64,
+    mass_kg: f64,
+    sample_interval_s: f64,
+    solver: serde_json::Value,
+    tc_cvt_control: serde_json::Value,
+) -> gncvt::sim::SimulationResult {
     let req = SimulationRequest::from_json(
         &json!({
             "scenario": {"speed_trace": {"time_s": [0, 5, 15, 25, 30, 36],
@@ -484,7 +502,7 @@ fn hill_start_of(
             "sample_interval_s": sample_interval_s,
             "parameters": {"driveline": {"kind": kind},
                            "vehicle": {"grade_rad": grade_rad, "mass_kg": mass_kg},
-                           "solver": solver}
+                           "solver": solver, "tc_cvt_control": tc_cvt_control}
         })
         .to_string(),
     )
@@ -635,6 +653,35 @@ fn a_car_short_of_power_catches_up_without_running_ahead() {
 }
 
 #[test]
+fn a_heavy_kickdown_keeps_the_belt_within_its_capacity() {
+    // A 2500 kg car's full-load kickdown from rest asks the converter's multiplied torque
+    // of a belt already at the 45 kN clamping limit: without the belt's protection it
+    // slipped 0.37 s above 6 %, up to 25 %. The engine's torque is now held to the belt's
+    // budget (97 % of its capacity at the maximum clamping).
+    let mut req = tc("kickdown");
+    req.parameters.vehicle.mass_kg = 2500.0;
+    let r = simulate(&req).unwrap();
+    assert_eq!(r.summary.time_macro_slip_s, 0.0);
+    assert!(r.summary.max_abs_slip < 0.04, "{}", r.summary.max_abs_slip);
+    assert!(
+        r.summary.force_pulley_max_n > 44_000.0,
+        "the clamping limit is reached"
+    );
+    assert!(r.diagnostics.invariants.ok);
+    // The limit's gain lets the engine run up while the belt is below its budget: the
+    // steady limit alone (gain 1) held the 1500 kg car's run-up back, 0.07 s to 50 km/h
+    // against the default gain 2 (the belt's traction within 83 % and 90 % of its
+    // capacity, 95 % without a limit).
+    let to_50_s = |gain: f64| {
+        let mut req = tc("kickdown");
+        req.parameters.tc_cvt_control.belt_protection_gain = gain;
+        simulate(&req).unwrap().summary.time_0_50_kmh_s.unwrap()
+    };
+    let (steady, default) = (to_50_s(1.0), to_50_s(2.0));
+    assert!(steady > default + 0.04, "{steady} against {default} s");
+}
+
+#[test]
 fn both_drivelines_follow_udds_down_a_6_percent_descent() {
     // Downhill the grade pulls (0.9 kN at 6 %) and a TC-CVT's converter creeps (1.6 kN at
     // the wheels at idle): the TC-CVT rolled on at 2.3 km/h through every stop of the trace,
@@ -668,17 +715,20 @@ fn both_drivelines_follow_udds_down_a_6_percent_descent() {
 #[test]
 fn a_belt_that_arrives_at_rest_slipping_slips_on_until_it_grips() {
     // 3000 kg on 0.3 rad: the TC-CVT's belt carries at most 639 N m at the output against
-    // the grade's 652 N m; the car rolls back with the belt slipping and its turbine at
-    // 80 rad/s, comes to rest on the brake-free stiction and stands there with the belt
+    // the grade's 652 N m. Without the belt's protection (MODEL.md §13 as written) the
+    // engine runs to full load, the car rolls back with the belt slipping and its turbine
+    // at 80 rad/s, comes to rest on the brake-free stiction and stands there with the belt
     // slipping (about 20 kW of slip heat, the turbine turning) until the demand falls.
     // At a scripted run's tolerance: the residual then shows the booking at the grip
     // (1e-7 without it), not the trace default's integration error (3e-8).
-    let r = hill_start_of(
+    let solver = json!({"rtol": 1e-6, "atol": 1e-8});
+    let r = hill_start_with(
         "tc_cvt",
         0.3,
         3000.0,
         0.05,
-        json!({"rtol": 1e-6, "atol": 1e-8}),
+        solver.clone(),
+        json!({"belt_protection": false}),
     );
     let (t, w_t, v) = (
         r.signals.column(Signal::Time),
@@ -710,6 +760,29 @@ fn a_belt_that_arrives_at_rest_slipping_slips_on_until_it_grips() {
     // The turbine's energy at the grip is booked as slip heat: the balance stays closed.
     let residual = r.diagnostics.energy_residual_rel;
     assert!(residual < 1e-8, "{residual}");
+
+    // With the protection (the default) the engine is held to the belt's budget: the
+    // turbine stays near rest, the car creeps back on the grade it cannot climb (by
+    // millimetres per second, on the slip's regularisation) with tens of watts of slip
+    // heat instead of 20 kW, and no belt slips at rest.
+    let r = hill_start_of("tc_cvt", 0.3, 3000.0, 0.05, solver);
+    let (t, w_t, v) = (
+        r.signals.column(Signal::Time),
+        r.signals.column(Signal::TurbineSpeed),
+        r.signals.column(Signal::VehicleSpeed),
+    );
+    let i = t.iter().position(|&x| (x - 20.0).abs() < 1e-9).unwrap();
+    assert!(w_t[i].abs() < 1.0, "turbine at {} rad/s", w_t[i]);
+    assert!(v[i] < 0.0 && v[i] > -0.01, "{} m/s", v[i]);
+    assert!(r.signals.column(Signal::PowerLossSlip)[i] < 100.0);
+    let ev = serde_json::to_value(&r.diagnostics.mode_events).unwrap();
+    assert!(
+        !ev.as_array()
+            .unwrap()
+            .iter()
+            .any(|e| e["event"] == "belt grips"),
+        "{ev}"
+    );
 }
 
 #[test]

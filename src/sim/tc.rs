@@ -200,6 +200,43 @@ impl Model {
         w.max(floor).min(e.speed_max_rad_s)
     }
 
+    /// The belt's protection (product extension; MODEL.md §13 clamps by a safety factor but
+    /// says nothing of a torque the maximum clamping cannot carry): a limit on the engine
+    /// torque command, as a transmission controller asks the engine for a torque reduction,
+    /// that keeps the belt's traction `T` (the torque into the primary, with an upshift's
+    /// primary inertia on top, less the variator's torque loss) within the budget
+    /// `B = tc_cvt_control.belt_capacity_share` of its capacity at the maximum clamping,
+    /// `2 mu_max R_pri F_max / cos(beta)`. The engine torque reaches the primary multiplied
+    /// by the converter's torque ratio (1 once locked), so the steady limit is
+    /// `(B + T_loss) / TR`; taken alone it also held back the
+    /// engine's run-up, where the pump torque trails the engine torque (a 1500 kg kickdown
+    /// from rest: 0.09 s slower to 50 km/h, the belt's traction at no more than 83 % of its
+    /// capacity, against 95 % without a limit; 0.02 s and 90 % with the gain 2). The
+    /// limit is therefore
+    /// `(g B - (g - 1) T + T_loss) / TR` with `g = belt_protection_gain`: `g` times the
+    /// budget on an unloaded belt, the steady limit once the traction reaches it, the
+    /// engine's run-up stopped as the traction approaches it. A downshift's primary inertia relieves the belt; that
+    /// relief is not credited (it ends with the shift, faster than the engine torque's
+    /// lag). Without the limit a heavy car's kickdown slipped the belt grossly at the
+    /// 45 kN limit (2500 kg: 0.37 s above 6 %, up to 25 %; BENCHMARKS.md).
+    #[inline(always)]
+    fn belt_torque_limit_nm(
+        &self,
+        mu_max: f64,
+        radius_pri_m: f64,
+        torque_ratio: f64,
+        load_nm: f64,
+        torque_loss_nm: f64,
+    ) -> f64 {
+        let tc = &self.tc_control;
+        let capacity_nm = 2.0 * mu_max * radius_pri_m * self.slip_controller.clamp_force_max_n
+            / self.variator.cos_beta;
+        let budget_nm = tc.belt_capacity_share * capacity_nm;
+        let g = tc.belt_protection_gain;
+        let traction_nm = load_nm - torque_loss_nm;
+        ((g * budget_nm - (g - 1.0) * traction_nm).max(0.0) + torque_loss_nm) / torque_ratio
+    }
+
     /// The TC-CVT at one instant (see the module's documentation), with the setpoints
     /// as [`Model::point`] has them after the driver model, and the rate of the driver's
     /// integral on a speed trace.
@@ -337,7 +374,29 @@ impl Model {
         let raw_drive = t_d.max(0.0) * to_engine + tc.torque_kp * err_eng + x[I_TQ];
         let w_idle = e.idle_speed_rad_s;
         let raw_idle = tc.idle_kp_nm_s_per_rad * (w_idle - w_e) + x[I_ENG];
-        let (t_min, t_max) = (e.torque_min_nm(w_e), e.torque_max_nm(w_e));
+        // The belt's protection: the command is held to what keeps the belt within its
+        // share of the capacity at the maximum clamping (see `belt_torque_limit_nm`).
+        // The torque that moves the primary side's inertia with the ratio
+        // (`w_pri = w_out / r_w` changes at `-w_out/r_G² dr_G/dt` for a given output speed):
+        // positive in an upshift, where the slowing primary adds it to the belt's load.
+        let j_primary = if locked { j_e + j_t } else { j_t };
+        let t_upshift_inertia = j_primary * w_out * belt.ratio_rate_free_per_s / (r_g * r_g);
+        let t_shift_inertia = t_upshift_inertia.abs();
+        let radius_pri_m = r_g * belt.radius_sec_m;
+        let t_belt_load = (ct.turbine_nm + t_lu).abs() + t_upshift_inertia.max(0.0);
+        let t_belt_limit = self.belt_torque_limit_nm(
+            belt.mu_max,
+            radius_pri_m,
+            ct.torque_ratio,
+            t_belt_load,
+            belt.torque_loss_nm,
+        );
+        let (t_min, t_max_engine) = (e.torque_min_nm(w_e), e.torque_max_nm(w_e));
+        let t_max = if tc.belt_protection {
+            t_max_engine.min(t_belt_limit.max(t_min))
+        } else {
+            t_max_engine
+        };
         let raw = raw_drive.max(raw_idle);
         // Never `clamp`: a trial stage far off the solution may carry NaN limits.
         let cmd = raw.max(t_min).min(t_max);
@@ -362,14 +421,10 @@ impl Model {
             RatioStop::AtMax => thrust_wanted.min(0.0),
         };
         // The safety factor covers the torque into the primary and, while the ratio moves,
-        // the torque that moves the primary side's inertia with it (`w_pri = w_out / r_w`
-        // changes at `-w_out/r_G² dr_G/dt` for a given output speed): MODEL.md §13 names
+        // the torque that moves the primary side's inertia with it: MODEL.md §13 names
         // the turbine torque only, and a kickdown's fast downshift then slipped the belt
         // grossly (1.2 s of US06 above 6 %) while the engine and turbine were run up.
-        let j_primary = if locked { j_e + j_t } else { j_t };
-        let t_shift_inertia = j_primary * (w_out * belt.ratio_rate_free_per_s / (r_g * r_g)).abs();
         let t_into_primary = (ct.turbine_nm + t_lu).abs() + t_shift_inertia;
-        let radius_pri_m = r_g * belt.radius_sec_m;
         let f_clamp = (tc.safety_factor * t_into_primary * var.cos_beta
             / (2.0 * belt.mu_max * radius_pri_m))
             .max(tc.clamp_force_min_n)
@@ -464,8 +519,8 @@ impl Model {
         d[CAP_C1] = (self.lockup_commanded_nm(mode.clutches.command[0], t_s) / NM_PER_STATE
             - x[CAP_C1])
             / self.clutches.time_constant_s;
-        // The drive is saturated where the drive command asks for more than full load (see
-        // `IntegralRate::under`).
+        // The drive is saturated where the drive command asks for more than full load or
+        // the belt's protection allows (see `IntegralRate::under`).
         let saturated = weight > 0.0 && raw_drive > t_max;
         super::dynamics::quadratures(&mut d, &mut sample, sp, driver_integral, saturated);
         Point {
@@ -518,6 +573,34 @@ mod tests {
 
     /// MODEL.md §13's regularisation speed (the default).
     const W_REG: f64 = 1.0;
+
+    #[test]
+    fn the_belt_protection_reaches_its_budget_and_lifts_on_an_unloaded_belt() {
+        let mut p = crate::params::Parameters::default();
+        p.driveline.kind = crate::params::DrivelineKind::TcCvt;
+        let m = Model::try_from(&p).unwrap();
+        let (mu_max, radius_pri_m, loss) = (0.09, 0.03, 12.0);
+        let capacity = 2.0 * mu_max * radius_pri_m * 45_000.0 / m.variator.cos_beta;
+        let budget = 0.97 * capacity;
+        for tr in [1.0, 1.6, 2.0] {
+            let limit = |load: f64| m.belt_torque_limit_nm(mu_max, radius_pri_m, tr, load, loss);
+            // At the budget (the traction `load - loss` equal to it) the engine torque brings
+            // exactly the budget and the loss into the primary, whatever the gain.
+            assert!((limit(budget + loss) * tr - (budget + loss)).abs() < 1e-9);
+            // An unloaded belt lets the engine run up at twice the budget (gain 2)...
+            assert!((limit(loss) * tr - (2.0 * budget + loss)).abs() < 1e-9);
+            // ...and past the budget the limit falls below the steady one.
+            assert!(limit(budget + loss + 10.0) * tr < budget + loss);
+        }
+        // Gain 1 is the steady limit at every load.
+        let mut p1 = p.clone();
+        p1.tc_cvt_control.belt_protection_gain = 1.0;
+        let m1 = Model::try_from(&p1).unwrap();
+        for load in [0.0, 50.0, budget, 2.0 * budget] {
+            let l = m1.belt_torque_limit_nm(mu_max, radius_pri_m, 2.0, load, loss);
+            assert!((l * 2.0 - (budget + loss)).abs() < 1e-9, "{load}");
+        }
+    }
 
     #[test]
     fn the_regularised_slip_rate_matches_a_finite_difference() {
