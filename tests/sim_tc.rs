@@ -682,6 +682,24 @@ fn a_heavy_kickdown_keeps_the_belt_within_its_capacity() {
 }
 
 #[test]
+fn a_tip_in_while_locked_is_clamped_before_the_torque_arrives() {
+    // US06's tip-ins from a light cruise at 87-103 km/h (the lock-up closed, the clamping
+    // on its 2 kN minimum) raised the engine torque from 0-30 to 135 N m within 0.1 s; the
+    // clamping followed the torque itself, behind the 30 ms hydraulics, and the belt
+    // slipped past 6 % at four of them (0.12 s in all, UDDS 0.18 s, up to 8.5 %). While
+    // locked it now also covers the commanded engine torque's pending change.
+    for (cycle, slip_max) in [("cycle_us06", 0.06), ("cycle_udds", 0.04)] {
+        let mut req = tc(cycle);
+        req.sample_interval_s = Some(0.01);
+        let r = simulate(&req).unwrap();
+        let s = &r.summary;
+        assert_eq!(s.time_macro_slip_s, 0.0, "{cycle}");
+        assert!(s.max_abs_slip < slip_max, "{cycle}: {}", s.max_abs_slip);
+        assert!(r.diagnostics.invariants.ok, "{cycle}");
+    }
+}
+
+#[test]
 fn both_drivelines_follow_udds_down_a_6_percent_descent() {
     // Downhill the grade pulls (0.9 kN at 6 %) and a TC-CVT's converter creeps (1.6 kN at
     // the wheels at idle): the TC-CVT rolled on at 2.3 km/h through every stop of the trace,

@@ -424,7 +424,21 @@ impl Model {
         // the torque that moves the primary side's inertia with it: MODEL.md §13 names
         // the turbine torque only, and a kickdown's fast downshift then slipped the belt
         // grossly (1.2 s of US06 above 6 %) while the engine and turbine were run up.
-        let t_into_primary = (ct.turbine_nm + t_lu).abs() + t_shift_inertia;
+        // Once locked, the engine's torque reaches the belt directly, and a driver's tip-in
+        // raised it faster (the engine torque's 50 ms lag) than the clamping followed it
+        // (the 30 ms hydraulics, after the torque): US06 slipped the belt past 6 % at
+        // four tip-ins from a light cruise. While locked the clamping also covers the torque
+        // the belt will carry once the engine torque has reached its command, `cmd - T_e`
+        // more, as a transmission controller clamps on the engine's torque request (the
+        // GN-CVT's feedforward clamps on the demand in the same way). At a steady command
+        // it is the present torque: the command itself would also clamp for the torque
+        // that accelerates the engine's own inertia (0.1 s slower to 100 km/h).
+        let t_requested = if locked {
+            (ct.turbine_nm + t_lu + (cmd - t_eng)).abs()
+        } else {
+            0.0
+        };
+        let t_into_primary = (ct.turbine_nm + t_lu).abs().max(t_requested) + t_shift_inertia;
         let f_clamp = (tc.safety_factor * t_into_primary * var.cos_beta
             / (2.0 * belt.mu_max * radius_pri_m))
             .max(tc.clamp_force_min_n)
