@@ -282,14 +282,18 @@ fn high_mode_on_the_low_stop_while_slowing_downshifts() {
     let req = json!({"scenario": "cycle_wltc_class3b", "sample_interval_s": 0.1,
                      "parameters": {"controller": {"slip_setpoint_high": 0.0075}}});
     let r = run_within(req, 0.5);
+    assert_eq!(samples_at_rest_in_high(&r), 0, "samples at rest in High");
+}
+
+/// The signal samples at which the car stands in High mode (it should have downshifted).
+fn samples_at_rest_in_high(r: &gncvt::sim::SimulationResult) -> usize {
     let (v, mode) = (
         r.signals.column(Signal::VehicleSpeed),
         r.signals.column(Signal::Mode),
     );
-    let in_high_at_rest = (0..v.len())
+    (0..v.len())
         .filter(|&i| v[i] == 0.0 && mode[i] == 2.0)
-        .count();
-    assert_eq!(in_high_at_rest, 0, "samples at rest in High");
+        .count()
 }
 
 #[test]
@@ -307,14 +311,11 @@ fn up_a_grade_high_downshifts_past_the_synchronous_point_and_only_there() {
                          "parameters": {"vehicle": {"grade_rad": 0.03, "mass_kg": mass_kg}}});
         let r = run_within(req, 0.5);
         let s = &r.summary;
-        let (v, mode) = (
-            r.signals.column(Signal::VehicleSpeed),
-            r.signals.column(Signal::Mode),
+        assert_eq!(
+            samples_at_rest_in_high(&r),
+            0,
+            "{scenario}: samples at rest in High"
         );
-        let in_high_at_rest = (0..v.len())
-            .filter(|&i| v[i] == 0.0 && mode[i] == 2.0)
-            .count();
-        assert_eq!(in_high_at_rest, 0, "{scenario}: samples at rest in High");
         let trace_decel = trace_decel_max_m_s2(&r);
         assert!(
             s.peak_decel_m_s2 < trace_decel + 1.0,

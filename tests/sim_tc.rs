@@ -608,16 +608,19 @@ fn an_idling_tc_cvt_rolls_back_on_a_steep_hill_and_then_climbs() {
         "{} m",
         s.distance_m
     );
-    let (v, v_ref) = (
-        r.signals.column(Signal::VehicleSpeed),
-        r.signals.column(Signal::VehicleSpeedTarget),
-    );
-    let ahead_kmh = v
-        .iter()
-        .zip(v_ref)
-        .map(|(a, b)| (a - b) * 3.6)
-        .fold(0.0, f64::max);
+    let ahead_kmh = ahead_of_trace_max_kmh(&r);
     assert!(ahead_kmh < 1.0, "{ahead_kmh} km/h ahead of the trace");
+}
+
+/// How far the car ran ahead of the trace at most on the run's signal grid (km/h, 0 if it
+/// never did).
+fn ahead_of_trace_max_kmh(r: &gncvt::sim::SimulationResult) -> f64 {
+    let v = r.signals.column(Signal::VehicleSpeed);
+    let target = r.signals.column(Signal::VehicleSpeedTarget);
+    v.iter()
+        .zip(target)
+        .map(|(a, b)| (a - b) * 3.6)
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -633,15 +636,7 @@ fn a_car_short_of_power_catches_up_without_running_ahead() {
         req.sample_interval_s = Some(0.1);
         let r = simulate(&req).unwrap();
         let what = kind.name();
-        let (v, v_ref) = (
-            r.signals.column(Signal::VehicleSpeed),
-            r.signals.column(Signal::VehicleSpeedTarget),
-        );
-        let ahead_kmh = v
-            .iter()
-            .zip(v_ref)
-            .map(|(a, b)| (a - b) * 3.6)
-            .fold(0.0, f64::max);
+        let ahead_kmh = ahead_of_trace_max_kmh(&r);
         assert!(
             ahead_kmh < 2.0,
             "{what}: {ahead_kmh} km/h ahead of the trace"

@@ -205,20 +205,21 @@ impl Model {
     /// torque command, as a transmission controller asks the engine for a torque reduction,
     /// that keeps the belt's traction `T` (the torque into the primary, with an upshift's
     /// primary inertia on top, less the variator's torque loss) within the budget
-    /// `B = tc_cvt_control.belt_capacity_share` of its capacity at the maximum clamping,
-    /// `2 mu_max R_pri F_max / cos(beta)`. The engine torque reaches the primary multiplied
-    /// by the converter's torque ratio (1 once locked), so the steady limit is
-    /// `(B + T_loss) / TR`; taken alone it also held back the
-    /// engine's run-up, where the pump torque trails the engine torque (a 1500 kg kickdown
-    /// from rest: 0.09 s slower to 50 km/h, the belt's traction at no more than 83 % of its
-    /// capacity, against 95 % without a limit; 0.02 s and 90 % with the gain 2). The
-    /// limit is therefore
-    /// `(g B - (g - 1) T + T_loss) / TR` with `g = belt_protection_gain`: `g` times the
-    /// budget on an unloaded belt, the steady limit once the traction reaches it, the
-    /// engine's run-up stopped as the traction approaches it. A downshift's primary inertia relieves the belt; that
-    /// relief is not credited (it ends with the shift, faster than the engine torque's
-    /// lag). Without the limit a heavy car's kickdown slipped the belt grossly at the
-    /// 45 kN limit (2500 kg: 0.37 s above 6 %, up to 25 %; BENCHMARKS.md).
+    /// `B = tc_cvt_control.belt_capacity_share` of its capacity at the maximum clamping
+    /// (Eq. 13 on the primary, `2 F_max mu_max R_pri / cos(beta)`).
+    ///
+    /// The engine torque reaches the primary multiplied by the converter's torque ratio
+    /// (1 once locked), so the steady limit is `(B + T_loss) / TR`; taken alone it also held
+    /// back the engine's run-up, where the pump torque trails the engine torque (a 1500 kg
+    /// kickdown from rest: 0.09 s slower to 50 km/h, the belt's traction at no more than
+    /// 83 % of its capacity, against 95 % without a limit; 0.02 s and 90 % with the gain 2).
+    /// The limit is therefore `(g B - (g - 1) T + T_loss) / TR` with
+    /// `g = belt_protection_gain`: `g` times the budget on an unloaded belt, the steady
+    /// limit once the traction reaches it, the engine's run-up stopped as the traction
+    /// approaches it. A downshift's primary inertia relieves the belt; that relief is not
+    /// credited (it ends with the shift, faster than the engine torque's lag). Without the
+    /// limit a heavy car's kickdown slipped the belt grossly at the 45 kN limit (2500 kg:
+    /// 0.37 s above 6 %, up to 25 %; BENCHMARKS.md).
     #[inline(always)]
     fn belt_torque_limit_nm(
         &self,
@@ -229,6 +230,7 @@ impl Model {
         torque_loss_nm: f64,
     ) -> f64 {
         let tc = &self.tc_control;
+        // Eq. 13 (`torque_sec_nm`) at the primary's radius.
         let capacity_nm = 2.0 * mu_max * radius_pri_m * self.slip_controller.clamp_force_max_n
             / self.variator.cos_beta;
         let budget_nm = tc.belt_capacity_share * capacity_nm;
@@ -383,16 +385,17 @@ impl Model {
         let t_upshift_inertia = j_primary * w_out * belt.ratio_rate_free_per_s / (r_g * r_g);
         let t_shift_inertia = t_upshift_inertia.abs();
         let radius_pri_m = r_g * belt.radius_sec_m;
-        let t_belt_load = (ct.turbine_nm + t_lu).abs() + t_upshift_inertia.max(0.0);
-        let t_belt_limit = self.belt_torque_limit_nm(
-            belt.mu_max,
-            radius_pri_m,
-            ct.torque_ratio,
-            t_belt_load,
-            belt.torque_loss_nm,
-        );
+        // The torque the turbine and the lock-up bring into the primary now.
+        let t_present = (ct.turbine_nm + t_lu).abs();
         let (t_min, t_max_engine) = (e.torque_min_nm(w_e), e.torque_max_nm(w_e));
         let t_max = if tc.belt_protection {
+            let t_belt_limit = self.belt_torque_limit_nm(
+                belt.mu_max,
+                radius_pri_m,
+                ct.torque_ratio,
+                t_present + t_upshift_inertia.max(0.0),
+                belt.torque_loss_nm,
+            );
             t_max_engine.min(t_belt_limit.max(t_min))
         } else {
             t_max_engine
@@ -438,7 +441,7 @@ impl Model {
         } else {
             0.0
         };
-        let t_into_primary = (ct.turbine_nm + t_lu).abs().max(t_requested) + t_shift_inertia;
+        let t_into_primary = t_present.max(t_requested) + t_shift_inertia;
         let f_clamp = (tc.safety_factor * t_into_primary * var.cos_beta
             / (2.0 * belt.mu_max * radius_pri_m))
             .max(tc.clamp_force_min_n)
