@@ -442,10 +442,15 @@ impl Model {
             0.0
         };
         let t_into_primary = t_present.max(t_requested) + t_shift_inertia;
-        let f_clamp = (tc.safety_factor * t_into_primary * var.cos_beta
-            / (2.0 * belt.mu_max * radius_pri_m))
-            .max(tc.clamp_force_min_n)
-            .min(k.clamp_force_max_n);
+        // The clamping for that torque at the primary's radius, with the safety factor.
+        let f_clamp = control::clamp_force_for_torque_n(
+            tc.safety_factor * t_into_primary,
+            var.cos_beta,
+            belt.mu_max,
+            radius_pri_m,
+        )
+        .max(tc.clamp_force_min_n)
+        .min(k.clamp_force_max_n);
         let (f_pri_ref, f_sec_ref) = control::interchange_forces_n(f_clamp, belt.kappa, thrust);
 
         // Powers: the loss terms are non-negative by construction (MODEL.md §10).
