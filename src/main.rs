@@ -392,7 +392,14 @@ fn health(mut addr: std::net::SocketAddr, timeout_s: f64) -> Result<(), Failure>
         });
     }
     let timeout = std::time::Duration::from_secs_f64(timeout_s);
-    let fail = |e: std::io::Error| Failure::Other(format!("{addr}: {e}"));
+    // A read or write past its timeout surfaces as `WouldBlock` ("Resource temporarily
+    // unavailable", EAGAIN) on Unix: say what it means.
+    let fail = |e: std::io::Error| match e.kind() {
+        std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut => Failure::Other(format!(
+            "{addr}: no answer within {timeout_s} s (--timeout-s)"
+        )),
+        _ => Failure::Other(format!("{addr}: {e}")),
+    };
     let mut stream = std::net::TcpStream::connect_timeout(&addr, timeout).map_err(fail)?;
     stream.set_read_timeout(Some(timeout)).map_err(fail)?;
     stream.set_write_timeout(Some(timeout)).map_err(fail)?;

@@ -148,7 +148,8 @@ fn serve_logs(format: &str) -> String {
         .read_line(&mut line)
         .unwrap();
     let addr = line.trim().rsplit("http://").next().unwrap().to_string();
-    let health = gncvt(&["health", "--addr", &addr], None);
+    // A generous timeout: the test binaries run side by side on CI's two cores.
+    let health = gncvt(&["health", "--addr", &addr, "--timeout-s", "30"], None);
     assert!(health.status.success(), "{}", stderr(&health));
     let term = Command::new("kill")
         .args(["-TERM", &child.id().to_string()])
@@ -156,6 +157,20 @@ fn serve_logs(format: &str) -> String {
         .unwrap();
     assert!(term.success());
     stderr(&child.wait_with_output().unwrap())
+}
+
+/// A server that takes the connection and never answers: the check fails within its
+/// timeout and says so (the socket's read timeout surfaces as EAGAIN, "Resource temporarily
+/// unavailable", which named no timeout).
+#[test]
+fn health_names_its_timeout_when_the_server_stays_silent() {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let addr = listener.local_addr().unwrap().to_string();
+    let o = gncvt(&["health", "--addr", &addr, "--timeout-s", "0.3"], None);
+    drop(listener);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("no answer within 0.3 s"), "{e}");
 }
 
 #[test]

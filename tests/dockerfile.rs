@@ -207,7 +207,9 @@ fn runs_as_non_root_on_all_interfaces_with_a_health_check() {
 async fn health_check(addr: Option<String>, env_addr: Option<String>) -> std::process::Output {
     tokio::task::spawn_blocking(move || {
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_gncvt"));
-        cmd.arg("health").env_remove("GNCVT_ADDR");
+        // A generous timeout: the test binaries run side by side on CI's two cores.
+        cmd.args(["health", "--timeout-s", "30"])
+            .env_remove("GNCVT_ADDR");
         if let Some(a) = addr {
             cmd.args(["--addr", &a]);
         }
