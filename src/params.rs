@@ -275,9 +275,11 @@ pub struct TcCvtControlParams {
     /// standstill instead of jumping with the slip's sign.
     pub slip_regularisation_speed_rad_s: f64,
     /// The belt's protection (product extension; false is MODEL.md §13 as written, the
-    /// engine's command whatever the belt can carry): the engine torque command is limited
-    /// so that the belt's traction (the torque into the primary with an upshift's primary
-    /// inertia, less the variator's torque loss) stays within a budget `B`...
+    /// engine's command and the ratio's thrust whatever the belt can carry): the engine
+    /// torque command is limited so that the belt's traction (the torque into the primary
+    /// with an upshift's primary inertia, less the variator's torque loss) stays within a
+    /// budget `B`, and an upshift's thrust so that the slowing primary side's inertia torque
+    /// stays within what `B` leaves beside the present traction...
     pub belt_protection: bool,
     /// ...this share of the belt's capacity at the maximum clamping,
     /// `2 mu_max R_pri F_max / cos(beta)` with `F_max = controller.clamp_force_max_n`...

@@ -677,6 +677,28 @@ fn a_heavy_kickdown_keeps_the_belt_within_its_capacity() {
 }
 
 #[test]
+fn a_heavy_cars_upshift_is_held_to_what_the_belt_can_carry() {
+    // A 2500 kg car behind US06 at full load (engine near 6300 rpm, clamping near its
+    // 45 kN limit) upshifted as the trace eased at 60 s and 147 s: the operating line's
+    // target fell with the demand, the ratio swept 0.41 -> 0.62 in 0.2 s, and the slowing
+    // engine's inertia alone took the belt past its capacity (0.17 s above 6 %, up to
+    // 8.4 %). The belt's protection now holds the upshift's thrust to the budget's room.
+    let mut req = tc("cycle_us06");
+    req.parameters.vehicle.mass_kg = 2500.0;
+    req.sample_interval_s = Some(0.01);
+    let r = simulate(&req).unwrap();
+    let s = &r.summary;
+    assert_eq!(s.time_macro_slip_s, 0.0);
+    assert!(s.max_abs_slip < 0.06, "{}", s.max_abs_slip);
+    assert!(r.diagnostics.invariants.ok);
+    // The default car's tip-out from full load at 72 km/h: the target falls to idle at once
+    // (0.08 s above 6 %, up to 7.8 %, before the limit).
+    let r = simulate(&tc("launch_and_stop")).unwrap();
+    assert_eq!(r.summary.time_macro_slip_s, 0.0);
+    assert!(r.summary.max_abs_slip < 0.04, "{}", r.summary.max_abs_slip);
+}
+
+#[test]
 fn a_tip_in_while_locked_is_clamped_before_the_torque_arrives() {
     // US06's tip-ins from a light cruise at 87-103 km/h (the lock-up closed, the clamping
     // on its 2 kN minimum) raised the engine torque from 0-30 to 135 N m within 0.1 s; the

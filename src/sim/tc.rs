@@ -229,14 +229,55 @@ impl Model {
         load_nm: f64,
         torque_loss_nm: f64,
     ) -> f64 {
-        let tc = &self.tc_control;
-        // Eq. 13 (`torque_sec_nm`) at the primary's radius.
-        let capacity_nm = 2.0 * mu_max * radius_pri_m * self.slip_controller.clamp_force_max_n
-            / self.variator.cos_beta;
-        let budget_nm = tc.belt_capacity_share * capacity_nm;
-        let g = tc.belt_protection_gain;
+        let budget_nm = self.belt_budget_nm(mu_max, radius_pri_m);
+        let g = self.tc_control.belt_protection_gain;
         let traction_nm = load_nm - torque_loss_nm;
         ((g * budget_nm - (g - 1.0) * traction_nm).max(0.0) + torque_loss_nm) / torque_ratio
+    }
+
+    /// The belt protection's budget `B`: `tc_cvt_control.belt_capacity_share` of the belt's
+    /// capacity at the maximum clamping, Eq. 13 (`torque_sec_nm`) at the primary's radius.
+    #[inline(always)]
+    fn belt_budget_nm(&self, mu_max: f64, radius_pri_m: f64) -> f64 {
+        let capacity_nm = 2.0 * mu_max * radius_pri_m * self.slip_controller.clamp_force_max_n
+            / self.variator.cos_beta;
+        self.tc_control.belt_capacity_share * capacity_nm
+    }
+
+    /// The belt protection's upshift limit (product extension, with the torque limit
+    /// above): the largest shift thrust towards OD whose ratio rate slows the primary side
+    /// by no more than the belt's budget leaves room for. The primary side (inertia
+    /// `j_primary`, speed `w_pri = w_out / r_G`) slows at
+    /// `w_out / r_G² dr_G/dt - a_out / r_G`, and its inertia torque adds to the belt's load;
+    /// the room is the budget less the present traction (the torque into the primary less
+    /// the torque loss). With the pressures at their references the rate is
+    /// `k_r |w_pri| thrust` (Ide, `variator::shift`), so the thrust is held to
+    /// `(room / j_primary + a_out / r_G) r_G² / (w_out k_r |w_pri|)`. Without a room left it is
+    /// the thrust that holds the engine's speed while the car accelerates, so a car at the
+    /// belt's budget still shifts as it gathers speed. Without it a heavy car's fast upshift
+    /// (the operating line's target falling with the demand as the trace eased: US06 at
+    /// 2500 kg, 60 s) slowed the engine by 200 rad/s in 0.2 s, and that inertia alone slipped
+    /// the belt past its capacity at the maximum clamping (0.17 s above 6 %).
+    /// `None` where no limit applies (the output or the primary standing).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn upshift_thrust_max_n(
+        &self,
+        budget_nm: f64,
+        traction_nm: f64,
+        j_primary_kg_m2: f64,
+        r_g: f64,
+        w_out: f64,
+        a_out: f64,
+        w_pri: f64,
+    ) -> Option<f64> {
+        let rate_per_thrust = self.variator.shift.gain_per_n_rad * w_pri.abs();
+        if !(w_out > 0.0 && rate_per_thrust > 0.0) {
+            return None;
+        }
+        let room_nm = (budget_nm - traction_nm.max(0.0)).max(0.0);
+        let rate_max = (room_nm / j_primary_kg_m2 + a_out / r_g) * r_g * r_g / w_out;
+        Some((rate_max / rate_per_thrust).max(0.0))
     }
 
     /// The TC-CVT at one instant (see the module's documentation), with the setpoints
@@ -418,6 +459,22 @@ impl Model {
         let w_target = self.tc_engine_speed_target_rad_s(sp, w_out, mode);
         let r_d = (w_out / w_target).max(var.ratio_min).min(var.ratio_max);
         let thrust_wanted = tc.ratio_gain_n * (r_d - r_g);
+        // The belt's protection also holds the upshift to what the belt's budget leaves
+        // room for (see `upshift_thrust_max_n`).
+        let thrust_wanted = match tc.belt_protection.then(|| {
+            self.upshift_thrust_max_n(
+                self.belt_budget_nm(belt.mu_max, radius_pri_m),
+                t_present - belt.torque_loss_nm,
+                j_primary,
+                r_g,
+                w_out,
+                veh.accel_out_rad_s2,
+                w_t,
+            )
+        }) {
+            Some(Some(max_n)) => thrust_wanted.min(max_n),
+            _ => thrust_wanted,
+        };
         let thrust = match mode.ratio {
             RatioStop::Free => thrust_wanted,
             RatioStop::AtMin => thrust_wanted.max(0.0),
@@ -622,6 +679,47 @@ mod tests {
             let l = m1.belt_torque_limit_nm(mu_max, radius_pri_m, 2.0, load, loss);
             assert!((l * 2.0 - (budget + loss)).abs() < 1e-9, "{load}");
         }
+    }
+
+    #[test]
+    fn the_upshift_limit_slows_the_primary_by_the_budgets_room_alone() {
+        let mut p = crate::params::Parameters::default();
+        p.driveline.kind = crate::params::DrivelineKind::TcCvt;
+        let m = Model::try_from(&p).unwrap();
+        let k_r = m.variator.shift.gain_per_n_rad;
+        let (budget, j, r_g, w_out, a_out) = (300.0, 0.25, 0.5, 200.0, 3.0);
+        let w_pri = w_out / r_g;
+        // The primary side's inertia torque at the limit's rate, `k_r |w_pri| thrust`.
+        let inertia = |traction: f64| {
+            let thrust = m
+                .upshift_thrust_max_n(budget, traction, j, r_g, w_out, a_out, w_pri)
+                .unwrap();
+            let rate = k_r * w_pri * thrust;
+            j * (w_out * rate / (r_g * r_g) - a_out / r_g)
+        };
+        for traction in [-20.0, 0.0, 120.0, 299.0] {
+            let room = budget - f64::max(traction, 0.0);
+            assert!(
+                (inertia(traction) - room).abs() < 1e-9 * budget,
+                "{traction}"
+            );
+        }
+        // No room: the thrust that holds the primary's speed as the car accelerates.
+        for traction in [300.0, 450.0] {
+            assert!(inertia(traction).abs() < 1e-9, "{traction}");
+        }
+        // Decelerating without room: no upshift at all (never a thrust towards Low).
+        let t = m.upshift_thrust_max_n(budget, 400.0, j, r_g, w_out, -2.0, w_pri);
+        assert_eq!(t, Some(0.0));
+        // Standing output or primary: no limit.
+        assert_eq!(
+            m.upshift_thrust_max_n(budget, 0.0, j, r_g, 0.0, a_out, w_pri),
+            None
+        );
+        assert_eq!(
+            m.upshift_thrust_max_n(budget, 0.0, j, r_g, w_out, a_out, 0.0),
+            None
+        );
     }
 
     #[test]
