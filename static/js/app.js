@@ -120,7 +120,7 @@ const PARAMS = [
   ['parameters.controller.slip_gain_n', 'Slip gain', 'N', 'gn_cvt'],
   ['parameters.controller.clamp_force_min_n', 'Clamp force min', 'N', 'gn_cvt'],
   ['parameters.tc_cvt_control.safety_factor', 'Clamping safety factor', '–', 'tc_cvt'],
-  ['parameters.tc_cvt_control.belt_capacity_share', 'Belt torque limit (share of capacity)', '–', 'tc_cvt'],
+  ['parameters.tc_cvt_control.belt_capacity_share', 'Belt protection budget (share of capacity)', '–', 'tc_cvt'],
   ['parameters.tc_cvt_control.clamp_force_min_n', 'Clamp force min', 'N', 'tc_cvt'],
   ['parameters.torque_converter.lockup_capacity_nm', 'Lock-up capacity', 'N m', 'tc_cvt'],
   ['parameters.controller.clamp_force_max_n', 'Clamp force max', 'N'],
