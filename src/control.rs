@@ -28,6 +28,21 @@ impl SlipController {
     /// Admissible engine speed bands of the ratio feedforward's engine part (rad/s; 0 = in
     /// full at any error).
     pub const RATIO_FEEDFORWARD_ENGINE_BAND_RAD_S: Range = Range::new(0.0, 100.0);
+    /// Admissible slip margins past the target before the engine's load blends to the
+    /// smaller one (unit slip).
+    pub const ENGINE_TORQUE_SLIP_MARGIN: Range = Range::new(0.0, 0.1);
+    /// Admissible widths of that blend (unit slip).
+    pub const ENGINE_TORQUE_SLIP_BAND: Range = Range::new(1e-4, 0.1);
+
+    /// Weight in `[0, 1]` of the smaller load in the coordinated engine control's torque
+    /// window (see `ControllerParams::engine_torque_slip_margin`): 0 while the measured
+    /// slip's magnitude is within the target's plus the margin, 1 past the band beyond it.
+    #[inline]
+    pub fn slip_excess_weight(&self, slip_measured: f64, slip_target: f64) -> f64 {
+        ((slip_measured.abs() - slip_target.abs() - self.engine_torque_slip_margin)
+            / self.engine_torque_slip_band)
+            .clamp(0.0, 1.0)
+    }
 
     /// Weight in `[0, 1]` of the ratio feedforward's engine-acceleration part at an engine
     /// speed error `speed_error_rad_s` (setpoint minus speed): `|e| / band`, at most 1
@@ -114,6 +129,10 @@ impl TryFrom<&ControllerParams> for SlipController {
             "ratio_feedforward_engine_band_rad_s",
             k.ratio_feedforward_engine_band_rad_s,
         )?;
+        Self::ENGINE_TORQUE_SLIP_MARGIN
+            .check("engine_torque_slip_margin", k.engine_torque_slip_margin)?;
+        Self::ENGINE_TORQUE_SLIP_BAND
+            .check("engine_torque_slip_band", k.engine_torque_slip_band)?;
         Fields::positive("clamp_force_min_n", k.clamp_force_min_n)?;
         Fields::greater(
             "clamp_force_max_n",
@@ -185,6 +204,29 @@ pub fn interchange_forces_n(force_clamp_n: f64, kappa: f64, shift_thrust_n: f64)
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_engine_load_blends_to_the_smaller_past_the_slip_margin() {
+        let k = SlipController::try_from(&ControllerParams::default()).unwrap();
+        let (margin, band) = (k.engine_torque_slip_margin, k.engine_torque_slip_band);
+        assert_eq!((margin, band), (0.005, 0.01));
+        // Either sign (Low's slip is negative for a forward demand, High's positive).
+        for sign in [-1.0, 1.0] {
+            let w = |s: f64| k.slip_excess_weight(sign * s, sign * 0.015);
+            assert_eq!(w(0.0), 0.0);
+            assert_eq!(w(0.015), 0.0, "at the target");
+            assert_eq!(w(0.015 + 0.999 * margin), 0.0, "up to the margin");
+            assert!((w(0.015 + margin + band / 2.0) - 0.5).abs() < 1e-12);
+            assert_eq!(w(0.015 + margin + 1.001 * band), 1.0);
+            assert_eq!(w(0.2), 1.0);
+        }
+        let p = ControllerParams {
+            engine_torque_slip_band: 0.0,
+            ..ControllerParams::default()
+        };
+        let e = SlipController::try_from(&p).unwrap_err();
+        assert_eq!(e.field, "engine_torque_slip_band");
+    }
 
     #[test]
     fn feedforward_carries_demand_at_mu_max() {

@@ -82,6 +82,8 @@ impl DrivelineKind {
                 "controller.ratio_feedforward_high",
                 "controller.engine_rate_shift_share",
                 "controller.ratio_feedforward_engine_band_rad_s",
+                "controller.engine_torque_slip_margin",
+                "controller.engine_torque_slip_band",
                 "sensor",
                 "clutches.capacity_c1_nm",
                 "clutches.capacity_c2_nm",
@@ -512,6 +514,18 @@ pub struct ControllerParams {
     /// hydraulics held a steady 50 km/h cruise in a 1.1 Hz limit cycle (the primary force
     /// swinging between 3.3 and 5.4 kN; BENCHMARKS.md).
     pub ratio_feedforward_engine_band_rad_s: f64,
+    /// The coordinated engine control's load while the belt slips past its target: the
+    /// engine's torque window rests on the larger of the shaft's present torque and its
+    /// torque at the demand (so the engine can load a belt that carries less than the
+    /// demand), and on the smaller once the measured slip's magnitude exceeds the target's
+    /// by this margin plus `engine_torque_slip_band`, linearly in between: where the belt
+    /// carries more than the demand because it slips (a run-up from idle whose clamping
+    /// follows the capped demand while the engine's torque and the shift lag behind), the
+    /// engine no longer pushes it further. As a transmission controller's torque
+    /// intervention.
+    pub engine_torque_slip_margin: f64,
+    /// The slip band (unit slip) of that blend, beyond `engine_torque_slip_margin`.
+    pub engine_torque_slip_band: f64,
 }
 
 impl Default for ControllerParams {
@@ -528,6 +542,8 @@ impl Default for ControllerParams {
             ratio_feedforward_high: 1.0,
             engine_rate_shift_share: 0.8,
             ratio_feedforward_engine_band_rad_s: 5.0,
+            engine_torque_slip_margin: 0.005,
+            engine_torque_slip_band: 0.01,
         }
     }
 }

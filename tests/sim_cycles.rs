@@ -274,6 +274,24 @@ fn a_light_car_upshifts_without_macro_slip() {
 }
 
 #[test]
+fn a_heavy_cars_run_up_in_high_does_not_push_a_slipping_belt() {
+    // A 3000 kg car in High at idle (42 km/h, WLTC 802 s and 909 s) asked to accelerate: the
+    // target engine speed jumps from 120 to 238 rad/s, the demand is capped for the run-up
+    // and its clamping falls to 5 kN, while the engine's torque (full load, 50 ms lag) and
+    // the downshift (30 ms hydraulics) trail: the belt slipped to 8.6 %, 0.64 s above 6 %
+    // on the cycle. Past the slip target the engine's torque window now rests on the
+    // smaller of the present and the demanded load.
+    let req = json!({"scenario": "cycle_wltc_class3b", "sample_interval_s": 0.1,
+                     "parameters": {"vehicle": {"mass_kg": 3000.0}}});
+    let r = run_within(req, 0.05);
+    assert!(
+        r.summary.max_abs_slip < 0.07,
+        "largest slip {}",
+        r.summary.max_abs_slip
+    );
+}
+
+#[test]
 fn high_mode_on_the_low_stop_while_slowing_downshifts() {
     // A High slip setpoint of 0.0075: WLTC upshifted at 378 s on a light acceleration
     // within a deceleration, met the variator's low stop past C1's synchronous point and

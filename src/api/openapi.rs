@@ -220,6 +220,14 @@ fn refine(doc: &mut Value) {
                 "ratio_feedforward_engine_band_rad_s",
                 SlipController::RATIO_FEEDFORWARD_ENGINE_BAND_RAD_S,
             ),
+            (
+                "engine_torque_slip_margin",
+                SlipController::ENGINE_TORQUE_SLIP_MARGIN,
+            ),
+            (
+                "engine_torque_slip_band",
+                SlipController::ENGINE_TORQUE_SLIP_BAND,
+            ),
         ] {
             let bounds = range.schema();
             p[field]["minimum"] = bounds["minimum"].clone();

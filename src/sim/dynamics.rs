@@ -561,6 +561,13 @@ impl Model {
         // torque and its torque at the demand (so the engine can always load a belt that
         // carries less than the demand; held to the present torque it could not raise the
         // slip to its target), plus that load as the speed controller's feedforward.
+        // The window's top rests on the larger load only while the slip is near its
+        // target: past it (`SlipController::slip_excess_weight`) the belt carries more than
+        // the demand because it slips, and the larger load, the present one, let the engine
+        // push it on. A 3000 kg car's run-up from idle in High (WLTC at 802 s: the target
+        // 120 -> 238 rad/s, the clamping on the capped demand at 5 kN, the engine at full
+        // load behind its lag and the shift behind the hydraulics) slipped the belt to
+        // 8.6 %, 0.64 s above 6 % on the cycle.
         // Without coordination (the paper's runs) the engine's own limits and no feedforward.
         let (t_min, t_max) = (e.torque_min_nm(w_in), e.torque_max_nm(w_in));
         let (t_min, t_max, load_ff) = if let Some((shafts_d, _)) = at_demand {
@@ -574,13 +581,14 @@ impl Model {
             // whatever the belt does (it slips rather than stall the engine).
             let a_hi = a_hi.max((e.idle_speed_rad_s - w_in) / IDLE_RECOVERY_S);
             let j_e = e.inertia_kg_m2;
+            let (load_lo, load_hi) = (shafts.in_nm.min(t_in_d), shafts.in_nm.max(t_in_d));
+            let excess = self
+                .slip_controller
+                .slip_excess_weight(ctl.slip_measured, ctl.slip_target);
+            let load_top = load_hi - excess * (load_hi - load_lo);
             (
-                (shafts.in_nm.min(t_in_d) + j_e * a_lo)
-                    .max(t_min)
-                    .min(t_max),
-                (shafts.in_nm.max(t_in_d) + j_e * a_hi)
-                    .max(t_min)
-                    .min(t_max),
+                (load_lo + j_e * a_lo).max(t_min).min(t_max),
+                (load_top + j_e * a_hi).max(t_min).min(t_max),
                 t_in_d,
             )
         } else {
