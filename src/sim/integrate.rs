@@ -588,7 +588,11 @@ impl Simulation {
     /// constraint it meets.
     fn apply_event(&mut self, te_s: f64, y: State, which: Guard) -> Result<(), SimulationError> {
         if self.events.len() >= MAX_EVENTS {
-            return Err(self.fail(te_s, "too many mode changes (chattering between modes)"));
+            let reason = format!(
+                "too many mode changes (chattering between modes: {})",
+                chattering_events(&self.events)
+            );
+            return Err(self.fail(te_s, reason));
         }
         let seg = self.segment();
         let (mode, y, kind) = super::events::resolve(&self.model, &seg, which, self.mode, te_s, y)
@@ -610,6 +614,30 @@ impl Simulation {
         Ok(())
     }
 }
+
+/// The kinds of event the run's last [`CHATTER_WINDOW`] events switched between, in the
+/// order they first appear there, and since when: what a user needs to see which rule
+/// chattered.
+fn chattering_events(events: &[ModeEvent]) -> String {
+    let last = &events[events.len().saturating_sub(CHATTER_WINDOW)..];
+    let mut kinds: Vec<String> = Vec::new();
+    for e in last {
+        let name = serde_json::to_value(e.event)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_owned))
+            .unwrap_or_default();
+        if !kinds.contains(&name) {
+            kinds.push(name);
+        }
+    }
+    match last.first() {
+        Some(first) => format!("{} since t = {:.4} s", kinds.join(", "), first.time_s),
+        None => "none".into(),
+    }
+}
+
+/// How many of the last events a chattering run's error names the kinds of.
+const CHATTER_WINDOW: usize = 20;
 
 /// How one attempt of the method's step ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -861,6 +889,20 @@ mod tests {
         let mut sim = fig8(6.0);
         sim.end_at_sample(0).unwrap();
         assert_eq!(sim.signals().len(), 1, "at least the first sample");
+    }
+
+    #[test]
+    fn a_chattering_run_names_the_events_it_switched_between() {
+        let ev = |time_s: f64, event: ModeEventKind| ModeEvent { time_s, event };
+        let mut events = vec![ev(1.0, ModeEventKind::UpshiftStarted)];
+        for k in 0..30 {
+            let t = 2.0 + 1e-6 * k as f64;
+            events.push(ev(t, ModeEventKind::StandstillReleased));
+            events.push(ev(t, ModeEventKind::Standstill));
+        }
+        let text = chattering_events(&events);
+        assert_eq!(text, "standstill released, standstill since t = 2.0000 s");
+        assert_eq!(chattering_events(&[]), "none");
     }
 
     #[test]
