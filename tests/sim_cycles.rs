@@ -292,6 +292,22 @@ fn a_heavy_cars_run_up_in_high_does_not_push_a_slipping_belt() {
 }
 
 #[test]
+fn a_car_creeping_off_a_stop_up_a_steep_grade_runs_to_the_end() {
+    // Up 7-10 % a GN-CVT's driveline settled on the margin that holds the car as the trace
+    // crawled off a stop, left rest with an acceleration of 4e-8 m/s², met rest within its
+    // first step and left again: 10 000 mode changes at one instant, and the run failed
+    // (UDDS at 1300 kg up 7 % at 1243.97 s; 800 kg up 10 % and 1300 kg up 10 % at 766 s).
+    // A car now leaves rest once the push exceeds its hold by `DEPARTURE_MARGIN_NM`.
+    for (mass_kg, grade_rad) in [(1300.0, 0.07), (800.0, 0.1)] {
+        let req = json!({"scenario": "cycle_udds", "sample_interval_s": 1.0,
+                         "parameters": {"vehicle": {"mass_kg": mass_kg, "grade_rad": grade_rad}}});
+        let r = run_checked(&req);
+        assert!(r.diagnostics.energy_residual_rel < 1e-4, "{req}");
+        assert!(r.diagnostics.mode_events.len() < 2000, "{req}");
+    }
+}
+
+#[test]
 fn high_mode_on_the_low_stop_while_slowing_downshifts() {
     // A High slip setpoint of 0.0075: WLTC upshifted at 378 s on a light acceleration
     // within a deceleration, met the variator's low stop past C1's synchronous point and

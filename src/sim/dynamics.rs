@@ -211,6 +211,18 @@ pub(super) enum BrakeCommand {
 /// begins: 35–160 % more steps. Twenty takes the same steps as one (BENCHMARKS.md).
 pub const PUSH_PER_APPLICATION: f64 = 20.0;
 
+/// The torque at the output (N m) by which the net push must exceed what holds a standing
+/// car before it leaves rest (the held mode's guard and the check at an arrival). With 0 a
+/// car whose driveline settled on the margin itself (a GN-CVT on 7 %, its driver's demand
+/// rising at walking pace as the trace crawls off a stop: UDDS at 1300 kg, 1243.97 s) left
+/// rest with an acceleration of 4e-8 m/s², met rest again within its first step and left
+/// again, 10 000 times at one instant ("too many mode changes"; margins of 1e-3 and 1e-2
+/// N m only slowed the cycle to 3 and 20 microseconds). At 0.1 N m (1.3 N at the tyres of
+/// the default car, under 1 % of its rolling resistance) that car leaves with 1e-3 m/s² and
+/// creeps off the stop in about 100 stick-slip cycles over 0.05 s, and every cycle × mass ×
+/// grade batch of BENCHMARKS.md runs to its end.
+pub const DEPARTURE_MARGIN_NM: f64 = 0.1;
+
 impl BrakeCommand {
     /// The application the controllers read ahead of the driveline.
     #[inline]
@@ -1430,7 +1442,7 @@ impl Model {
     /// What a standing vehicle does, from a point evaluated in the held mode: stays held
     /// while brake and rolling resistance can take the net torque, else departs.
     pub fn motion_from_standstill(&self, held: &Point) -> Motion {
-        if held.unhold_margin_nm > 0.0 {
+        if held.unhold_margin_nm > DEPARTURE_MARGIN_NM {
             Motion::Moving(self.departure_direction(held))
         } else {
             Motion::Held
