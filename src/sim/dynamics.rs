@@ -81,13 +81,23 @@ pub type State = [f64; N_STATES];
 pub struct Point {
     pub sample: Sample,
     /// Held: `|T_out - T_grade| - (T_roll + T_brake,cap)`; the vehicle leaves standstill
-    /// when it turns positive.
+    /// once it exceeds [`DEPARTURE_MARGIN_NM`] (see [`Point::departure_push_nm`]).
     pub unhold_margin_nm: f64,
     /// Unconstrained shift rate (positive towards OD).
     pub ratio_rate_free_per_s: f64,
     /// The slip controller's shift thrust before the stop drops it (positive towards OD).
     pub shift_thrust_n: f64,
     pub derivative: State,
+}
+
+impl Point {
+    /// Held: how far the net push exceeds what holds the car, past [`DEPARTURE_MARGIN_NM`];
+    /// the car leaves rest where it is positive (the held mode's guard, the check at an
+    /// arrival and the TC-CVT's grip check all read it here).
+    #[inline]
+    pub fn departure_push_nm(&self) -> f64 {
+        self.unhold_margin_nm - DEPARTURE_MARGIN_NM
+    }
 }
 
 /// The clamping that carries torque, in secondary terms: `min(F_sec, F_pri / kappa)`.
@@ -1442,7 +1452,7 @@ impl Model {
     /// What a standing vehicle does, from a point evaluated in the held mode: stays held
     /// while brake and rolling resistance can take the net torque, else departs.
     pub fn motion_from_standstill(&self, held: &Point) -> Motion {
-        if held.unhold_margin_nm > DEPARTURE_MARGIN_NM {
+        if held.departure_push_nm() > 0.0 {
             Motion::Moving(self.departure_direction(held))
         } else {
             Motion::Held

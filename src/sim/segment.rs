@@ -9,7 +9,7 @@ use std::cell::Cell;
 
 use differential_equations::prelude::*;
 
-use super::dynamics::{DEPARTURE_MARGIN_NM, Mode, Motion, Point, RatioStop, State};
+use super::dynamics::{Mode, Motion, Point, RatioStop, State};
 use super::mode::{CapacityCommand, ClutchState};
 use crate::cycles::TracePiece;
 use crate::model::Model;
@@ -266,10 +266,9 @@ impl<'a> Segment<'a> {
             // turbine slows into the slip's regularisation band (below it the regularised
             // traction fades, while a gripping belt carries its torque statically): the same
             // slot, the event tells the two apart.
-            Motion::Held if s.turbine_speed_rad_s != 0.0 => (DEPARTURE_MARGIN_NM
-                - p.unhold_margin_nm)
+            Motion::Held if s.turbine_speed_rad_s != 0.0 => (-p.departure_push_nm())
                 .min(s.turbine_speed_rad_s - self.model.tc_grip_speed_rad_s(s.ratio_geometric)),
-            Motion::Held => DEPARTURE_MARGIN_NM - p.unhold_margin_nm,
+            Motion::Held => -p.departure_push_nm(),
             // A fresh departure starts at exactly 0; `+ 0.0` keeps that from reading as -0.
             Motion::Moving(dir) => dir.sign() * s.output_speed_rad_s + 0.0,
         };

@@ -2,9 +2,7 @@
 //! standstill, the ratio meets or leaves a stop, and the lock-up clutch engages, locks,
 //! slips, reverses its slip or is released.
 
-use super::dynamics::{
-    DEPARTURE_MARGIN_NM, E_SLIP, J_PER_STATE, Mode, Motion, R_G, State, W_IN, W_OUT, W_TURB,
-};
+use super::dynamics::{E_SLIP, J_PER_STATE, Mode, Motion, R_G, State, W_IN, W_OUT, W_TURB};
 use super::events::{EventError, ModeEventKind, arrive, depart, ratio_event};
 use super::mode::{CapacityCommand, ClutchState, Direction};
 use super::segment::{Guard, Segment, slip_band_rad_s};
@@ -48,9 +46,7 @@ fn motion_event(
             // The belt slips at rest: either it grips (the turbine reached the grip speed
             // first) or the car departs with it slipping (the turbine keeps its speed).
             let at_rest = seg.point_in(*next, te_s, y);
-            if y[W_TURB] - model.tc_grip_speed_rad_s(y[R_G])
-                <= DEPARTURE_MARGIN_NM - at_rest.unhold_margin_nm
-            {
+            if y[W_TURB] - model.tc_grip_speed_rad_s(y[R_G]) <= -at_rest.departure_push_nm() {
                 // The turbine stops as the belt grips: its kinetic energy at the band's edge
                 // (0.17 J on the lowest ratio) goes into the belt as slip heat.
                 let j_t = model.converter.turbine_inertia_kg_m2;
