@@ -206,7 +206,7 @@ impl Model {
     /// that keeps the belt's traction `T` (the torque into the primary, with an upshift's
     /// primary inertia on top, less the variator's torque loss) within the budget
     /// `B = tc_cvt_control.belt_capacity_share` of its capacity at the maximum clamping
-    /// (Eq. 13 on the primary, `2 F_max mu_max R_pri / cos(beta)`).
+    /// (Eq. 13 on the primary, `2 F_max mu_max R_pri / cos(beta)`; [`Self::belt_budget_nm`]).
     ///
     /// The engine torque reaches the primary multiplied by the converter's torque ratio
     /// (1 once locked), so the steady limit is `(B + T_loss) / TR`; taken alone it also held
@@ -223,13 +223,11 @@ impl Model {
     #[inline(always)]
     fn belt_torque_limit_nm(
         &self,
-        mu_max: f64,
-        radius_pri_m: f64,
+        budget_nm: f64,
         torque_ratio: f64,
         load_nm: f64,
         torque_loss_nm: f64,
     ) -> f64 {
-        let budget_nm = self.belt_budget_nm(mu_max, radius_pri_m);
         let g = self.tc_control.belt_protection_gain;
         let traction_nm = load_nm - torque_loss_nm;
         ((g * budget_nm - (g - 1.0) * traction_nm).max(0.0) + torque_loss_nm) / torque_ratio
@@ -429,17 +427,20 @@ impl Model {
         // The torque the turbine and the lock-up bring into the primary now.
         let t_present = (ct.turbine_nm + t_lu).abs();
         let (t_min, t_max_engine) = (e.torque_min_nm(w_e), e.torque_max_nm(w_e));
-        let t_max = if tc.belt_protection {
-            let t_belt_limit = self.belt_torque_limit_nm(
-                belt.mu_max,
-                radius_pri_m,
-                ct.torque_ratio,
-                t_present + t_upshift_inertia.max(0.0),
-                belt.torque_loss_nm,
-            );
-            t_max_engine.min(t_belt_limit.max(t_min))
-        } else {
-            t_max_engine
+        let budget_nm = tc
+            .belt_protection
+            .then(|| self.belt_budget_nm(belt.mu_max, radius_pri_m));
+        let t_max = match budget_nm {
+            Some(budget_nm) => {
+                let t_belt_limit = self.belt_torque_limit_nm(
+                    budget_nm,
+                    ct.torque_ratio,
+                    t_present + t_upshift_inertia.max(0.0),
+                    belt.torque_loss_nm,
+                );
+                t_max_engine.min(t_belt_limit.max(t_min))
+            }
+            None => t_max_engine,
         };
         let raw = raw_drive.max(raw_idle);
         // Never `clamp`: a trial stage far off the solution may carry NaN limits.
@@ -461,9 +462,9 @@ impl Model {
         let thrust_wanted = tc.ratio_gain_n * (r_d - r_g);
         // The belt's protection also holds the upshift to what the belt's budget leaves
         // room for (see `upshift_thrust_max_n`).
-        let thrust_wanted = match tc.belt_protection.then(|| {
+        let upshift_max_n = budget_nm.and_then(|budget_nm| {
             self.upshift_thrust_max_n(
-                self.belt_budget_nm(belt.mu_max, radius_pri_m),
+                budget_nm,
                 t_present - belt.torque_loss_nm,
                 j_primary,
                 r_g,
@@ -471,9 +472,10 @@ impl Model {
                 veh.accel_out_rad_s2,
                 w_t,
             )
-        }) {
-            Some(Some(max_n)) => thrust_wanted.min(max_n),
-            _ => thrust_wanted,
+        });
+        let thrust_wanted = match upshift_max_n {
+            Some(max_n) => thrust_wanted.min(max_n),
+            None => thrust_wanted,
         };
         let thrust = match mode.ratio {
             RatioStop::Free => thrust_wanted,
@@ -661,8 +663,12 @@ mod tests {
         let (mu_max, radius_pri_m, loss) = (0.09, 0.03, 12.0);
         let capacity = 2.0 * mu_max * radius_pri_m * 45_000.0 / m.variator.cos_beta;
         let budget = 0.97 * capacity;
+        assert!((m.belt_budget_nm(mu_max, radius_pri_m) - budget).abs() < 1e-12 * budget);
         for tr in [1.0, 1.6, 2.0] {
-            let limit = |load: f64| m.belt_torque_limit_nm(mu_max, radius_pri_m, tr, load, loss);
+            let limit = |load: f64| {
+                let budget_nm = m.belt_budget_nm(mu_max, radius_pri_m);
+                m.belt_torque_limit_nm(budget_nm, tr, load, loss)
+            };
             // At the budget (the traction `load - loss` equal to it) the engine torque brings
             // exactly the budget and the loss into the primary, whatever the gain.
             assert!((limit(budget + loss) * tr - (budget + loss)).abs() < 1e-9);
@@ -676,7 +682,8 @@ mod tests {
         p1.tc_cvt_control.belt_protection_gain = 1.0;
         let m1 = Model::try_from(&p1).unwrap();
         for load in [0.0, 50.0, budget, 2.0 * budget] {
-            let l = m1.belt_torque_limit_nm(mu_max, radius_pri_m, 2.0, load, loss);
+            let l =
+                m1.belt_torque_limit_nm(m1.belt_budget_nm(mu_max, radius_pri_m), 2.0, load, loss);
             assert!((l * 2.0 - (budget + loss)).abs() < 1e-9, "{load}");
         }
     }
