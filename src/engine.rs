@@ -111,6 +111,9 @@ pub struct SpeedController {
 impl SpeedController {
     /// Admissible anti-windup tracking time constant.
     pub const TRACKING_TIME_CONSTANT_S: Range = Range::new(1e-3, 100.0);
+    /// How far past a limit (N m) the raw command goes before the error is no longer
+    /// integrated (see [`Self::control_with_feedforward`]).
+    pub const INTEGRATION_BAND_NM: f64 = 5.0;
 }
 
 impl TryFrom<&EngineParams> for SpeedController {
@@ -136,11 +139,24 @@ pub struct SpeedControlOutput {
 }
 
 impl SpeedController {
-    /// Torque command for a speed error, limited to `[t_min, t_max]`. While the command
-    /// saturates, the integrator is pulled back towards the limit at the rate
-    /// `(cmd - raw) / T_t` (Åström's back-calculation). Unlike conditional integration, whose
-    /// on/off switch makes the integrator slide along the saturation surface and forces an
-    /// adaptive integrator into microsteps, this keeps the right-hand side continuous.
+    /// Torque command for a speed error, limited to `[t_min, t_max]`, with two anti-windup
+    /// terms that keep the right-hand side continuous:
+    ///
+    /// - *Conditional integration, faded.* The error is integrated in full while the command
+    ///   is within its limits, and not at all once the raw command is [`Self::INTEGRATION_BAND_NM`]
+    ///   past the limit the error pushes it to, linearly in between. A hard on/off switch
+    ///   makes the integrator slide along the saturation surface and forces an adaptive
+    ///   integrator into microsteps; the band makes it a smooth equilibrium instead.
+    /// - *The integral's own share held in the range.* `feedforward + integrator` is pulled
+    ///   back into `[t_min, t_max]` at the rate `excess / T_t` (`tracking_time_constant_s`),
+    ///   for limits that move under a wound integrator.
+    ///
+    /// Åström's back-calculation, used before, pulled the integrator until `kp e + I` sat on
+    /// the limit: under a lasting saturation with a large error (the GN-CVT braked to a stop
+    /// in Low, its engine held at idle by the coordinated window while the shift-rate floor
+    /// asked for 154 rad/s) the integrator took up the whole proportional part, −111 N m, and
+    /// when the car came to rest and the setpoint fell to idle, the command fell to the
+    /// engine's drag: the idling engine sagged from 800 to 605 rpm (WLTC at 567 s).
     #[inline]
     pub fn control(
         &self,
@@ -167,13 +183,23 @@ impl SpeedController {
         // A stage far off the solution (a trial step much too long) can carry NaN speeds and
         // so NaN limits: pass the NaN on to the integrator's error test, where `clamp`
         // would panic.
-        let torque_cmd_nm = if t_min_nm <= t_max_nm {
-            raw.clamp(t_min_nm, t_max_nm)
-        } else {
-            f64::NAN
+        let Some(torque_cmd_nm) = (t_min_nm <= t_max_nm).then(|| raw.clamp(t_min_nm, t_max_nm))
+        else {
+            return SpeedControlOutput {
+                torque_cmd_nm: f64::NAN,
+                integrator_rate_nm_s: f64::NAN,
+            };
         };
-        let integrator_rate_nm_s = self.ki_nm_per_rad * error_rad_s
-            + (torque_cmd_nm - raw) / self.tracking_time_constant_s;
+        // How far past the limit the error pushes towards (negative: inside the range).
+        let past_nm = if error_rad_s > 0.0 {
+            raw - t_max_nm
+        } else {
+            t_min_nm - raw
+        };
+        let weight = (1.0 - past_nm / Self::INTEGRATION_BAND_NM).clamp(0.0, 1.0);
+        let share_nm = feedforward_nm + integrator_nm;
+        let integrator_rate_nm_s = weight * self.ki_nm_per_rad * error_rad_s
+            + (share_nm.clamp(t_min_nm, t_max_nm) - share_nm) / self.tracking_time_constant_s;
         SpeedControlOutput {
             torque_cmd_nm,
             integrator_rate_nm_s,
@@ -225,24 +251,83 @@ mod tests {
     }
 
     #[test]
-    fn anti_windup_tracks_the_limit() {
+    fn anti_windup_stops_integrating_past_the_limit() {
         let c = SpeedController {
             kp_nm_s_per_rad: 2.0,
             ki_nm_per_rad: 4.0,
             tracking_time_constant_s: 0.1,
         };
-        // Saturated high: the integrator is pulled back by the excess over the limit.
-        let out = c.control(100.0, 0.0, -10.0, 150.0);
-        assert_eq!(out.torque_cmd_nm, 150.0);
-        assert!((out.integrator_rate_nm_s - (400.0 + (150.0 - 200.0) / 0.1)).abs() < 1e-9);
+        let band = SpeedController::INTEGRATION_BAND_NM;
         // In range: plain PI.
         let out = c.control(5.0, 20.0, -10.0, 150.0);
         assert_eq!(out.torque_cmd_nm, 30.0);
         assert_eq!(out.integrator_rate_nm_s, 20.0);
-        // The wound-up equilibrium: integrator where kp e + I sits just past the limit.
-        let (e, t_max) = (10.0, 150.0);
-        let i_eq = t_max - 2.0 * e + 4.0 * e * 0.1;
-        assert!(c.control(e, i_eq, -10.0, t_max).integrator_rate_nm_s.abs() < 1e-9);
+        // Saturated high by the proportional part alone (a large error): the integrator
+        // neither winds up nor takes up the proportional part; it stays where it was.
+        let out = c.control(100.0, 0.0, -10.0, 150.0);
+        assert_eq!(out.torque_cmd_nm, 150.0);
+        assert_eq!(out.integrator_rate_nm_s, 0.0);
+        // Within the band past the limit the integration fades linearly.
+        let e = 10.0;
+        let half = c.control(e, 150.0 - 2.0 * e + band / 2.0, -10.0, 150.0);
+        assert_eq!(half.torque_cmd_nm, 150.0);
+        assert!((half.integrator_rate_nm_s - 0.5 * 4.0 * e).abs() < 1e-9);
+        // An error back towards the range is integrated in full, saturated or not.
+        let out = c.control(-10.0, 200.0, -10.0, 150.0);
+        assert_eq!(out.torque_cmd_nm, 150.0);
+        assert!((out.integrator_rate_nm_s - (-40.0 + (150.0 - 200.0) / 0.1)).abs() < 1e-9);
+        // Saturated low, symmetrically.
+        let out = c.control(-100.0, 0.0, -10.0, 150.0);
+        assert_eq!(out.torque_cmd_nm, -10.0);
+        assert_eq!(out.integrator_rate_nm_s, 0.0);
+        // Continuous through a zero error on either side of a limit.
+        for i in [-50.0, 0.0, 149.0, 160.0] {
+            let (lo, hi) = (
+                c.control(-1e-9, i, -10.0, 150.0),
+                c.control(1e-9, i, -10.0, 150.0),
+            );
+            assert!(
+                (lo.integrator_rate_nm_s - hi.integrator_rate_nm_s).abs() < 1e-6,
+                "{i}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_integral_share_is_pulled_back_into_the_limits() {
+        let c = SpeedController {
+            kp_nm_s_per_rad: 2.0,
+            ki_nm_per_rad: 4.0,
+            tracking_time_constant_s: 0.1,
+        };
+        // The limits fell under a wound integrator (feedforward 40 + integrator 130 against
+        // a top of 150): pulled back at excess / T_t, the error's integration stopped.
+        let out = c.control_with_feedforward(5.0, 130.0, 40.0, -20.0, 150.0);
+        assert_eq!(out.torque_cmd_nm, 150.0);
+        assert!((out.integrator_rate_nm_s - (150.0 - 170.0) / 0.1).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_setpoint_falling_to_the_speed_after_a_long_saturation_keeps_the_load() {
+        // The GN-CVT braked to a stop in Low (WLTC at 567 s): the engine at idle held to a
+        // 2 N m top by the coordinated window while the setpoint asked for 70 rad/s more,
+        // then the setpoint falls to the speed itself at rest. The back-calculation left the
+        // integrator at -140 N m (the proportional part), and the command fell to the drag.
+        let c = SpeedController {
+            kp_nm_s_per_rad: 2.0,
+            ki_nm_per_rad: 4.0,
+            tracking_time_constant_s: 0.1,
+        };
+        let (ff, t_min, t_max) = (1.86, -17.9, 2.0);
+        let mut i = 0.0;
+        for _ in 0..100_000 {
+            i += 1e-4
+                * c.control_with_feedforward(70.0, i, ff, t_min, t_max)
+                    .integrator_rate_nm_s;
+        }
+        assert!(i.abs() < 1e-9, "{i}");
+        let at_rest = c.control_with_feedforward(0.0, i, ff, t_min, 140.0);
+        assert!((at_rest.torque_cmd_nm - ff).abs() < 1e-9);
     }
 
     #[test]
@@ -256,7 +341,7 @@ mod tests {
         let ff = c.control_with_feedforward(3.0, 10.0, 40.0, -20.0, 150.0);
         assert_eq!(ff.torque_cmd_nm, plain.torque_cmd_nm + 40.0);
         assert_eq!(ff.integrator_rate_nm_s, plain.integrator_rate_nm_s);
-        // Past a limit the integrator is pulled back as without it.
+        // Past a limit by the feedforward itself: the integrator is pulled back.
         let sat = c.control_with_feedforward(3.0, 10.0, 200.0, -20.0, 150.0);
         assert_eq!(sat.torque_cmd_nm, 150.0);
         assert!(sat.integrator_rate_nm_s < 0.0);

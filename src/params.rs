@@ -415,7 +415,9 @@ pub struct EngineParams {
     pub speed_max_rad_s: f64,
     pub speed_kp_nm_s_per_rad: f64,
     pub speed_ki_nm_per_rad: f64,
-    /// Back-calculation anti-windup tracking time constant.
+    /// Anti-windup (s): the integral's share of the command (load feedforward plus
+    /// integrator) is pulled back into the torque limits at `excess / T_t`; past a limit the
+    /// error is no longer integrated (`SpeedController::control_with_feedforward`).
     pub speed_tracking_time_constant_s: f64,
 }
 

@@ -87,6 +87,17 @@ pub fn assert_follows_trace(name: &str, r: &SimulationResult) {
         r.diagnostics.invariants
     );
     assert_forces_match_the_signals(name, r);
+    // The engine idles steadily through every stop: its speed control keeps the load it
+    // carries. With back-calculation the GN-CVT's integrator had taken up the proportional
+    // part of a long saturation braking to WLTC's stop at 567 s, and when the setpoint fell
+    // to idle at rest the command fell to the drag: 605 rpm (UDDS 1096 s: 703 rpm).
+    let idle_rad_s = r.parameters.engine.idle_speed_rad_s;
+    let engine = r.signals.column(gncvt::sim::signals::Signal::EngineSpeed);
+    let lowest = engine.iter().copied().fold(f64::INFINITY, f64::min);
+    assert!(
+        lowest > 0.9 * idle_rad_s,
+        "{name}: the engine sagged to {lowest} rad/s, idle {idle_rad_s} rad/s"
+    );
 }
 
 /// The trace's steepest deceleration on the run's signal grid.
