@@ -197,7 +197,9 @@ impl Trace {
         }
     }
 
-    /// Trapezoidal distance up to `t_s`.
+    /// Trapezoidal distance up to `t_s`; past the last point the target holds its last
+    /// speed (as the driver follows it), and so does the distance (a run longer than its
+    /// trace reported only the trace's own distance while the car drove on behind it).
     pub fn distance_to_m(&self, t_s: f64) -> f64 {
         let mut d = 0.0;
         for k in 1..self.time_s.len() {
@@ -208,6 +210,10 @@ impl Trace {
             let (v0, _) = self.at(t0);
             let (v1, _) = self.at(t1);
             d += 0.5 * (v0 + v1) * (t1 - t0);
+        }
+        let t_last_s = self.duration_s();
+        if t_s > t_last_s {
+            d += self.at(t_last_s).0 * (t_s - t_last_s);
         }
         d
     }
@@ -253,6 +259,17 @@ mod tests {
         let (v, slope) = tr.at_since(21.0, 20.0);
         assert!((v - tr.at(21.0).0).abs() < 1e-12);
         assert_eq!(slope, tr.at(20.5).1);
+    }
+
+    #[test]
+    fn a_run_past_the_trace_counts_the_held_speed() {
+        let tr = Trace::new(vec![0.0, 10.0], vec![0.0, 10.0]).unwrap();
+        assert_eq!(tr.distance_to_m(5.0), 12.5);
+        assert_eq!(tr.distance_to_m(10.0), 50.0);
+        // The target holds 10 m/s after the last point, as the explicit [0, 10, 20] trace.
+        assert_eq!(tr.distance_to_m(20.0), 150.0);
+        let held = Trace::new(vec![0.0, 10.0, 20.0], vec![0.0, 10.0, 10.0]).unwrap();
+        assert_eq!(held.distance_to_m(20.0), tr.distance_to_m(20.0));
     }
 
     #[test]

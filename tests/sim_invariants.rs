@@ -292,7 +292,7 @@ fn a_run_that_cannot_be_integrated_fails_instead_of_emitting_nan() {
     match simulate(&req) {
         Err(gncvt::error::SimulationError::Numerical { reason, .. }) => {
             assert!(
-                reason.contains("integration steps") && reason.contains("radau5"),
+                reason.contains("integration steps") && reason.contains("\"bdf\""),
                 "{reason}"
             )
         }

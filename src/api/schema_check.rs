@@ -154,9 +154,25 @@ fn branch_error<'a>(
     at: &Location,
 ) -> Result<&'a SchemaError<'static>, Vec<String>> {
     let depth = |e: &SchemaError| e.instance_path().iter().count();
-    let errors = context.iter().flatten();
     let here = at.iter().count();
     let wrong_type = |e: &&SchemaError| matches!(e.kind(), ValidationErrorKind::Type { .. });
+    // The branches whose type the value has: a custom scenario object with an unknown
+    // field is the object branch's error, not the name branch's "must be one of" (its
+    // `enum` failed beside its `type`).
+    let of_its_type: Vec<&SchemaError> = context
+        .iter()
+        .filter(|branch| !branch.iter().any(|e| depth(e) == here && wrong_type(&e)))
+        .flatten()
+        .collect();
+    if let Some(deepest) = of_its_type.iter().copied().max_by_key(|e| depth(e))
+        && depth(deepest) > here
+    {
+        return Ok(deepest);
+    }
+    if let Some(e) = of_its_type.iter().copied().find(|e| !wrong_type(e)) {
+        return Ok(e);
+    }
+    let errors = context.iter().flatten();
     if let Some(deepest) = errors.clone().max_by_key(|e| depth(e))
         && depth(deepest) > here
     {
@@ -277,6 +293,19 @@ mod tests {
         )
         .unwrap_err();
         assert_eq!(e.field, "scenario.steps[0].t_s");
+        // An unknown or misspelt field of a custom scenario is named, not answered with the
+        // scenario names of the other shape.
+        for (bad, field) in [
+            (json!({"t_end_s": 5, "step": []}), "scenario.step"),
+            (json!({"tend_s": 5}), "scenario.tend_s"),
+            (json!({"t_end_s": 5, "zz": 1}), "scenario.zz"),
+        ] {
+            let e = check("SimulationRequest", &json!({"scenario": bad}), "").unwrap_err();
+            assert_eq!(
+                (e.field.as_str(), e.message.as_str()),
+                (field, "unknown field")
+            );
+        }
         let e = check("FitRequest", &json!({"measurements": [{}]}), "").unwrap_err();
         assert_eq!(e.field, "measurements[0].ratio_geometric");
         assert_eq!(e.message, "missing field");

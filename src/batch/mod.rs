@@ -41,11 +41,39 @@ pub enum Combine {
 }
 
 /// The values of one varied path: a list, or `{"linspace": [first, last, count]}`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(untagged)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum VaryValues {
     List(Vec<Value>),
-    Linspace { linspace: (f64, f64, usize) },
+    /// The count is checked to be a whole number in [`expand`]: JSON has one number type,
+    /// and a client generated from the spec (`number`) writes 3 as `3.0`.
+    Linspace {
+        linspace: (f64, f64, f64),
+    },
+}
+
+impl<'de> Deserialize<'de> for VaryValues {
+    /// Either shape, with a message that says what was expected (an untagged enum answered
+    /// "data did not match any variant of untagged enum VaryValues").
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        const EXPECTED: &str =
+            "expected a list of values or {\"linspace\": [first, last, count]} (three numbers)";
+        match Value::deserialize(d)? {
+            Value::Array(list) => Ok(VaryValues::List(list)),
+            Value::Object(m) => match (m.len(), m.get("linspace")) {
+                (1, Some(Value::Array(xs))) => match xs.as_slice() {
+                    [a, b, n] => match (a.as_f64(), b.as_f64(), n.as_f64()) {
+                        (Some(a), Some(b), Some(n)) => Ok(VaryValues::Linspace {
+                            linspace: (a, b, n),
+                        }),
+                        _ => Err(serde::de::Error::custom(EXPECTED)),
+                    },
+                    _ => Err(serde::de::Error::custom(EXPECTED)),
+                },
+                _ => Err(serde::de::Error::custom(EXPECTED)),
+            },
+            _ => Err(serde::de::Error::custom(EXPECTED)),
+        }
+    }
 }
 
 /// `POST /api/v1/batches` and `gncvt batch --request`.
@@ -499,13 +527,16 @@ fn expand(vary: &VaryValues, field: &str) -> Result<Vec<Value>, ValidationError>
                     "first and last must be finite numbers",
                 ));
             }
-            if n == 0 || n > max {
+            if !(n.fract() == 0.0 && (1.0..=max as f64).contains(&n)) {
                 return Err(ValidationError::new(
                     f,
-                    format!("count must be within [1, {max}]"),
+                    format!("count must be a whole number within [1, {max}], not {n}"),
                 ));
             }
-            Ok(linspace(a, b, n).into_iter().map(Value::from).collect())
+            Ok(linspace(a, b, n as usize)
+                .into_iter()
+                .map(Value::from)
+                .collect())
         }
     }
 }
@@ -691,6 +722,44 @@ mod tests {
             "{:?}",
             p.parameters_without_effect
         );
+    }
+
+    #[test]
+    fn a_linspace_count_is_a_whole_number_however_it_is_written() {
+        // A client generated from the spec (`number`) writes the count 3 as 3.0.
+        for n in [json!(3), json!(3.0), json!(3e0)] {
+            let p = plan(
+                json!({"vary": {"parameters.vehicle.mass_kg": {"linspace": [1000, 2000, n]}}}),
+            )
+            .unwrap();
+            assert_eq!(p.runs, 3);
+        }
+        for n in [json!(2.5), json!(-1), json!(0)] {
+            let e = plan(
+                json!({"vary": {"parameters.vehicle.mass_kg": {"linspace": [1000, 2000, n]}}}),
+            )
+            .unwrap_err();
+            assert_eq!(e.field, "vary.parameters.vehicle.mass_kg.linspace");
+            assert!(e.message.contains("whole number"), "{}", e.message);
+        }
+        // Another shape is named with what is wrong with it.
+        for bad in [
+            json!({"linspace": [1, 2]}),
+            json!({"lin": [1, 2, 3]}),
+            json!(5),
+        ] {
+            let e = BatchRequest::from_json(
+                &json!({"vary": {"parameters.vehicle.mass_kg": bad}}).to_string(),
+            )
+            .unwrap_err();
+            assert!(
+                e.field.starts_with("vary.parameters.vehicle.mass_kg")
+                    && !e.message.contains("untagged"),
+                "{}: {}",
+                e.field,
+                e.message
+            );
+        }
     }
 
     #[test]

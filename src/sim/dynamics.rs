@@ -525,7 +525,7 @@ impl Model {
         let mut belt = self.belt_stage(x, &speeds);
         let demand = self.demand(sp, x, &speeds, mode);
         let e = &self.engine;
-        let t_eng = x[T_ENG];
+        let t_eng = e.delivered_torque_nm(x[T_ENG], w_in);
         let brake = self.brake_command(sp);
         // The shafts and the vehicle with the belt torque of `b`.
         let shafts_with = |b: &BeltStage| {
@@ -635,7 +635,7 @@ impl Model {
             x,
             (ctl.pressure_pri_ref_pa, ctl.pressure_sec_ref_pa),
         );
-        d[T_ENG] = e.torque_rate_nm_s(t_eng, speed.torque_cmd_nm);
+        d[T_ENG] = e.torque_rate_nm_s(x[T_ENG], speed.torque_cmd_nm);
         d[I_ENG] = speed.integrator_rate_nm_s;
         let mut sample = self.sample(x, sp, &speeds, &belt, &ctl, &veh, shafts);
         [
@@ -974,7 +974,7 @@ impl Model {
         shafts: ShaftTorques,
     ) -> Sample {
         let (w_in, w_out, r_g) = (w.engine_rad_s, w.output_rad_s, x[R_G]);
-        let t_eng = x[T_ENG];
+        let t_eng = self.engine.delivered_torque_nm(x[T_ENG], w_in);
         let v = &self.vehicle;
         Sample {
             engine_speed_rad_s: w_in,

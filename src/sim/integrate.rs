@@ -453,7 +453,10 @@ impl Simulation {
                 "the parameters make the run too stiff or too fast-switching even for an implicit method"
             }
             _ => {
-                "very stiff parameters? try parameters.solver.method = \"radau5\", an implicit method"
+                // bdf first: radau5 stops at the tables' kinks on the drive cycles (WLTC at
+                // 926.9 s), bdf runs every shipped scenario (BENCHMARKS.md); radau5 takes
+                // the largest steps where no kink is met.
+                "very stiff parameters? try parameters.solver.method = \"bdf\" or \"radau5\", implicit methods"
             }
         };
         self.fail(
@@ -721,7 +724,7 @@ fn solver_failure(e: &SolverError<f64, State>) -> String {
         ),
         SolverError::Stiffness { t, .. } => format!(
             "the integrator detected stiffness at t = {t:.4} s; parameters.solver.method = \
-             \"radau5\" is an implicit method for stiff runs"
+             \"bdf\" is an implicit method for stiff runs"
         ),
         SolverError::OutOfBounds { t_interp, .. } => {
             format!("dense output was asked for at t = {t_interp:.4} s, outside the last step")
@@ -911,13 +914,10 @@ mod tests {
         let msg = solver_failure(&SolverError::StepSize { t: 1.25, y });
         assert!(msg.contains("t = 1.2500 s") && !msg.contains('['), "{msg}");
         let msg = solver_failure(&SolverError::Stiffness { t: 2.0, y });
-        assert!(msg.contains("radau5"), "{msg}");
+        assert!(msg.contains("\"bdf\""), "{msg}");
         let sim = fig8(1.0);
         let e = sim.too_many_steps(0.5).to_string();
-        assert!(
-            e.contains("try parameters.solver.method = \"radau5\""),
-            "{e}"
-        );
+        assert!(e.contains("try parameters.solver.method = \"bdf\""), "{e}");
         let mut req = SimulationRequest::named("paper_fig8");
         req.parameters.solver.method = Method::Radau5;
         let e = req.start().unwrap().too_many_steps(0.5).to_string();

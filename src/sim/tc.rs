@@ -299,7 +299,7 @@ impl Model {
         let w = self.tc_speeds(mode, x);
         let (w_e, w_t, w_out) = (w.engine_rad_s, w.turbine_rad_s, w.output_rad_s);
         let r_g = x[R_G];
-        let t_eng = x[T_ENG];
+        let t_eng = self.engine.delivered_torque_nm(x[T_ENG], w_e);
         let ct: ConverterTorques = cv.torques(w_e, w_t);
         let cap_lu = (x[CAP_C1] * NM_PER_STATE).max(0.0);
         let locked = mode.clutches.c1 == ClutchState::Locked;
@@ -594,7 +594,7 @@ impl Model {
         let p_pri_ref = var.pressure_ref_pa(&var.cylinder_pri, f_pri_ref, w_t);
         let p_sec_ref = var.pressure_ref_pa(&var.cylinder_sec, f_sec_ref, w_out);
         self.variator_rates(&mut d, mode.ratio, &belt, x, (p_pri_ref, p_sec_ref));
-        d[T_ENG] = e.torque_rate_nm_s(t_eng, cmd);
+        d[T_ENG] = e.torque_rate_nm_s(x[T_ENG], cmd);
         d[I_ENG] = rate_idle;
         d[I_TQ] = rate_tq;
         d[CAP_C1] = (self.lockup_commanded_nm(mode.clutches.command[0], t_s) / NM_PER_STATE
