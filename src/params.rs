@@ -110,6 +110,12 @@ impl Parameters {
     /// request paths (`parameters.controller.slip_gain_n`), sorted.
     /// A value equal to its default is not listed: the run is the same with or without it.
     pub fn without_effect_on(&self, kind: DrivelineKind) -> Vec<String> {
+        self.set_among(kind.unread_parameters())
+    }
+
+    /// The fields set away from their defaults at or below `unread` (dotted paths under
+    /// `parameters`), as request paths, sorted.
+    pub fn set_among(&self, unread: &[&str]) -> Vec<String> {
         fn differing(
             path: String,
             set: &serde_json::Value,
@@ -133,7 +139,7 @@ impl Parameters {
         static DEFAULT: std::sync::LazyLock<Parameters> =
             std::sync::LazyLock::new(Parameters::default);
         let mut out = Vec::new();
-        for unread in kind.unread_parameters() {
+        for unread in unread {
             let (section, rest) = unread.split_once('.').unwrap_or((unread, ""));
             // A section at its default (every run that leaves it alone) costs a comparison;
             // only one the request changed is written out to find the fields.

@@ -247,6 +247,22 @@ async fn bad_messages_get_error_messages() {
     assert_eq!(ws.next().await["error"]["field"], "pace");
     ws.send(json!({"type": "pause"})).await;
     assert_eq!(ws.next().await["error"]["field"], "type");
+    // A set message's own fields are named, and a set of nothing is refused.
+    ws.send(json!({"type": "set", "torq": 1})).await;
+    assert_eq!(ws.next().await["error"]["field"], "torq");
+    ws.send(json!({"type": "set", "torque_out_demand_nm": "100"}))
+        .await;
+    assert_eq!(ws.next().await["error"]["field"], "torque_out_demand_nm");
+    ws.send(json!({"type": "set"})).await;
+    let e = ws.next().await;
+    assert_eq!(e["error"]["field"], "type");
+    assert!(
+        e["error"]["message"]
+            .as_str()
+            .unwrap()
+            .contains("changes no setpoint"),
+        "{e}"
+    );
 }
 
 #[tokio::test]

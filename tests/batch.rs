@@ -494,6 +494,25 @@ fn shards_merge_into_the_whole_table_and_threads_do_not_change_it() {
             assert!(String::from_utf8_lossy(&out.stderr).contains("run"));
         }
     }
+    // A shard of another sweep over the same paths (stale files of an earlier run) is
+    // refused, not merged into a table of both.
+    let other = write_request("other.json", &SMALL_GRID.replace("2000", "2500"));
+    let mut files = Vec::new();
+    for (i, r) in [&req, &other, &req].into_iter().enumerate() {
+        let shard = format!("{i}/3");
+        let out = gncvt(&["batch", "--request", r, "--shard", &shard]).stdout;
+        let f = tmp(&format!("mixed-{i}-of-3.json"));
+        std::fs::write(&f, out).unwrap();
+        files.push(f.to_str().unwrap().to_string());
+    }
+    let out = Command::new(BIN)
+        .args(["batch", "merge"])
+        .args(&files)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("batch_sha256"), "{err}");
 }
 
 #[test]

@@ -341,3 +341,64 @@ fn the_loosest_tolerances_never_panic() {
         }
     }
 }
+
+#[test]
+fn what_a_run_does_not_read_changes_nothing_and_is_named() {
+    let run = |req: serde_json::Value| {
+        simulate(&SimulationRequest::from_json(&req.to_string()).unwrap()).unwrap()
+    };
+    let same = |a: &gncvt::sim::SimulationResult, b: &gncvt::sim::SimulationResult| {
+        serde_json::to_string(&(&a.summary, &a.signals)).unwrap()
+            == serde_json::to_string(&(&b.summary, &b.signals)).unwrap()
+    };
+    // The paper's run: no trace (no driver), Low only (no High, no shift), no slip noise.
+    let unread = serde_json::json!({
+        "driver": {"kp_n_s_per_m": 2000.0, "trace_off_speed_m_s": 1.0},
+        "mode_shift": {"hold_off_s": 2.0},
+        "clutches": {"capacity_c2_nm": 500.0, "time_constant_s": 0.08},
+        "controller": {"slip_setpoint_high": 0.02, "ratio_feedforward_high": 0.5},
+        "sensor": {"seed": 7, "slip_noise_interval_s": 0.01},
+    });
+    let base = run(serde_json::json!({"scenario": "paper_fig8", "t_end_s": 6}));
+    let other =
+        run(serde_json::json!({"scenario": "paper_fig8", "t_end_s": 6, "parameters": unread}));
+    assert!(base.diagnostics.parameters_without_effect.is_empty());
+    assert!(
+        same(&base, &other),
+        "a parameter the paper's run does not read changed it"
+    );
+    assert_eq!(
+        other.diagnostics.parameters_without_effect,
+        [
+            "parameters.clutches.capacity_c2_nm",
+            "parameters.clutches.time_constant_s",
+            "parameters.controller.ratio_feedforward_high",
+            "parameters.controller.slip_setpoint_high",
+            "parameters.driver.kp_n_s_per_m",
+            "parameters.driver.trace_off_speed_m_s",
+            "parameters.mode_shift.hold_off_s",
+            "parameters.sensor.seed",
+            "parameters.sensor.slip_noise_interval_s",
+        ]
+    );
+    // With slip noise the seed is read, and on a trace the driver is.
+    let noisy = run(serde_json::json!({"scenario": "paper_fig8", "t_end_s": 6,
+        "parameters": {"sensor": {"slip_noise_std": 0.001, "seed": 7}}}));
+    assert!(noisy.diagnostics.parameters_without_effect.is_empty());
+    let trace = serde_json::json!({"speed_trace": {"time_s": [0, 5, 10], "speed_m_s": [0, 5, 5]}});
+    let driven = run(serde_json::json!({"scenario": trace,
+        "parameters": {"driver": {"kp_n_s_per_m": 2000.0}}}));
+    assert!(driven.diagnostics.parameters_without_effect.is_empty());
+    // A fuel-rate map replaces the Willans line and its two numbers.
+    let map = serde_json::json!({"speed_rad_s": [80.0, 700.0], "torque_nm": [-50.0, 200.0],
+        "fuel_rate_g_s": [[0.1, 2.0], [0.5, 10.0]]});
+    let mapped = run(serde_json::json!({"scenario": "full_launch", "t_end_s": 6,
+        "parameters": {"fuel": {"fuel_rate_g_s": map}}}));
+    let both = run(serde_json::json!({"scenario": "full_launch", "t_end_s": 6,
+        "parameters": {"fuel": {"fuel_rate_g_s": map, "indicated_efficiency": 0.3}}}));
+    assert!(same(&mapped, &both));
+    assert_eq!(
+        both.diagnostics.parameters_without_effect,
+        ["parameters.fuel.indicated_efficiency"]
+    );
+}

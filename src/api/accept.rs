@@ -57,6 +57,8 @@ pub fn negotiate(headers: &HeaderMap, offered: &[&'static str]) -> Result<&'stat
 fn offered_list(offered: &[&'static str]) -> &'static str {
     if offered.contains(&"text/csv") {
         "application/json or text/csv"
+    } else if offered.contains(&"text/event-stream") {
+        "text/event-stream"
     } else {
         "application/json"
     }

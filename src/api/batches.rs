@@ -40,6 +40,17 @@ pub enum BatchState {
 }
 
 impl BatchState {
+    /// The state as the API writes it (`running`).
+    fn name(self) -> &'static str {
+        match self {
+            Self::Queued => "queued",
+            Self::Running => "running",
+            Self::Done => "done",
+            Self::Cancelled => "cancelled",
+            Self::Failed => "failed",
+        }
+    }
+
     fn finished(self) -> bool {
         matches!(self, Self::Done | Self::Cancelled | Self::Failed)
     }
@@ -389,8 +400,8 @@ pub async fn get(
     if format == "text/csv" {
         let Some(TableRef(table)) = status.table else {
             return Err(ApiError::BatchNotDone(format!(
-                "batch {id} is {:?}; its table comes when it is done",
-                status.state
+                "batch {id} is {}; its table comes when it is done",
+                status.state.name()
             )));
         };
         let body = body::stream(move |w| table.write_csv(w).map_err(csv_error));
@@ -412,11 +423,15 @@ pub async fn get(
         (status = 200, description = "The job is dropped (later requests for it get 404); its last status, `cancelled` if it was queued or running (its runs stop within an integration step)",
             body = BatchStatus),
         (status = 404, description = "No such batch (or it expired)", body = super::error::ErrorBody),
+        (status = 406, description = "JSON is not acceptable (the job is left as it is)", body = super::error::ErrorBody),
     ))]
 pub async fn delete(
     State(state): State<AppState>,
+    headers: HeaderMap,
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
+    // Before the job is touched: an answer the client cannot take must not drop it.
+    accept::negotiate(&headers, &["application/json"])?;
     Ok(axum::Json(state.batches.delete(&id)?).into_response())
 }
 
@@ -427,11 +442,14 @@ pub async fn delete(
         (status = 200, description = "`text/event-stream`: an `event: progress` frame whose `data` is a `BatchStatus` (without `table`) when the progress changes (at most every 200 ms), and a last `event: end` frame with the final status once the job is done, cancelled or failed; then the stream ends. Comment lines keep the connection alive.",
             content_type = "text/event-stream", body = String),
         (status = 404, description = "No such batch (or it expired)", body = super::error::ErrorBody),
+        (status = 406, description = "`text/event-stream` is not acceptable", body = super::error::ErrorBody),
     ))]
 pub async fn events(
     State(state): State<AppState>,
+    headers: HeaderMap,
     Path(id): Path<String>,
 ) -> Result<Response, ApiError> {
+    accept::negotiate(&headers, &["text/event-stream"])?;
     let job = state.batches.get(&id)?;
     let expiry = state.batches.expiry;
     let start = (job, None::<(BatchState, usize)>, false, true);

@@ -41,7 +41,7 @@ fn parse(headers: &HeaderMap, query: &FitQuery, body: &[u8]) -> Result<Input, Ap
     }
     if !accept::is_json(&ct) {
         return Err(ApiError::UnsupportedMediaType(format!(
-            "expected Content-Type text/csv or application/json, got {}",
+            "expected Content-Type text/csv, text/plain or application/json, got {}",
             if ct.is_empty() { "none" } else { &ct }
         )));
     }
@@ -68,14 +68,14 @@ fn parse(headers: &HeaderMap, query: &FitQuery, body: &[u8]) -> Result<Input, Ap
 
 /// Fit traction and loss curves to bench data.
 #[utoipa::path(post, path = "/api/v1/fits", tag = "fit", operation_id = "fit", params(FitQuery),
-    request_body(description = "Bench CSV (CONTRACT.md) or the JSON form",
-        content((String = "text/csv"), (FitRequest = "application/json"))),
+    request_body(description = "Bench CSV (CONTRACT.md; as text/csv or text/plain) or the JSON form",
+        content((String = "text/csv"), (String = "text/plain"), (FitRequest = "application/json"))),
     responses(
         (status = 200, description = "The fit document", body = FitDocument),
         (status = 400, description = "The body is not valid JSON or UTF-8", body = super::error::ErrorBody),
         (status = 406, description = "JSON is not acceptable", body = super::error::ErrorBody),
         (status = 413, description = "The body exceeds the size limit", body = super::error::ErrorBody),
-        (status = 415, description = "Neither text/csv nor application/json", body = super::error::ErrorBody),
+        (status = 415, description = "Neither text/csv, text/plain nor application/json", body = super::error::ErrorBody),
         (status = 422, description = "A column, row or field is invalid (`validation_failed`; message and field name it; `model` when `?model=` and the body's `model` differ), or data that passed could not be fitted (`fit_failed`)", body = super::error::ErrorBody),
         (status = 503, description = "Overloaded or timed out", body = super::error::ErrorBody),
     ))]

@@ -260,6 +260,9 @@ fn parse(msg: &Message) -> Option<Result<ClientMessage, ApiError>> {
         _ => return None,
     };
     Some(request::json_value(text, "the message").and_then(|v| {
+        if v.get("type").and_then(serde_json::Value::as_str) == Some("set") {
+            return parse_set(&v).map(ClientMessage::Set);
+        }
         crate::error::deserialize_named(&v).map_err(|e| {
             // A message without a recognisable type fails at its root.
             let field = if e.field == "request" {
@@ -270,6 +273,22 @@ fn parse(msg: &Message) -> Option<Result<ClientMessage, ApiError>> {
             ApiError::Validation(ValidationError::new(field, e.message))
         })
     }))
+}
+
+/// A `set` message's values, each field named as it is in the message (`torq`: unknown
+/// field; `torque_out_demand_nm`: must be number): through the internally tagged enum
+/// every error was the message's `type`. A `set` that changes nothing is refused, as a
+/// scenario step that changes no setpoint is.
+fn parse_set(v: &serde_json::Value) -> Result<SetpointValues, ApiError> {
+    let mut fields = v.as_object().cloned().unwrap_or_default();
+    fields.remove("type");
+    let fields = serde_json::Value::Object(fields);
+    super::schema_check::check("SetpointValues", &fields, "")?;
+    let values: SetpointValues = crate::error::deserialize_named(&fields)?;
+    if values == SetpointValues::default() {
+        return Err(ValidationError::new("type", "a set message changes no setpoint").into());
+    }
+    Ok(values)
 }
 
 /// Validates a start message's request (fields named from `request`) and sets up the run.

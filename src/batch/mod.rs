@@ -607,6 +607,24 @@ impl BatchPlan {
         self.paths.iter().map(RequestPath::as_str)
     }
 
+    /// What identifies the batch: SHA-256 (hex) of its base request as it runs, its paths
+    /// with their expanded values, `combine` and the outputs. Every shard of one batch
+    /// carries the same, so a merge refuses shards of another sweep with the same paths
+    /// (it merged them into one table before: stale shard files of an earlier sweep).
+    pub fn fingerprint(&self) -> String {
+        use sha2::{Digest, Sha256};
+        let doc = serde_json::json!({
+            "base": self.base,
+            "vary": self.paths().zip(&self.values).collect::<Vec<_>>(),
+            "combine": self.combine,
+            "outputs": self.outputs,
+        });
+        Sha256::digest(doc.to_string().as_bytes())
+            .iter()
+            .map(|b| format!("{b:02x}"))
+            .collect()
+    }
+
     /// The index into each path's values that run `run` takes.
     pub fn value_indices(&self, run: usize) -> Vec<usize> {
         match self.combine {

@@ -1,7 +1,7 @@
 //! The batch table: held in columns (the server, `--format json`), written as JSON columnar
 //! or CSV row by row, and the merge of shard tables back into the whole one.
 //!
-//! JSON: `{"runs_total", "shard": {"index", "count"} | null, "combine", "varied": [paths],
+//! JSON: `{"runs_total", "batch_sha256", "shard": {"index", "count"} | null, "combine", "varied": [paths],
 //! "outputs": [figures], "rows", "columns": {"run": [...], "<path>": [...], "<figure>":
 //! [...], "error": [null | {"code", "field"?, "message"}]}}` (columns by name, sorted).
 //! CSV: `run,<paths...>,<figures...>,error_code,error_field,error_message`; a varied value
@@ -21,6 +21,8 @@ use super::{BatchPlan, Combine, Row, RowError, Shard};
 #[derive(Debug, Clone)]
 pub struct Table {
     pub runs_total: usize,
+    /// [`BatchPlan::fingerprint`].
+    pub batch_sha256: String,
     pub shard: Option<Shard>,
     pub combine: Combine,
     pub varied: Vec<String>,
@@ -37,6 +39,7 @@ impl Table {
         let axes: Vec<Vec<Value>> = plan.values.clone();
         Table {
             runs_total: plan.runs,
+            batch_sha256: plan.fingerprint(),
             shard,
             combine: plan.combine,
             varied: plan.paths().map(String::from).collect(),
@@ -165,6 +168,11 @@ pub fn write_csv_row<W: Write>(
 pub struct TableDoc {
     /// Runs of the whole batch (a shard holds some of them).
     pub runs_total: usize,
+    /// What identifies the batch (SHA-256, hex, of its base request as it runs, its paths
+    /// with their values, `combine` and the outputs): every shard of one batch has the
+    /// same, and `gncvt batch merge` refuses shards that differ.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub batch_sha256: Option<String>,
     /// Which shard this table is; `null` for the whole batch.
     pub shard: Option<Shard>,
     pub combine: Combine,
@@ -182,8 +190,9 @@ pub struct TableDoc {
 
 impl Serialize for Table {
     fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut st = s.serialize_struct("TableDoc", 7)?;
+        let mut st = s.serialize_struct("TableDoc", 8)?;
         st.serialize_field("runs_total", &self.runs_total)?;
+        st.serialize_field("batch_sha256", &self.batch_sha256)?;
         st.serialize_field("shard", &self.shard)?;
         st.serialize_field("combine", &self.combine)?;
         st.serialize_field("varied", &self.varied)?;
@@ -349,7 +358,9 @@ pub fn merge(
     }
     let head = &docs[0];
     for (doc, (name, _)) in docs.iter().zip(inputs) {
-        let what = if doc.runs_total != head.runs_total {
+        let what = if doc.batch_sha256 != head.batch_sha256 {
+            Some("batch fingerprints (batch_sha256: another request's shards)")
+        } else if doc.runs_total != head.runs_total {
             Some("run counts")
         } else if doc.varied != head.varied || doc.combine != head.combine {
             Some("varied paths")
@@ -403,6 +414,7 @@ pub fn merge(
         .collect();
     let whole = TableDoc {
         runs_total: head.runs_total,
+        batch_sha256: head.batch_sha256.clone(),
         shard: None,
         combine: head.combine,
         varied: head.varied.clone(),

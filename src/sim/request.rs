@@ -167,9 +167,45 @@ impl SimulationRequest {
                 ),
             ));
         }
-        let unread = self.parameters.without_effect_on(model.driveline);
+        let mut unread = self.parameters.without_effect_on(model.driveline);
+        unread.extend(
+            self.parameters
+                .set_among(&unread_in_run(&self.parameters, &schedule)),
+        );
+        unread.sort();
+        unread.dedup();
         Ok(Simulation::new(model, schedule, dt_s).with_parameters_without_effect(unread))
     }
+}
+
+/// The parameters this run does not read whatever its driveline (beside
+/// [`crate::params::DrivelineKind::unread_parameters`]), so that a value set there is named in
+/// `diagnostics.parameters_without_effect` rather than dropped in silence:
+/// - the driver model without a speed trace (it only follows traces);
+/// - High mode and the shift on a `low_only` run (the paper's);
+/// - the slip noise's seed and interval where its standard deviation is 0;
+/// - the Willans line where a fuel-rate map is given.
+fn unread_in_run(p: &Parameters, schedule: &Schedule) -> Vec<&'static str> {
+    let mut unread = Vec::new();
+    if schedule.trace().is_none() {
+        unread.push("driver");
+    }
+    if schedule.modes() == scenario::Modes::LowOnly {
+        unread.extend([
+            "mode_shift",
+            "clutches.capacity_c2_nm",
+            "clutches.time_constant_s",
+            "controller.slip_setpoint_high",
+            "controller.ratio_feedforward_high",
+        ]);
+    }
+    if p.sensor.slip_noise_std == 0.0 {
+        unread.extend(["sensor.seed", "sensor.slip_noise_interval_s"]);
+    }
+    if p.fuel.fuel_rate_g_s.is_some() {
+        unread.extend(["fuel.indicated_efficiency", "fuel.lower_heating_value_j_kg"]);
+    }
+    unread
 }
 
 #[cfg(test)]
