@@ -285,8 +285,17 @@ fn run(cli: Cli) -> Result<(), Failure> {
             driveline,
             format,
         }) => {
+            // Whether the request itself names its driveline (an explicit "gn_cvt" too).
+            let mut names_kind = false;
             let mut req = match (scenario, request) {
-                (_, Some(path)) => request_from_json(&read_source(&path)?)?,
+                (_, Some(path)) => {
+                    let text = read_source(&path)?;
+                    names_kind = serde_json::from_str::<serde_json::Value>(&text)
+                        .ok()
+                        .and_then(|v| v.pointer("/parameters/driveline/kind").cloned())
+                        .is_some_and(|k| !k.is_null());
+                    request_from_json(&text)?
+                }
                 (Some(name), None) => SimulationRequest::named(&name),
                 (None, None) => SimulationRequest::default(),
             };
@@ -296,8 +305,8 @@ fn run(cli: Cli) -> Result<(), Failure> {
                     .find(|k| k.name() == kind)
                     .unwrap_or_default();
                 let given = req.parameters.driveline.kind;
-                if given != DrivelineKind::default() && given != kind {
-                    return Err(Failure::Other(format!(
+                if names_kind && given != kind {
+                    return Err(Failure::BadInput(format!(
                         "--driveline {} contradicts the request's parameters.driveline.kind = {}",
                         kind.name(),
                         given.name()

@@ -17,7 +17,7 @@ const BIN: &str = env!("CARGO_BIN_EXE_gncvt");
 /// 3 × 3 short fig-8 runs (demand at 3 s, so the stall figures are there), one mass the
 /// model rejects. As text: the first path of `vary` is the grid's slow axis.
 const SMALL_GRID: &str = r#"{"base": {"scenario": "paper_fig8", "t_end_s": 4},
-    "vary": {"parameters.vehicle.mass_kg": [1500, -1, 2000],
+    "vary": {"parameters.variator.ratio_min": [0.38, 1.5, 0.42],
              "parameters.controller.slip_setpoint": {"linspace": [0.01, 0.03, 3]}},
     "outputs": ["stall_torque_out_nm", "max_abs_slip", "shifts_up"]}"#;
 
@@ -73,15 +73,15 @@ async fn a_grid_is_complete_ordered_and_failed_runs_are_rows() {
     assert_eq!(
         t["varied"],
         json!([
-            "parameters.vehicle.mass_kg",
+            "parameters.variator.ratio_min",
             "parameters.controller.slip_setpoint"
         ])
     );
     let c = &t["columns"];
     assert_eq!(c["run"], json!([0, 1, 2, 3, 4, 5, 6, 7, 8]));
     assert_eq!(
-        c["parameters.vehicle.mass_kg"],
-        json!([1500, 1500, 1500, -1, -1, -1, 2000, 2000, 2000])
+        c["parameters.variator.ratio_min"],
+        json!([0.38, 0.38, 0.38, 1.5, 1.5, 1.5, 0.42, 0.42, 0.42])
     );
     assert_eq!(
         c["parameters.controller.slip_setpoint"],
@@ -91,7 +91,9 @@ async fn a_grid_is_complete_ordered_and_failed_runs_are_rows() {
         let err = &c["error"][r];
         if (3..6).contains(&r) {
             assert_eq!(err["code"], "validation_failed");
-            assert_eq!(err["field"], "parameters.vehicle.mass_kg");
+            // A ratio range without the geared-neutral ratio: only the model finds it
+            // (each value is valid on its own).
+            assert_eq!(err["field"], "parameters.variator.ratio_min");
             assert!(c["stall_torque_out_nm"][r].is_null());
         } else {
             assert!(err.is_null(), "{err}");
@@ -107,7 +109,7 @@ async fn a_grid_is_complete_ordered_and_failed_runs_are_rows() {
     let single = s
         .post_simulation(
             &json!({"scenario": "paper_fig8", "t_end_s": 4, "sample_interval_s": 1.0,
-            "parameters": {"vehicle": {"mass_kg": 2000}, "controller": {"slip_setpoint": 0.02}}}),
+            "parameters": {"variator": {"ratio_min": 0.42}, "controller": {"slip_setpoint": 0.02}}}),
         )
         .await
         .json()
@@ -132,15 +134,15 @@ async fn a_grid_is_complete_ordered_and_failed_runs_are_rows() {
     let lines: Vec<&str> = text.lines().collect();
     assert_eq!(
         lines[0],
-        "run,parameters.vehicle.mass_kg,parameters.controller.slip_setpoint,stall_torque_out_nm,max_abs_slip,shifts_up,error_code,error_field,error_message"
+        "run,parameters.variator.ratio_min,parameters.controller.slip_setpoint,stall_torque_out_nm,max_abs_slip,shifts_up,error_code,error_field,error_message"
     );
     assert_eq!(lines.len(), 10);
     assert!(
-        lines[4].starts_with("3,-1,0.01,,,,validation_failed,parameters.vehicle.mass_kg,"),
+        lines[4].starts_with("3,1.5,0.01,,,,validation_failed,parameters.variator.ratio_min,"),
         "{}",
         lines[4]
     );
-    assert!(lines[9].starts_with("8,2000,0.03,"), "{}", lines[9]);
+    assert!(lines[9].starts_with("8,0.42,0.03,"), "{}", lines[9]);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -496,7 +498,7 @@ fn shards_merge_into_the_whole_table_and_threads_do_not_change_it() {
     }
     // A shard of another sweep over the same paths (stale files of an earlier run) is
     // refused, not merged into a table of both.
-    let other = write_request("other.json", &SMALL_GRID.replace("2000", "2500"));
+    let other = write_request("other.json", &SMALL_GRID.replace("0.42", "0.40"));
     let mut files = Vec::new();
     for (i, r) in [&req, &other, &req].into_iter().enumerate() {
         let shard = format!("{i}/3");

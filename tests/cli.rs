@@ -85,6 +85,13 @@ fn bad_input_exits_2_naming_the_field() {
         None,
     );
     assert_eq!(o.status.code(), Some(2));
+    // --driveline against the request's own driveline, the default one written out too.
+    let o = gncvt(
+        &["simulate", "--request", "-", "--driveline", "tc_cvt"],
+        Some(r#"{"parameters": {"driveline": {"kind": "gn_cvt"}}}"#),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("contradicts"), "{}", stderr(&o));
     let o = gncvt(
         &["fit", "--input", "-"],
         Some("ratio_geometric,omega_pri_rad_s\n1,2\n"),

@@ -194,6 +194,15 @@ fn branch_error<'a>(
     Err(types)
 }
 
+/// A schema's limit as a person writes it: `0`, `0.5`, `1e-12`, `50000`.
+fn number(limit: &Value) -> String {
+    match limit.as_f64() {
+        Some(x) if x == 0.0 || (1e-4..1e15).contains(&x.abs()) => format!("{x}"),
+        Some(x) => format!("{x:e}"),
+        None => limit.to_string(),
+    }
+}
+
 fn describe(e: &SchemaError, value: &Value, prefix: &str) -> ValidationError {
     let at = e.instance_path();
     let here = |message: String| ValidationError::new(field(prefix, at, None), message);
@@ -233,13 +242,14 @@ fn describe(e: &SchemaError, value: &Value, prefix: &str) -> ValidationError {
         ValidationErrorKind::Constant { expected_value } => {
             here(format!("must be {expected_value}"))
         }
-        ValidationErrorKind::Minimum { limit } => here(format!("must be at least {limit}")),
-        ValidationErrorKind::Maximum { limit } => here(format!("must be at most {limit}")),
+        // In the words of the types' own checks (`Fields::positive`: "must be > 0").
+        ValidationErrorKind::Minimum { limit } => here(format!("must be >= {}", number(limit))),
+        ValidationErrorKind::Maximum { limit } => here(format!("must be <= {}", number(limit))),
         ValidationErrorKind::ExclusiveMinimum { limit } => {
-            here(format!("must be greater than {limit}"))
+            here(format!("must be > {}", number(limit)))
         }
         ValidationErrorKind::ExclusiveMaximum { limit } => {
-            here(format!("must be less than {limit}"))
+            here(format!("must be < {}", number(limit)))
         }
         ValidationErrorKind::MinItems { limit } => {
             here(format!("must hold at least {limit} item(s)"))

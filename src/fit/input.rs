@@ -304,6 +304,37 @@ impl PointRows {
         )
     }
 
+    /// Refuses an operating point that delivers more power than it takes: the median of
+    /// `T_sec w_sec / (T_pri w_pri)` over its samples with a driving primary above 1 is a
+    /// channel swapped, scaled or in the wrong unit, not noise (a sample may scatter past 1
+    /// at a light load; the median does not). Fitted, it gave `eta_max` 2.47 and a variator
+    /// that made energy (torque_sec_nm recorded 3x too large).
+    fn check_efficiency(&self) -> Result<(), ValidationError> {
+        let mut eta: Vec<f64> = self
+            .rows
+            .iter()
+            .filter(|r| r.torque_pri_nm > 0.0)
+            .map(|r| r.torque_sec_nm * r.omega_sec_rad_s / (r.torque_pri_nm * r.omega_pri_rad_s))
+            .collect();
+        if eta.is_empty() {
+            return Ok(());
+        }
+        eta.sort_by(f64::total_cmp);
+        let median = eta[eta.len() / 2];
+        if median > 1.0 {
+            return Err(ValidationError::new(
+                self.field(),
+                format!(
+                    "delivers more power than it takes: the median efficiency T_sec w_sec / \
+                     (T_pri w_pri) of its {} samples is {median:.3} > 1 (a torque or speed \
+                     channel swapped, scaled or in the wrong unit?)",
+                    eta.len()
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// Refuses a sweep in which a swept quantity takes one value: the fit would be degenerate.
     fn check_swept(&self) -> Result<(), ValidationError> {
         for (k, why) in SWEPT {
@@ -363,6 +394,7 @@ pub(crate) fn group(rows: &[BenchRow]) -> Result<Vec<PointRows>, ValidationError
             ));
         }
         p.check_swept()?;
+        p.check_efficiency()?;
     }
     Ok(points)
 }
@@ -382,6 +414,42 @@ mod tests {
         assert_eq!(
             parse_csv(&csv, &AtomicBool::new(true)),
             Err(FitError::Cancelled)
+        );
+    }
+
+    #[test]
+    fn an_operating_point_that_makes_energy_is_refused() {
+        let row = |t_pri: f64, t_sec: f64, w_sec: f64| BenchRow {
+            ratio_geometric: 1.0,
+            omega_pri_rad_s: 150.0,
+            omega_sec_rad_s: w_sec,
+            torque_pri_nm: t_pri,
+            torque_sec_nm: t_sec,
+            force_sec_n: 10_000.0,
+        };
+        // A plausible sweep: efficiency about 0.95, one light-load sample past 1.
+        let mut rows: Vec<BenchRow> = (0..12)
+            .map(|k| {
+                let t_pri = 20.0 + 5.0 * k as f64;
+                row(t_pri, 0.97 * t_pri, 146.0 - k as f64)
+            })
+            .collect();
+        rows[0] = row(2.0, 2.1, 149.0);
+        assert!(group(&rows).is_ok());
+        // The secondary torque recorded three times too large.
+        let scaled: Vec<BenchRow> = rows
+            .iter()
+            .map(|r| BenchRow {
+                torque_sec_nm: 3.0 * r.torque_sec_nm,
+                ..*r
+            })
+            .collect();
+        let e = group(&scaled).unwrap_err();
+        assert!(e.field.starts_with("operating_points[r_G=1"), "{}", e.field);
+        assert!(
+            e.message.contains("more power than it takes"),
+            "{}",
+            e.message
         );
     }
 
