@@ -99,12 +99,20 @@ async fn generated_python_client_works_against_the_server() {
     );
     let log = text(&out);
     assert!(out.status.success(), "{log}");
-    // Its one warning: it sends no text/csv bodies (JSON, forms and octet-stream only), so
-    // the fit operation is generated with its JSON body; the script sends the CSV itself.
+    // Its only warnings: it sends no text/csv or text/plain bodies (JSON, forms and
+    // octet-stream only), so the fit operation is generated with its JSON body; the script
+    // sends the CSV itself.
     let warnings: Vec<&str> = log.lines().filter(|l| l.starts_with("WARNING")).collect();
+    let unsupported: Vec<&str> = log
+        .lines()
+        .filter_map(|l| l.strip_prefix("Unsupported content type "))
+        .collect();
     assert!(
-        warnings == ["WARNING parsing POST /api/v1/fits within fit."]
-            && log.contains("Unsupported content type text/csv"),
+        warnings.len() == 2
+            && warnings
+                .iter()
+                .all(|w| *w == "WARNING parsing POST /api/v1/fits within fit.")
+            && unsupported == ["text/csv", "text/plain"],
         "unexpected generator warnings:\n{log}"
     );
     // Every operation of the spec has its module.
