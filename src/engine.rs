@@ -92,17 +92,27 @@ impl Engine {
         -self.friction_nm(omega_rad_s)
     }
 
-    /// The torque the engine delivers at `omega_rad_s` from its lagged torque state: within
+    /// The torque the engine delivers from its lagged torque state: within
     /// the full-load and drag curves at the present speed (MODEL.md §5: the torque is
     /// limited by them). The command is limited at each instant, but the state lags it while
     /// the speed moves on, and past the torque peak the full-load curve falls with speed: the
     /// state alone ran 5 % above the curve at full load (US06, TC-CVT: 170.6 N m at 631
     /// rad/s against 161.8; peak power 107.8 kW of the curve's 102.3).
+    /// `limits` are [`Self::torque_limits_nm`] at the present speed, which the caller also
+    /// limits the command with.
     #[inline]
-    pub fn delivered_torque_nm(&self, torque_state_nm: f64, omega_rad_s: f64) -> f64 {
-        torque_state_nm
-            .min(self.torque_max_nm(omega_rad_s))
-            .max(self.torque_min_nm(omega_rad_s))
+    pub fn delivered_torque_nm(torque_state_nm: f64, (min_nm, max_nm): (f64, f64)) -> f64 {
+        torque_state_nm.min(max_nm).max(min_nm)
+    }
+
+    /// The drag and full-load torques at `omega_rad_s`: what the command and the delivered
+    /// torque are limited to.
+    #[inline]
+    pub fn torque_limits_nm(&self, omega_rad_s: f64) -> (f64, f64) {
+        (
+            self.torque_min_nm(omega_rad_s),
+            self.torque_max_nm(omega_rad_s),
+        )
     }
 
     /// First-order torque response `dT/dt = (T_cmd - T) / tau`.

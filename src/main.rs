@@ -207,16 +207,22 @@ pub(crate) enum Failure {
     ReaderGone,
 }
 
-/// A request file read as the service reads a body: JSON, the published schema (so an
-/// explicit `null` means "absent" exactly where a field is optional), then serde with paths.
-fn request_from_json(text: &str) -> Result<SimulationRequest, Failure> {
-    use gncvt::api::{ApiError, request};
-    let parsed = request::json_value(text, "the request")
-        .and_then(|v| request::from_value(&v, "SimulationRequest", ""));
-    parsed.map_err(|e| match e {
-        ApiError::Validation(v) => Failure::BadInput(v.to_string()),
+/// A request file's JSON, read as the service reads a body.
+fn request_value(text: &str) -> Result<serde_json::Value, Failure> {
+    gncvt::api::request::json_value(text, "the request").map_err(api_failure)
+}
+
+/// The request in that JSON as the service reads it: the published schema (so an explicit
+/// `null` means "absent" exactly where a field is optional), then serde with paths.
+fn request_from_value(value: &serde_json::Value) -> Result<SimulationRequest, Failure> {
+    gncvt::api::request::from_value(value, "SimulationRequest", "").map_err(api_failure)
+}
+
+fn api_failure(e: gncvt::api::ApiError) -> Failure {
+    match e {
+        gncvt::api::ApiError::Validation(v) => Failure::BadInput(v.to_string()),
         other => Failure::BadInput(other.body().error.message),
-    })
+    }
 }
 
 impl From<ValidationError> for Failure {
@@ -289,12 +295,11 @@ fn run(cli: Cli) -> Result<(), Failure> {
             let mut names_kind = false;
             let mut req = match (scenario, request) {
                 (_, Some(path)) => {
-                    let text = read_source(&path)?;
-                    names_kind = serde_json::from_str::<serde_json::Value>(&text)
-                        .ok()
-                        .and_then(|v| v.pointer("/parameters/driveline/kind").cloned())
+                    let value = request_value(&read_source(&path)?)?;
+                    names_kind = value
+                        .pointer("/parameters/driveline/kind")
                         .is_some_and(|k| !k.is_null());
-                    request_from_json(&text)?
+                    request_from_value(&value)?
                 }
                 (Some(name), None) => SimulationRequest::named(&name),
                 (None, None) => SimulationRequest::default(),
@@ -346,9 +351,8 @@ fn run(cli: Cli) -> Result<(), Failure> {
             use gncvt::sim::compare::{DEFAULT_SCENARIO, comparison_request};
             let req = match (scenario, request) {
                 (_, Some(path)) => {
-                    let text = read_source(&path)?;
-                    let value = serde_json::from_str(&text).unwrap_or_default();
-                    comparison_request(&value, request_from_json(&text)?)?
+                    let value = request_value(&read_source(&path)?)?;
+                    comparison_request(&value, request_from_value(&value)?)?
                 }
                 (Some(name), None) => SimulationRequest::named(&name),
                 (None, None) => SimulationRequest::named(DEFAULT_SCENARIO),

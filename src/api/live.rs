@@ -282,9 +282,8 @@ fn parse(msg: &Message) -> Option<Result<ClientMessage, ApiError>> {
 fn parse_set(v: &serde_json::Value) -> Result<SetpointValues, ApiError> {
     let mut fields = v.as_object().cloned().unwrap_or_default();
     fields.remove("type");
-    let fields = serde_json::Value::Object(fields);
-    super::schema_check::check("SetpointValues", &fields, "")?;
-    let values: SetpointValues = crate::error::deserialize_named(&fields)?;
+    let values: SetpointValues =
+        request::from_value(&serde_json::Value::Object(fields), "SetpointValues", "")?;
     if values == SetpointValues::default() {
         return Err(ValidationError::new("type", "a set message changes no setpoint").into());
     }

@@ -206,17 +206,18 @@ fn refine(doc: &mut Value) {
     }
     // Every parameter's bounds from the constant its type checks it with (descriptions and
     // defaults kept): the spec and the messages read the one number.
-    for (schema, field, range) in parameter_ranges() {
-        let p = &mut schemas[schema]["properties"][field];
-        let bounds = range.schema();
-        p["minimum"] = bounds["minimum"].clone();
-        p["maximum"] = bounds["maximum"].clone();
-    }
-    for (schema, field, sign) in parameter_signs() {
-        let p = &mut schemas[schema]["properties"][field];
-        match sign {
-            Sign::Positive => p["exclusiveMinimum"] = json!(0.0),
-            Sign::NonNegative => p["minimum"] = json!(0.0),
+    for b in parameter_bounds() {
+        let p = &mut schemas[b.schema]["properties"];
+        for (field, range) in b.ranges {
+            let bounds = range.schema();
+            p[field]["minimum"] = bounds["minimum"].clone();
+            p[field]["maximum"] = bounds["maximum"].clone();
+        }
+        for (field, sign) in b.signs {
+            match sign {
+                Sign::Positive => p[field]["exclusiveMinimum"] = json!(0.0),
+                Sign::NonNegative => p[field]["minimum"] = json!(0.0),
+            }
         }
     }
     // The tolerances' bounds and the defaults of the two kinds of run, from `SolverConfig`.
@@ -494,10 +495,26 @@ impl PartialSchema for crate::scenario::EngineSpeed {
 
 impl ToSchema for crate::scenario::EngineSpeed {}
 
-/// `(schema, property, bounds)` of every parameter checked against a [`Range`] constant of
-/// the type that reads it (`tests`: each property exists, and a value past the bound is
-/// refused naming it).
-pub fn parameter_ranges() -> Vec<(&'static str, &'static str, crate::error::Range)> {
+/// A sign rule a parameter's type checks (`Fields::positive`, `Fields::non_negative`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Sign {
+    Positive,
+    NonNegative,
+}
+
+/// The bounds of one parameter section (`parameters.<section>`, schema `schema`): each
+/// property checked against a [`Range`](crate::error::Range) constant of the type that
+/// reads it, and each checked to be positive or non-negative (`tests`: each property
+/// exists, and a value past its bound is refused by the schema and by the type, naming it).
+pub struct ParameterBounds {
+    pub section: &'static str,
+    pub schema: &'static str,
+    pub ranges: Vec<(&'static str, crate::error::Range)>,
+    pub signs: Vec<(&'static str, Sign)>,
+}
+
+/// Every parameter section's [`ParameterBounds`].
+pub fn parameter_bounds() -> Vec<ParameterBounds> {
     use crate::clutch::ClutchSet;
     use crate::converter::{TcControl, TorqueConverter};
     use crate::driver::Driver;
@@ -508,247 +525,208 @@ pub fn parameter_ranges() -> Vec<(&'static str, &'static str, crate::error::Rang
     use crate::sensor::SensorModel;
     use crate::variator::Variator;
     use crate::vehicle::Vehicle;
-    vec![
-        (
-            "ControllerParams",
-            "slip_setpoint",
-            SlipController::SLIP_SETPOINT,
-        ),
-        (
-            "ControllerParams",
-            "slip_setpoint_high",
-            SlipController::SLIP_SETPOINT,
-        ),
-        (
-            "ControllerParams",
-            "ratio_feedforward_low",
-            SlipController::RATIO_FEEDFORWARD,
-        ),
-        (
-            "ControllerParams",
-            "ratio_feedforward_high",
-            SlipController::RATIO_FEEDFORWARD,
-        ),
-        (
-            "ControllerParams",
-            "engine_rate_shift_share",
-            SlipController::ENGINE_RATE_SHIFT_SHARE,
-        ),
-        (
-            "ControllerParams",
-            "ratio_feedforward_engine_band_rad_s",
-            SlipController::RATIO_FEEDFORWARD_ENGINE_BAND_RAD_S,
-        ),
-        (
-            "ControllerParams",
-            "engine_torque_slip_margin",
-            SlipController::ENGINE_TORQUE_SLIP_MARGIN,
-        ),
-        (
-            "ControllerParams",
-            "engine_torque_slip_band",
-            SlipController::ENGINE_TORQUE_SLIP_BAND,
-        ),
-        (
-            "VariatorParams",
-            "sheave_half_angle_rad",
-            Variator::SHEAVE_HALF_ANGLE_RAD,
-        ),
-        (
-            "VariatorParams",
-            "hydraulic_time_constant_s",
-            Variator::HYDRAULIC_TIME_CONSTANT_S,
-        ),
-        (
-            "VariatorParams",
-            "slip_relaxation_time_s",
-            Variator::SLIP_RELAXATION_TIME_S,
-        ),
-        (
-            "VariatorParams",
-            "macro_slip_threshold",
-            Variator::MACRO_SLIP_THRESHOLD,
-        ),
-        (
-            "VariatorParams",
-            "shift_gain_per_n_rad",
-            Variator::SHIFT_GAIN_PER_N_RAD,
-        ),
-        (
-            "ClutchParams",
-            "time_constant_s",
-            ClutchSet::TIME_CONSTANT_S,
-        ),
-        ("ModeShiftParams", "handover_s", ClutchSet::HANDOVER_S),
-        ("ModeShiftParams", "hold_off_s", ClutchSet::HOLD_OFF_S),
-        (
-            "DriverParams",
-            "tracking_time_constant_s",
-            Driver::TRACKING_TIME_CONSTANT_S,
-        ),
-        (
-            "DriverParams",
-            "trace_off_speed_m_s",
-            Driver::TRACE_OFF_SPEED_M_S,
-        ),
-        (
-            "TransmissionParams",
-            "planetary_ratio",
-            GearSet::PLANETARY_RATIO,
-        ),
-        ("TransmissionParams", "chain_ratio", GearSet::CHAIN_RATIO),
-        ("SensorParams", "slip_offset", SensorModel::SLIP_OFFSET),
-        (
-            "SensorParams",
-            "slip_noise_std",
-            SensorModel::SLIP_NOISE_STD,
-        ),
-        (
-            "SensorParams",
-            "slip_noise_interval_s",
-            SensorModel::SLIP_NOISE_INTERVAL_S,
-        ),
-        (
-            "EngineParams",
-            "torque_time_constant_s",
-            Engine::TORQUE_TIME_CONSTANT_S,
-        ),
-        (
-            "EngineParams",
-            "speed_tracking_time_constant_s",
-            SpeedController::TRACKING_TIME_CONSTANT_S,
-        ),
-        (
-            "FuelParams",
-            "indicated_efficiency",
-            FuelModel::INDICATED_EFFICIENCY,
-        ),
-        (
-            "VehicleParams",
-            "rolling_resistance_coefficient",
-            Vehicle::ROLLING_RESISTANCE,
-        ),
-        ("VehicleParams", "grade_rad", Vehicle::GRADE_RAD),
-        (
-            "TorqueConverterParams",
-            "lockup_speed_ratio",
-            TorqueConverter::LOCKUP_SPEED_RATIO,
-        ),
-        (
-            "TorqueConverterParams",
-            "lockup_ramp_s",
-            TorqueConverter::LOCKUP_RAMP_S,
-        ),
-        (
-            "TorqueConverterParams",
-            "lockup_engage_speed_m_s",
-            TorqueConverter::LOCKUP_SPEED_M_S,
-        ),
-        (
-            "TorqueConverterParams",
-            "lockup_release_speed_m_s",
-            TorqueConverter::LOCKUP_SPEED_M_S,
-        ),
-        (
-            "TcCvtControlParams",
-            "safety_factor",
-            TcControl::SAFETY_FACTOR,
-        ),
-        (
-            "TcCvtControlParams",
-            "variator_efficiency",
-            TcControl::VARIATOR_EFFICIENCY,
-        ),
-        ("TcCvtControlParams", "torque_kp", TcControl::TORQUE_KP),
-        (
-            "TcCvtControlParams",
-            "torque_ki_per_s",
-            TcControl::TORQUE_KI_PER_S,
-        ),
-        (
-            "TcCvtControlParams",
-            "slip_regularisation_speed_rad_s",
-            TcControl::SLIP_REGULARISATION_SPEED_RAD_S,
-        ),
-        (
-            "TcCvtControlParams",
-            "belt_capacity_share",
-            TcControl::BELT_CAPACITY_SHARE,
-        ),
-        (
-            "TcCvtControlParams",
-            "belt_protection_gain",
-            TcControl::BELT_PROTECTION_GAIN,
-        ),
-        (
-            "OperatingLineParams",
-            "full_load_fraction",
-            OperatingLine::FULL_LOAD_FRACTION,
-        ),
-        (
-            "OperatingLineParams",
-            "driveline_efficiency",
-            OperatingLine::DRIVELINE_EFFICIENCY,
-        ),
-        (
-            "OperatingLineParams",
-            "power_cap_fraction",
-            OperatingLine::POWER_CAP_FRACTION,
-        ),
-        (
-            "OperatingLineParams",
-            "run_up_time_s",
-            OperatingLine::RUN_UP_TIME_S,
-        ),
-        (
-            "OperatingLineParams",
-            "run_up_reserve_max_share",
-            OperatingLine::RUN_UP_RESERVE_MAX_SHARE,
-        ),
-    ]
-}
-
-/// A sign rule a parameter's type checks (`Fields::positive`, `Fields::non_negative`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Sign {
-    Positive,
-    NonNegative,
-}
-
-/// `(schema, property, sign)` of every parameter checked to be positive or non-negative
-/// (`tests`: each is refused naming it at 0 or below 0).
-pub fn parameter_signs() -> Vec<(&'static str, &'static str, Sign)> {
     use Sign::{NonNegative, Positive};
+    let bounds = |section, schema, ranges, signs| ParameterBounds {
+        section,
+        schema,
+        ranges,
+        signs,
+    };
     vec![
-        ("VariatorParams", "ratio_min", Positive),
-        ("VariatorParams", "center_distance_m", Positive),
-        ("VariatorParams", "belt_length_m", Positive),
-        ("VariatorParams", "pressure_min_pa", NonNegative),
-        ("EngineParams", "idle_speed_rad_s", Positive),
-        ("EngineParams", "inertia_kg_m2", Positive),
-        ("EngineParams", "speed_kp_nm_s_per_rad", Positive),
-        ("EngineParams", "speed_ki_nm_per_rad", NonNegative),
-        ("EngineParams", "friction_torque_nm", NonNegative),
-        ("EngineParams", "friction_torque_per_rad_s", NonNegative),
-        ("EngineParams", "friction_torque_per_rad2_s2", NonNegative),
-        ("ControllerParams", "slip_gain_n", Positive),
-        ("ControllerParams", "clamp_force_min_n", Positive),
-        ("ControllerParams", "zero_demand_threshold_nm", NonNegative),
-        ("FuelParams", "density_kg_l", Positive),
-        ("VehicleParams", "mass_kg", Positive),
-        ("VehicleParams", "wheel_radius_m", Positive),
-        ("VehicleParams", "final_drive_ratio", Positive),
-        ("VehicleParams", "drag_area_m2", NonNegative),
-        ("VehicleParams", "air_density_kg_m3", NonNegative),
-        ("VehicleParams", "wheel_inertia_kg_m2", NonNegative),
-        ("DriverParams", "kp_n_s_per_m", NonNegative),
-        ("DriverParams", "ki_n_per_m", NonNegative),
-        ("DriverParams", "integral_max_n", NonNegative),
-        ("TorqueConverterParams", "lockup_capacity_nm", NonNegative),
-        ("TcCvtControlParams", "clamp_force_min_n", Positive),
-        ("TcCvtControlParams", "ratio_gain_n", Positive),
-        ("TcCvtControlParams", "idle_kp_nm_s_per_rad", Positive),
-        ("TcCvtControlParams", "idle_ki_nm_per_rad", NonNegative),
+        bounds(
+            "controller",
+            "ControllerParams",
+            vec![
+                ("slip_setpoint", SlipController::SLIP_SETPOINT),
+                ("slip_setpoint_high", SlipController::SLIP_SETPOINT),
+                ("ratio_feedforward_low", SlipController::RATIO_FEEDFORWARD),
+                ("ratio_feedforward_high", SlipController::RATIO_FEEDFORWARD),
+                (
+                    "engine_rate_shift_share",
+                    SlipController::ENGINE_RATE_SHIFT_SHARE,
+                ),
+                (
+                    "ratio_feedforward_engine_band_rad_s",
+                    SlipController::RATIO_FEEDFORWARD_ENGINE_BAND_RAD_S,
+                ),
+                (
+                    "engine_torque_slip_margin",
+                    SlipController::ENGINE_TORQUE_SLIP_MARGIN,
+                ),
+                (
+                    "engine_torque_slip_band",
+                    SlipController::ENGINE_TORQUE_SLIP_BAND,
+                ),
+            ],
+            vec![
+                ("slip_gain_n", Positive),
+                ("clamp_force_min_n", Positive),
+                ("zero_demand_threshold_nm", NonNegative),
+            ],
+        ),
+        bounds(
+            "variator",
+            "VariatorParams",
+            vec![
+                ("sheave_half_angle_rad", Variator::SHEAVE_HALF_ANGLE_RAD),
+                (
+                    "hydraulic_time_constant_s",
+                    Variator::HYDRAULIC_TIME_CONSTANT_S,
+                ),
+                ("slip_relaxation_time_s", Variator::SLIP_RELAXATION_TIME_S),
+                ("macro_slip_threshold", Variator::MACRO_SLIP_THRESHOLD),
+                ("shift_gain_per_n_rad", Variator::SHIFT_GAIN_PER_N_RAD),
+            ],
+            vec![
+                ("ratio_min", Positive),
+                ("center_distance_m", Positive),
+                ("belt_length_m", Positive),
+                ("pressure_min_pa", NonNegative),
+            ],
+        ),
+        bounds(
+            "clutches",
+            "ClutchParams",
+            vec![("time_constant_s", ClutchSet::TIME_CONSTANT_S)],
+            vec![],
+        ),
+        bounds(
+            "mode_shift",
+            "ModeShiftParams",
+            vec![
+                ("handover_s", ClutchSet::HANDOVER_S),
+                ("hold_off_s", ClutchSet::HOLD_OFF_S),
+            ],
+            vec![],
+        ),
+        bounds(
+            "driver",
+            "DriverParams",
+            vec![
+                ("tracking_time_constant_s", Driver::TRACKING_TIME_CONSTANT_S),
+                ("trace_off_speed_m_s", Driver::TRACE_OFF_SPEED_M_S),
+            ],
+            vec![
+                ("kp_n_s_per_m", NonNegative),
+                ("ki_n_per_m", NonNegative),
+                ("integral_max_n", NonNegative),
+            ],
+        ),
+        bounds(
+            "transmission",
+            "TransmissionParams",
+            vec![
+                ("planetary_ratio", GearSet::PLANETARY_RATIO),
+                ("chain_ratio", GearSet::CHAIN_RATIO),
+            ],
+            vec![],
+        ),
+        bounds(
+            "sensor",
+            "SensorParams",
+            vec![
+                ("slip_offset", SensorModel::SLIP_OFFSET),
+                ("slip_noise_std", SensorModel::SLIP_NOISE_STD),
+                ("slip_noise_interval_s", SensorModel::SLIP_NOISE_INTERVAL_S),
+            ],
+            vec![],
+        ),
+        bounds(
+            "engine",
+            "EngineParams",
+            vec![
+                ("torque_time_constant_s", Engine::TORQUE_TIME_CONSTANT_S),
+                (
+                    "speed_tracking_time_constant_s",
+                    SpeedController::TRACKING_TIME_CONSTANT_S,
+                ),
+            ],
+            vec![
+                ("idle_speed_rad_s", Positive),
+                ("inertia_kg_m2", Positive),
+                ("speed_kp_nm_s_per_rad", Positive),
+                ("speed_ki_nm_per_rad", NonNegative),
+                ("friction_torque_nm", NonNegative),
+                ("friction_torque_per_rad_s", NonNegative),
+                ("friction_torque_per_rad2_s2", NonNegative),
+            ],
+        ),
+        bounds(
+            "fuel",
+            "FuelParams",
+            vec![("indicated_efficiency", FuelModel::INDICATED_EFFICIENCY)],
+            vec![("density_kg_l", Positive)],
+        ),
+        bounds(
+            "vehicle",
+            "VehicleParams",
+            vec![
+                (
+                    "rolling_resistance_coefficient",
+                    Vehicle::ROLLING_RESISTANCE,
+                ),
+                ("grade_rad", Vehicle::GRADE_RAD),
+            ],
+            vec![
+                ("mass_kg", Positive),
+                ("wheel_radius_m", Positive),
+                ("final_drive_ratio", Positive),
+                ("drag_area_m2", NonNegative),
+                ("air_density_kg_m3", NonNegative),
+                ("wheel_inertia_kg_m2", NonNegative),
+            ],
+        ),
+        bounds(
+            "torque_converter",
+            "TorqueConverterParams",
+            vec![
+                ("lockup_speed_ratio", TorqueConverter::LOCKUP_SPEED_RATIO),
+                ("lockup_ramp_s", TorqueConverter::LOCKUP_RAMP_S),
+                ("lockup_engage_speed_m_s", TorqueConverter::LOCKUP_SPEED_M_S),
+                (
+                    "lockup_release_speed_m_s",
+                    TorqueConverter::LOCKUP_SPEED_M_S,
+                ),
+            ],
+            vec![("lockup_capacity_nm", NonNegative)],
+        ),
+        bounds(
+            "tc_cvt_control",
+            "TcCvtControlParams",
+            vec![
+                ("safety_factor", TcControl::SAFETY_FACTOR),
+                ("variator_efficiency", TcControl::VARIATOR_EFFICIENCY),
+                ("torque_kp", TcControl::TORQUE_KP),
+                ("torque_ki_per_s", TcControl::TORQUE_KI_PER_S),
+                (
+                    "slip_regularisation_speed_rad_s",
+                    TcControl::SLIP_REGULARISATION_SPEED_RAD_S,
+                ),
+                ("belt_capacity_share", TcControl::BELT_CAPACITY_SHARE),
+                ("belt_protection_gain", TcControl::BELT_PROTECTION_GAIN),
+            ],
+            vec![
+                ("clamp_force_min_n", Positive),
+                ("ratio_gain_n", Positive),
+                ("idle_kp_nm_s_per_rad", Positive),
+                ("idle_ki_nm_per_rad", NonNegative),
+            ],
+        ),
+        bounds(
+            "operating_line",
+            "OperatingLineParams",
+            vec![
+                ("full_load_fraction", OperatingLine::FULL_LOAD_FRACTION),
+                ("driveline_efficiency", OperatingLine::DRIVELINE_EFFICIENCY),
+                ("power_cap_fraction", OperatingLine::POWER_CAP_FRACTION),
+                ("run_up_time_s", OperatingLine::RUN_UP_TIME_S),
+                (
+                    "run_up_reserve_max_share",
+                    OperatingLine::RUN_UP_RESERVE_MAX_SHARE,
+                ),
+            ],
+            vec![],
+        ),
     ]
 }
 
@@ -758,32 +736,12 @@ mod bound_tests {
     use crate::model::Model;
     use crate::params::Parameters;
 
-    /// The request section a parameter schema is under.
-    fn section(schema: &str) -> &'static str {
-        match schema {
-            "ControllerParams" => "controller",
-            "VariatorParams" => "variator",
-            "ClutchParams" => "clutches",
-            "ModeShiftParams" => "mode_shift",
-            "DriverParams" => "driver",
-            "TransmissionParams" => "transmission",
-            "SensorParams" => "sensor",
-            "EngineParams" => "engine",
-            "FuelParams" => "fuel",
-            "VehicleParams" => "vehicle",
-            "TorqueConverterParams" => "torque_converter",
-            "TcCvtControlParams" => "tc_cvt_control",
-            "OperatingLineParams" => "operating_line",
-            other => panic!("{other}: not a parameter section"),
-        }
-    }
-
     /// `value` at `parameters.<section>.<field>`: refused by the spec's schema and by the
     /// type's own check, both naming the field.
-    fn refused_by_both(schema: &str, field: &str, value: f64) {
-        let path = format!("parameters.{}.{field}", section(schema));
+    fn refused_by_both(section: &str, field: &str, value: f64) {
+        let path = format!("parameters.{section}.{field}");
         let mut req = json!({"parameters": {}});
-        req["parameters"][section(schema)] = json!({ field: value });
+        req["parameters"][section] = json!({ field: value });
         match crate::api::request::from_value::<SimulationRequest>(&req, "SimulationRequest", "") {
             Err(crate::api::ApiError::Validation(e)) => assert_eq!(e.field, path, "{value}"),
             other => panic!(
@@ -792,7 +750,7 @@ mod bound_tests {
             ),
         }
         let mut p = serde_json::to_value(Parameters::default()).unwrap();
-        p[section(schema)][field] = json!(value);
+        p[section][field] = json!(value);
         let p: Parameters = serde_json::from_value(p).unwrap();
         let e = Model::try_from(&p).err();
         assert_eq!(
@@ -806,24 +764,27 @@ mod bound_tests {
     fn every_parameter_bound_is_in_the_spec_and_is_the_types_own() {
         let spec: Value = serde_json::from_str(&SPEC).unwrap();
         let schemas = &spec["components"]["schemas"];
-        for (schema, field, range) in parameter_ranges() {
-            let p = &schemas[schema]["properties"][field];
-            assert_eq!(p["minimum"], json!(range.min), "{schema}.{field}");
-            assert_eq!(p["maximum"], json!(range.max), "{schema}.{field}");
-            let past = (range.max.abs() + 1.0) * 2.0;
-            refused_by_both(schema, field, range.max + past);
-            refused_by_both(schema, field, range.min - past);
-        }
-        for (schema, field, sign) in parameter_signs() {
-            let p = &schemas[schema]["properties"][field];
-            match sign {
-                Sign::Positive => {
-                    assert_eq!(p["exclusiveMinimum"], json!(0.0), "{schema}.{field}");
-                    refused_by_both(schema, field, 0.0);
-                }
-                Sign::NonNegative => {
-                    assert_eq!(p["minimum"], json!(0.0), "{schema}.{field}");
-                    refused_by_both(schema, field, -1.0);
+        for b in parameter_bounds() {
+            let (section, schema) = (b.section, b.schema);
+            for (field, range) in b.ranges {
+                let p = &schemas[schema]["properties"][field];
+                assert_eq!(p["minimum"], json!(range.min), "{schema}.{field}");
+                assert_eq!(p["maximum"], json!(range.max), "{schema}.{field}");
+                let past = (range.max.abs() + 1.0) * 2.0;
+                refused_by_both(section, field, range.max + past);
+                refused_by_both(section, field, range.min - past);
+            }
+            for (field, sign) in b.signs {
+                let p = &schemas[schema]["properties"][field];
+                match sign {
+                    Sign::Positive => {
+                        assert_eq!(p["exclusiveMinimum"], json!(0.0), "{schema}.{field}");
+                        refused_by_both(section, field, 0.0);
+                    }
+                    Sign::NonNegative => {
+                        assert_eq!(p["minimum"], json!(0.0), "{schema}.{field}");
+                        refused_by_both(section, field, -1.0);
+                    }
                 }
             }
         }

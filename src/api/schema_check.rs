@@ -159,26 +159,21 @@ fn branch_error<'a>(
     // The branches whose type the value has: a custom scenario object with an unknown
     // field is the object branch's error, not the name branch's "must be one of" (its
     // `enum` failed beside its `type`).
-    let of_its_type: Vec<&SchemaError> = context
+    let of_its_type: Vec<_> = context
         .iter()
         .filter(|branch| !branch.iter().any(|e| depth(e) == here && wrong_type(&e)))
         .flatten()
         .collect();
-    if let Some(deepest) = of_its_type.iter().copied().max_by_key(|e| depth(e))
-        && depth(deepest) > here
-    {
-        return Ok(deepest);
-    }
-    if let Some(e) = of_its_type.iter().copied().find(|e| !wrong_type(e)) {
-        return Ok(e);
-    }
-    let errors = context.iter().flatten();
-    if let Some(deepest) = errors.clone().max_by_key(|e| depth(e))
-        && depth(deepest) > here
-    {
-        return Ok(deepest);
-    }
-    if let Some(e) = errors.clone().find(|e| !wrong_type(e)) {
+    let errors: Vec<_> = context.iter().flatten().collect();
+    // Among `errors`, the one that got deepest into the value, else the first that is not
+    // about the value's type.
+    let telling =
+        |errors: &[&'a SchemaError<'static>]| match errors.iter().copied().max_by_key(|e| depth(e))
+        {
+            Some(deepest) if depth(deepest) > here => Some(deepest),
+            _ => errors.iter().copied().find(|e| !wrong_type(e)),
+        };
+    if let Some(e) = telling(&of_its_type).or_else(|| telling(&errors)) {
         return Ok(e);
     }
     let mut types: Vec<String> = Vec::new();

@@ -57,20 +57,17 @@ impl<'de> Deserialize<'de> for VaryValues {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         const EXPECTED: &str =
             "expected a list of values or {\"linspace\": [first, last, count]} (three numbers)";
+        // `{"linspace": [a, b, n]}` and nothing else beside it.
+        let linspace =
+            |m: &serde_json::Map<String, Value>| match m.get("linspace")?.as_array()?.as_slice() {
+                [a, b, n] if m.len() == 1 => Some((a.as_f64()?, b.as_f64()?, n.as_f64()?)),
+                _ => None,
+            };
         match Value::deserialize(d)? {
             Value::Array(list) => Ok(VaryValues::List(list)),
-            Value::Object(m) => match (m.len(), m.get("linspace")) {
-                (1, Some(Value::Array(xs))) => match xs.as_slice() {
-                    [a, b, n] => match (a.as_f64(), b.as_f64(), n.as_f64()) {
-                        (Some(a), Some(b), Some(n)) => Ok(VaryValues::Linspace {
-                            linspace: (a, b, n),
-                        }),
-                        _ => Err(serde::de::Error::custom(EXPECTED)),
-                    },
-                    _ => Err(serde::de::Error::custom(EXPECTED)),
-                },
-                _ => Err(serde::de::Error::custom(EXPECTED)),
-            },
+            Value::Object(m) => linspace(&m)
+                .map(|linspace| VaryValues::Linspace { linspace })
+                .ok_or_else(|| serde::de::Error::custom(EXPECTED)),
             _ => Err(serde::de::Error::custom(EXPECTED)),
         }
     }

@@ -15,6 +15,7 @@ use super::signals::Sample;
 use crate::control;
 use crate::driveline::{HighMode, LowMode, OverlapMode, PowerPath, ShaftTorques};
 use crate::driver::IntegralRate;
+use crate::engine::Engine;
 use crate::model::Model;
 use crate::params::DrivelineKind;
 use crate::scenario::{Modes, Setpoints};
@@ -525,7 +526,8 @@ impl Model {
         let mut belt = self.belt_stage(x, &speeds);
         let demand = self.demand(sp, x, &speeds, mode);
         let e = &self.engine;
-        let t_eng = e.delivered_torque_nm(x[T_ENG], w_in);
+        let limits_nm = e.torque_limits_nm(w_in);
+        let t_eng = Engine::delivered_torque_nm(x[T_ENG], limits_nm);
         let brake = self.brake_command(sp);
         // The shafts and the vehicle with the belt torque of `b`.
         let shafts_with = |b: &BeltStage| {
@@ -591,7 +593,7 @@ impl Model {
         // load behind its lag and the shift behind the hydraulics) slipped the belt to
         // 8.6 %, 0.64 s above 6 % on the cycle.
         // Without coordination (the paper's runs) the engine's own limits and no feedforward.
-        let (t_min, t_max) = (e.torque_min_nm(w_in), e.torque_max_nm(w_in));
+        let (t_min, t_max) = limits_nm;
         let (t_min, t_max, load_ff) = if let Some((shafts_d, _)) = at_demand {
             let t_in_d = shafts_d.in_nm;
             let (a_lo, a_hi) = ctl.engine_accel_window_rad_s2;
@@ -637,7 +639,7 @@ impl Model {
         );
         d[T_ENG] = e.torque_rate_nm_s(x[T_ENG], speed.torque_cmd_nm);
         d[I_ENG] = speed.integrator_rate_nm_s;
-        let mut sample = self.sample(x, sp, &speeds, &belt, &ctl, &veh, shafts);
+        let mut sample = self.sample(x, sp, &speeds, &belt, &ctl, &veh, shafts, t_eng);
         [
             sample.slip_speed_clutch_c1_rad_s,
             sample.slip_speed_clutch_c2_rad_s,
@@ -972,9 +974,9 @@ impl Model {
         ctl: &ControlStage,
         veh: &VehicleStage,
         shafts: ShaftTorques,
+        t_eng: f64,
     ) -> Sample {
         let (w_in, w_out, r_g) = (w.engine_rad_s, w.output_rad_s, x[R_G]);
-        let t_eng = self.engine.delivered_torque_nm(x[T_ENG], w_in);
         let v = &self.vehicle;
         Sample {
             engine_speed_rad_s: w_in,

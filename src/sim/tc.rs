@@ -22,6 +22,7 @@ use super::signals::Sample;
 use crate::control;
 use crate::converter::ConverterTorques;
 use crate::driver::IntegralRate;
+use crate::engine::Engine;
 use crate::model::Model;
 use crate::scenario::Setpoints;
 use crate::variator::loss::torque_pri_nm;
@@ -299,7 +300,8 @@ impl Model {
         let w = self.tc_speeds(mode, x);
         let (w_e, w_t, w_out) = (w.engine_rad_s, w.turbine_rad_s, w.output_rad_s);
         let r_g = x[R_G];
-        let t_eng = self.engine.delivered_torque_nm(x[T_ENG], w_e);
+        let limits_nm = self.engine.torque_limits_nm(w_e);
+        let t_eng = Engine::delivered_torque_nm(x[T_ENG], limits_nm);
         let ct: ConverterTorques = cv.torques(w_e, w_t);
         let cap_lu = (x[CAP_C1] * NM_PER_STATE).max(0.0);
         let locked = mode.clutches.c1 == ClutchState::Locked;
@@ -426,7 +428,7 @@ impl Model {
         let radius_pri_m = r_g * belt.radius_sec_m;
         // The torque the turbine and the lock-up bring into the primary now.
         let t_present = (ct.turbine_nm + t_lu).abs();
-        let (t_min, t_max_engine) = (e.torque_min_nm(w_e), e.torque_max_nm(w_e));
+        let (t_min, t_max_engine) = limits_nm;
         let budget_nm = tc
             .belt_protection
             .then(|| self.belt_budget_nm(belt.mu_max, radius_pri_m));

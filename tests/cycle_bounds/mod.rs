@@ -100,25 +100,13 @@ pub fn assert_follows_trace(name: &str, r: &SimulationResult) {
     );
     // The delivered torque stays within the full-load and drag curves at the present speed
     // (the lagged torque state alone ran 5 % past the full-load curve on US06).
-    let p = &r.parameters.engine;
-    let full_load_nm = |w: f64| {
-        let (x, y) = (&p.full_load_speed_rad_s, &p.full_load_torque_nm);
-        let k = x.partition_point(|&xi| xi <= w).clamp(1, x.len() - 1);
-        let f = ((w - x[k - 1]) / (x[k] - x[k - 1])).clamp(0.0, 1.0);
-        y[k - 1] + f * (y[k] - y[k - 1])
-    };
-    let drag_nm = |w: f64| {
-        -(p.friction_torque_nm
-            + p.friction_torque_per_rad_s * w.abs()
-            + p.friction_torque_per_rad2_s2 * w * w)
-    };
+    let curves = gncvt::engine::Engine::try_from(&r.parameters.engine).unwrap();
     let torque = r.signals.column(gncvt::sim::signals::Signal::TorqueEngine);
     for (w, t) in engine.iter().zip(torque) {
+        let (drag_nm, full_load_nm) = curves.torque_limits_nm(*w);
         assert!(
-            *t <= full_load_nm(*w) + 1e-9 && *t >= drag_nm(*w) - 1e-9,
-            "{name}: {t} N m at {w} rad/s, curves [{}, {}]",
-            drag_nm(*w),
-            full_load_nm(*w)
+            *t <= full_load_nm + 1e-9 && *t >= drag_nm - 1e-9,
+            "{name}: {t} N m at {w} rad/s, curves [{drag_nm}, {full_load_nm}]"
         );
     }
 }
