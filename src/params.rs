@@ -768,7 +768,7 @@ impl Method {
 /// Integration settings. A tolerance left unset takes the default of the kind of run: a
 /// scripted run's, or a speed trace's (looser, at the same cycle figures); a result's
 /// parameter set states the values that ran.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, utoipa::ToSchema)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct SolverParams {
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -776,6 +776,25 @@ pub struct SolverParams {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub atol: Option<f64>,
     pub method: Method,
+    /// How many times the run's tolerances the actuator lags (pulley pressures, engine
+    /// torque, clutch capacities) and the controllers' integrators are integrated at,
+    /// against the speeds, the ratio and the energy, fuel and distance quadratures (the
+    /// default 1: one tolerance for all). A faster setting for sweeps that read totals: at
+    /// 10 a GN-CVT drive cycle takes about a quarter fewer evaluations, its energies, fuel
+    /// and trace error as close to a tight run's as at 1, its peaks up to twice as far off
+    /// and its signals 2–5 times (`SolverConfig::tolerances`, BENCHMARKS.md).
+    pub lag_tolerance_factor: f64,
+}
+
+impl Default for SolverParams {
+    fn default() -> Self {
+        Self {
+            rtol: None,
+            atol: None,
+            method: Method::default(),
+            lag_tolerance_factor: 1.0,
+        }
+    }
 }
 
 #[cfg(test)]

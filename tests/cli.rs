@@ -102,7 +102,9 @@ fn bad_input_exits_2_naming_the_field() {
 
 #[test]
 fn a_failing_run_exits_1() {
-    let body = r#"{"scenario": "paper_fig8", "t_end_s": 2, "parameters": {"engine": {"inertia_kg_m2": 0.00001,
+    // A 1e-6 kg m² engine under a stiff speed controller exceeds the step budget at 1.0 s
+    // (1e-5 did only at 1.998 s of the 2, too near the budget's end to test it).
+    let body = r#"{"scenario": "paper_fig8", "t_end_s": 2, "parameters": {"engine": {"inertia_kg_m2": 0.000001,
         "speed_kp_nm_s_per_rad": 50}}}"#;
     let o = gncvt(&["simulate", "--request", "-"], Some(body));
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));

@@ -79,6 +79,21 @@ fn with_solver(name: &str, rtol: f64, method: Method) -> SimulationResult {
     simulate(&req).unwrap()
 }
 
+/// `name` with `parameters.solver.lag_tolerance_factor` at `factor`, which must take fewer
+/// steps than `steps_at_one`.
+fn with_lag_factor(name: &str, factor: f64, steps_at_one: usize) -> SimulationResult {
+    let mut req = SimulationRequest::named(name);
+    req.parameters.solver.lag_tolerance_factor = factor;
+    let r = simulate(&req).unwrap();
+    let steps = r.diagnostics.stats.steps;
+    assert!(
+        steps < steps_at_one * 9 / 10,
+        "{name}: {steps} vs {steps_at_one} steps"
+    );
+    assert_eq!(r.parameters.solver.lag_tolerance_factor, factor);
+    r
+}
+
 #[test]
 fn summary_converges_with_tolerance_and_method() {
     for name in REFERENCE {
@@ -88,6 +103,8 @@ fn summary_converges_with_tolerance_and_method() {
             with_solver(name, 1e-8, Method::Dop853),
             // The implicit BDF (the one that also runs the drive cycles) at the default rtol.
             with_solver(name, 1e-6, Method::Bdf),
+            // The actuator lags and integrators at ten times the tolerances: fewer steps.
+            with_lag_factor(name, 10.0, base.diagnostics.stats.steps),
         ] {
             let (a, b) = (&base.summary, &other.summary);
             let pairs = [

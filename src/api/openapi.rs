@@ -727,6 +727,15 @@ pub fn parameter_bounds() -> Vec<ParameterBounds> {
             ],
             vec![],
         ),
+        bounds(
+            "solver",
+            "SolverParams",
+            vec![(
+                "lag_tolerance_factor",
+                crate::sim::solver::SolverConfig::LAG_TOLERANCE_FACTOR,
+            )],
+            vec![],
+        ),
     ]
 }
 

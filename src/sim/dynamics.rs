@@ -57,6 +57,13 @@ pub const I_TQ: usize = 20;
 pub const E_CONV: usize = 21;
 pub const N_STATES: usize = 22;
 
+/// The actuator lags (pulley pressures, engine torque, clutch capacities) and the
+/// controllers' integrators (engine speed, driver, the TC-CVT's torque correction): states
+/// that reach the run's figures only through the speeds they drive, integrated at
+/// `parameters.solver.lag_tolerance_factor` times the run's tolerances
+/// ([`crate::sim::solver::SolverConfig::tolerances`]).
+pub const LAG_STATES: [usize; 8] = [P_PRI, P_SEC, T_ENG, I_ENG, CAP_C1, CAP_C2, DRV_INT, I_TQ];
+
 /// Share of C1's capacity the controller's output-torque demand may load it with in Low
 /// (see `Model::clutch_protected_demand_nm`): the rest covers the slip loop's torque
 /// overshoot over the demand.

@@ -19,7 +19,7 @@ use super::dynamics::{Mode, N_STATES, State, W_IN};
 use super::observe::{Observed, Thresholds};
 use super::segment::{Crossed, Guard, Segment, locate_event};
 use super::signals::Signals;
-use super::solver::{Method, SolverConfig};
+use super::solver::Method;
 use crate::error::{SimulationError, ValidationError};
 use crate::model::Model;
 use crate::scenario::{Channel, Schedule, Setpoints};
@@ -423,7 +423,8 @@ impl Simulation {
 
     /// One segment with fixed setpoint structure, ending at `t_end_s` or at an event.
     fn integrate_segment(&mut self, t_end_s: f64) -> Result<(), SimulationError> {
-        let SolverConfig { method, rtol, atol } = self.model.solver;
+        let method = self.model.solver.method;
+        let (rtol, atol) = self.model.solver.tolerances();
         // The crate's own cap stays above the run budget, which is checked per step below.
         let n = 2 * self.max_steps() + 16;
         // A first step that does not depend on where the segment ends (the crate's own
