@@ -77,19 +77,35 @@ impl Fields {
         }
     }
 
+    /// The largest value a parameter checked only for its sign may take (SI units): above
+    /// every physical value of them (the largest default is the fuel's heating value,
+    /// 4.3e7 J/kg), and far enough below `f64::MAX` that the model's products of them stay
+    /// finite (a mass of 1e308 kg made the first evaluation infinite, and the run then
+    /// failed on its step budget without naming the field).
+    pub const MAGNITUDE_MAX: f64 = 1e9;
+
     pub fn positive(name: &str, v: f64) -> Result<f64, ValidationError> {
-        if Self::finite(name, v)? > 0.0 {
-            Ok(v)
-        } else {
-            Err(ValidationError::new(name, "must be > 0"))
+        if Self::finite(name, v)? <= 0.0 {
+            return Err(ValidationError::new(name, "must be > 0"));
         }
+        Self::at_most_magnitude(name, v)
     }
 
     pub fn non_negative(name: &str, v: f64) -> Result<f64, ValidationError> {
-        if Self::finite(name, v)? >= 0.0 {
+        if Self::finite(name, v)? < 0.0 {
+            return Err(ValidationError::new(name, "must be >= 0"));
+        }
+        Self::at_most_magnitude(name, v)
+    }
+
+    fn at_most_magnitude(name: &str, v: f64) -> Result<f64, ValidationError> {
+        if v <= Self::MAGNITUDE_MAX {
             Ok(v)
         } else {
-            Err(ValidationError::new(name, "must be >= 0"))
+            Err(ValidationError::new(
+                name,
+                format!("must be <= {}", Self::MAGNITUDE_MAX),
+            ))
         }
     }
 
@@ -102,15 +118,16 @@ impl Fields {
         }
     }
 
+    /// `v > bound`, the value of the field `other` (itself sign-checked), and at most
+    /// [`Self::MAGNITUDE_MAX`].
     pub fn greater(name: &str, v: f64, other: &str, bound: f64) -> Result<f64, ValidationError> {
-        if Self::finite(name, v)? > bound {
-            Ok(v)
-        } else {
-            Err(ValidationError::new(
+        if Self::finite(name, v)? <= bound {
+            return Err(ValidationError::new(
                 name,
                 format!("must be > {other} ({bound})"),
-            ))
+            ));
         }
+        Self::at_most_magnitude(name, v)
     }
 }
 

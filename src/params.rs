@@ -712,7 +712,36 @@ pub struct SensorParams {
     /// The noise is band-limited: independent normal values this far apart, linearly
     /// interpolated in between (so the right-hand side stays continuous in time).
     pub slip_noise_interval_s: f64,
+    /// A whole number, also when written as a float (`1e3`, `7.0`: JSON Schema's `integer`
+    /// admits them, and a batch's `linspace` makes its values floats).
+    #[serde(deserialize_with = "whole_u64")]
     pub seed: u64,
+}
+
+/// A `u64` from any JSON number with no fractional part within `[0, 2^64)`.
+fn whole_u64<'de, D: serde::Deserializer<'de>>(d: D) -> Result<u64, D::Error> {
+    struct Whole;
+    impl serde::de::Visitor<'_> for Whole {
+        type Value = u64;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a whole number in [0, 18446744073709551615]")
+        }
+        fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<u64, E> {
+            Ok(v)
+        }
+        fn visit_i64<E: serde::de::Error>(self, v: i64) -> Result<u64, E> {
+            u64::try_from(v).map_err(|_| E::invalid_value(serde::de::Unexpected::Signed(v), &self))
+        }
+        fn visit_f64<E: serde::de::Error>(self, v: f64) -> Result<u64, E> {
+            // 2^64 is the first float past u64::MAX; every whole float below it is exact.
+            if v.fract() == 0.0 && (0.0..18_446_744_073_709_551_616.0).contains(&v) {
+                Ok(v as u64)
+            } else {
+                Err(E::invalid_value(serde::de::Unexpected::Float(v), &self))
+            }
+        }
+    }
+    d.deserialize_any(Whole)
 }
 
 impl Default for SensorParams {
@@ -800,6 +829,29 @@ impl Default for SolverParams {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_seed_may_be_written_as_a_whole_float() {
+        let seed = |json: &str| {
+            serde_json::from_str::<SensorParams>(&format!(r#"{{"seed": {json}}}"#))
+                .map(|s| s.seed)
+                .map_err(|e| e.to_string())
+        };
+        assert_eq!(seed("1e3"), Ok(1000));
+        assert_eq!(seed("7.0"), Ok(7));
+        assert_eq!(seed("18446744073709551615"), Ok(u64::MAX));
+        assert_eq!(
+            seed("1.8446744073709550e19"),
+            Ok(18_446_744_073_709_549_568)
+        );
+        for bad in ["1.5", "-1", "-1.0", "1.8446744073709552e19", "1e300"] {
+            let e = seed(bad).unwrap_err();
+            assert!(
+                e.contains("a whole number in [0, 18446744073709551615]"),
+                "{bad}: {e}"
+            );
+        }
+    }
 
     #[test]
     fn partial_override_keeps_other_defaults() {

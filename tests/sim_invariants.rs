@@ -283,6 +283,19 @@ fn bad_requests_name_the_field() {
         field(r#"{"scenario": {"t_end_s": 5, "steps": [{"t_s": 9, "brake": 0}]}}"#),
         "scenario.steps[0].t_s"
     );
+    // The request's own end time cuts a named scenario short, but a step the request sent
+    // after it is refused, not dropped.
+    assert_eq!(
+        field(
+            r#"{"scenario": {"t_end_s": 9, "steps": [{"t_s": 6, "brake": false}]}, "t_end_s": 5}"#
+        ),
+        "scenario.steps[0].t_s"
+    );
+    // A magnitude past any physical value (1e308 kg made the first evaluation infinite).
+    assert_eq!(
+        field(r#"{"parameters": {"vehicle": {"mass_kg": 1e308}}}"#),
+        "parameters.vehicle.mass_kg"
+    );
     assert_eq!(field(r#"{"bogus": 1}"#), "bogus");
     assert_eq!(field("[1, 2"), "request");
     assert_eq!(

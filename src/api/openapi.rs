@@ -165,7 +165,7 @@ fn refine(doc: &mut Value) {
     ));
     req["sample_interval_s"] = dt;
     req["t_end_s"] = json!({"type": ["number", "null"], "format": "double", "exclusiveMinimum": 0.0,
-        "maximum": Simulation::MAX_DURATION_S, "description": "Overrides the scenario's end time"});
+        "maximum": Simulation::MAX_DURATION_S, "description": "Overrides the scenario's end time. A named scenario's steps after it are not run (the run is that scenario cut short); a scenario sent in the request must have its steps within it (422 naming the step: nothing sent is dropped)"});
     schemas["ScenarioSpec"]["oneOf"][0] = json!({"type": "string", "enum": crate::scenario::all_names(),
         "title": "ScenarioName", "description": "A named scenario (`GET /api/v1/defaults` lists them)"});
     // No bounds here: a request's own `t_end_s` replaces this one before it is checked.
@@ -218,6 +218,7 @@ fn refine(doc: &mut Value) {
                 Sign::Positive => p[field]["exclusiveMinimum"] = json!(0.0),
                 Sign::NonNegative => p[field]["minimum"] = json!(0.0),
             }
+            p[field]["maximum"] = json!(crate::error::Fields::MAGNITUDE_MAX);
         }
     }
     // The tolerances' bounds and the defaults of the two kinds of run, from `SolverConfig`.
@@ -495,7 +496,8 @@ impl PartialSchema for crate::scenario::EngineSpeed {
 
 impl ToSchema for crate::scenario::EngineSpeed {}
 
-/// A sign rule a parameter's type checks (`Fields::positive`, `Fields::non_negative`).
+/// A sign rule a parameter's type checks (`Fields::positive`, `Fields::non_negative`), each with
+/// the common upper bound `Fields::MAGNITUDE_MAX`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Sign {
     Positive,
@@ -561,6 +563,8 @@ pub fn parameter_bounds() -> Vec<ParameterBounds> {
             vec![
                 ("slip_gain_n", Positive),
                 ("clamp_force_min_n", Positive),
+                // Above `clamp_force_min_n` (the type says so; the spec, that it is > 0).
+                ("clamp_force_max_n", Positive),
                 ("zero_demand_threshold_nm", NonNegative),
             ],
         ),
@@ -579,16 +583,19 @@ pub fn parameter_bounds() -> Vec<ParameterBounds> {
             ],
             vec![
                 ("ratio_min", Positive),
+                // Above `ratio_min`, `pressure_min_pa` (the type says so).
+                ("ratio_max", Positive),
                 ("center_distance_m", Positive),
                 ("belt_length_m", Positive),
                 ("pressure_min_pa", NonNegative),
+                ("pressure_max_pa", Positive),
             ],
         ),
         bounds(
             "clutches",
             "ClutchParams",
             vec![("time_constant_s", ClutchSet::TIME_CONSTANT_S)],
-            vec![],
+            vec![("capacity_c1_nm", Positive), ("capacity_c2_nm", Positive)],
         ),
         bounds(
             "mode_shift",
@@ -596,6 +603,7 @@ pub fn parameter_bounds() -> Vec<ParameterBounds> {
             vec![
                 ("handover_s", ClutchSet::HANDOVER_S),
                 ("hold_off_s", ClutchSet::HOLD_OFF_S),
+                ("shift_back_accel_m_s2", ClutchSet::SHIFT_BACK_ACCEL_M_S2),
             ],
             vec![],
         ),
@@ -643,6 +651,8 @@ pub fn parameter_bounds() -> Vec<ParameterBounds> {
             ],
             vec![
                 ("idle_speed_rad_s", Positive),
+                // Above the idle speed (the type says so).
+                ("speed_max_rad_s", Positive),
                 ("inertia_kg_m2", Positive),
                 ("speed_kp_nm_s_per_rad", Positive),
                 ("speed_ki_nm_per_rad", NonNegative),
@@ -655,7 +665,10 @@ pub fn parameter_bounds() -> Vec<ParameterBounds> {
             "fuel",
             "FuelParams",
             vec![("indicated_efficiency", FuelModel::INDICATED_EFFICIENCY)],
-            vec![("density_kg_l", Positive)],
+            vec![
+                ("density_kg_l", Positive),
+                ("lower_heating_value_j_kg", Positive),
+            ],
         ),
         bounds(
             "vehicle",
@@ -674,6 +687,7 @@ pub fn parameter_bounds() -> Vec<ParameterBounds> {
                 ("drag_area_m2", NonNegative),
                 ("air_density_kg_m3", NonNegative),
                 ("wheel_inertia_kg_m2", NonNegative),
+                ("brake_torque_capacity_wheel_nm", NonNegative),
             ],
         ),
         bounds(
@@ -688,7 +702,12 @@ pub fn parameter_bounds() -> Vec<ParameterBounds> {
                     TorqueConverter::LOCKUP_SPEED_M_S,
                 ),
             ],
-            vec![("lockup_capacity_nm", NonNegative)],
+            vec![
+                ("lockup_capacity_nm", NonNegative),
+                ("lockup_engine_speed_min_rad_s", Positive),
+                // Below `lockup_engine_speed_min_rad_s` (the type says so).
+                ("lockup_release_engine_speed_rad_s", Positive),
+            ],
         ),
         bounds(
             "tc_cvt_control",
@@ -785,6 +804,9 @@ mod bound_tests {
             }
             for (field, sign) in b.signs {
                 let p = &schemas[schema]["properties"][field];
+                let max = crate::error::Fields::MAGNITUDE_MAX;
+                assert_eq!(p["maximum"], json!(max), "{schema}.{field}");
+                refused_by_both(section, field, 2.0 * max);
                 match sign {
                     Sign::Positive => {
                         assert_eq!(p["exclusiveMinimum"], json!(0.0), "{schema}.{field}");

@@ -215,6 +215,9 @@ impl BatchRequest {
         let mut paths = Vec::new();
         let mut values = Vec::new();
         let mut longest_s = run_seconds(&base);
+        // What no run reads whatever its driveline: unread in the base and in the base with
+        // each varied value (each condition of `unread_in_run` is decided by one path).
+        let mut unread_everywhere = base.unread_in_run().map_err(|e| e.under("base"))?;
         // The drivelines the runs use: those of a path that sets the kind, else the base's.
         let mut kinds: Vec<DrivelineKind> = Vec::new();
         for (name, vary) in &self.vary {
@@ -234,6 +237,10 @@ impl BatchRequest {
                 let req =
                     parse_request(&probe, "").map_err(|e| value_error(&field, i, v, &path, e))?;
                 longest_s = longest_s.max(run_seconds(&req));
+                let unread = req
+                    .unread_in_run()
+                    .map_err(|e| value_error(&field, i, v, &path, e))?;
+                unread_everywhere.retain(|u| unread.contains(u));
                 if sets_driveline(&path) && !kinds.contains(&req.parameters.driveline.kind) {
                     kinds.push(req.parameters.driveline.kind);
                 }
@@ -244,12 +251,16 @@ impl BatchRequest {
         if kinds.is_empty() {
             kinds.push(base.parameters.driveline.kind);
         }
-        unread_by_every_run(&self.vary, &kinds)?;
+        unread_by_every_run(&self.vary, &kinds, &unread_everywhere)?;
         let mut parameters_without_effect = base.parameters.without_effect_on(kinds[0]);
         for kind in &kinds[1..] {
             let other = base.parameters.without_effect_on(*kind);
             parameters_without_effect.retain(|p| other.contains(p));
         }
+        let in_no_run: Vec<&str> = unread_everywhere.iter().map(|(p, _)| *p).collect();
+        parameters_without_effect.extend(base.parameters.set_among(&in_no_run));
+        parameters_without_effect.sort();
+        parameters_without_effect.dedup();
         let runs = self.count_runs(&values)?;
         let work_s = runs as f64 * longest_s;
         if work_s > Self::MAX_WORK_S {
@@ -340,16 +351,32 @@ fn sets_driveline(path: &RequestPath) -> bool {
             .all(|(s, k)| matches!(s, Segment::Member(m) if m == k))
 }
 
-/// A varied parameter that no run's driveline reads would give rows that differ in it
-/// alone: refused, naming it, rather than run.
+/// A varied parameter that no run reads (by its driveline, or by what every run is:
+/// `unread_everywhere`, from [`crate::sim::request::unread_in_run`]: a noise seed where no
+/// run has noise, the driver where no run follows a trace) would give rows that differ in
+/// it alone: refused, naming it, rather than run.
 fn unread_by_every_run(
     vary: &[(String, VaryValues)],
     kinds: &[DrivelineKind],
+    unread_everywhere: &[(&str, &str)],
 ) -> Result<(), ValidationError> {
     for (name, _) in vary {
         let Some(rest) = name.strip_prefix("parameters.") else {
             continue;
         };
+        let under = |u: &str| {
+            rest.strip_prefix(u)
+                .is_some_and(|r| r.is_empty() || r.starts_with('.'))
+        };
+        if let Some((_, why)) = unread_everywhere.iter().find(|(u, _)| under(u)) {
+            return Err(ValidationError::new(
+                format!("vary.{name}"),
+                format!(
+                    "is read by no run of this batch ({why} in every run): its rows would \
+                     differ in this value alone"
+                ),
+            ));
+        }
         if kinds.iter().all(|k| !k.reads(rest)) {
             let names: Vec<&str> = kinds.iter().map(|k| k.name()).collect();
             return Err(ValidationError::new(
@@ -374,7 +401,7 @@ impl utoipa::PartialSchema for BatchRequest {
         let schema = serde_json::json!({
             "type": "object", "additionalProperties": false,
             "description": format!(
-                "A batch (MODEL.md §14): runs of `base` with the values of `vary` laid over it. At most {max} runs and {} simulated seconds in all (runs × the longest run); a path that a simulation request cannot hold, or a parameter that no run's driveline reads (`parameters.controller.slip_gain_n` on a TC-CVT base), is refused naming `vary.<path>`, a value its schema rejects naming `vary.<path>[i]`. Unless `base` sets `sample_interval_s`, runs sample every {} s (the summary does not depend on it).",
+                "A batch (MODEL.md §14): runs of `base` with the values of `vary` laid over it. At most {max} runs and {} simulated seconds in all (runs × the longest run); a path that a simulation request cannot hold, or a parameter that no run reads (`parameters.controller.slip_gain_n` on a TC-CVT base, `parameters.sensor.seed` where no run has slip noise, the driver where no run follows a speed trace), is refused naming `vary.<path>`, a value its schema rejects naming `vary.<path>[i]`. Unless `base` sets `sample_interval_s`, runs sample every {} s (the summary does not depend on it).",
                 Self::MAX_WORK_S, Self::SAMPLE_INTERVAL_S),
             "properties": {
                 "base": {"$ref": "#/components/schemas/SimulationRequest"},
@@ -736,6 +763,47 @@ mod tests {
             p.parameters_without_effect.is_empty(),
             "{:?}",
             p.parameters_without_effect
+        );
+    }
+
+    #[test]
+    fn a_parameter_no_run_reads_whatever_its_driveline_is_refused_or_named() {
+        // Seeds swept without noise: every row the same run.
+        let seeds = json!({"linspace": [1, 5, 5]});
+        let e = plan(json!({"vary": {"parameters.sensor.seed": seeds}})).unwrap_err();
+        assert_eq!(e.field, "vary.parameters.sensor.seed");
+        assert!(e.message.contains("slip_noise_std is 0"), "{}", e.message);
+        // With noise in the base, or in some run: read.
+        let noisy = json!({"parameters": {"sensor": {"slip_noise_std": 0.002}}});
+        assert_eq!(
+            plan(json!({"base": noisy, "vary": {"parameters.sensor.seed": seeds}}))
+                .unwrap()
+                .runs,
+            5
+        );
+        let p = plan(
+            json!({"vary": {"parameters.sensor.slip_noise_std": [0.0, 0.002],
+            "parameters.sensor.seed": [1, 2]}}),
+        )
+        .unwrap();
+        assert_eq!(p.runs, 4);
+        // The driver on scripted runs (paper_fig8, the default scenario), but not where a
+        // run follows a trace.
+        let kp = json!([5000, 8000]);
+        let e = plan(json!({"vary": {"parameters.driver.kp_n_s_per_m": kp}})).unwrap_err();
+        assert_eq!(e.field, "vary.parameters.driver.kp_n_s_per_m");
+        assert!(e.message.contains("no speed trace"), "{}", e.message);
+        let p = plan(json!({"vary": {"scenario": ["paper_fig8", "cycle_udds"],
+            "parameters.driver.kp_n_s_per_m": kp}}))
+        .unwrap();
+        assert_eq!(p.runs, 4);
+        // Set in the base, unread by every run: named with the plan.
+        let base = json!({"parameters": {"sensor": {"seed": 9}, "driver": {"ki_n_per_m": 100}}});
+        let p =
+            plan(json!({"base": base, "vary": {"parameters.vehicle.mass_kg": [1500]}})).unwrap();
+        assert_eq!(
+            p.parameters_without_effect,
+            ["parameters.driver.ki_n_per_m", "parameters.sensor.seed"]
         );
     }
 

@@ -65,7 +65,9 @@ pub struct SimulationRequest {
     /// and [`Self::SAMPLE_INTERVAL_SPEED_TRACE_S`] on a speed trace.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sample_interval_s: Option<f64>,
-    /// Overrides the scenario's end time.
+    /// Overrides the scenario's end time. A named scenario's steps after it are not run
+    /// (the run is that scenario cut short); a scenario sent in the request must have its
+    /// steps within it (422 naming the step: nothing sent is dropped).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub t_end_s: Option<f64>,
 }
@@ -168,42 +170,63 @@ impl SimulationRequest {
             ));
         }
         let mut unread = self.parameters.without_effect_on(model.driveline);
-        unread.extend(
-            self.parameters
-                .set_among(&unread_in_run(&self.parameters, &schedule)),
-        );
+        let in_run: Vec<&str> = unread_in_run(&self.parameters, &sc)
+            .into_iter()
+            .map(|(path, _)| path)
+            .collect();
+        unread.extend(self.parameters.set_among(&in_run));
         unread.sort();
         unread.dedup();
         Ok(Simulation::new(model, schedule, dt_s).with_parameters_without_effect(unread))
     }
 }
 
-/// The parameters this run does not read whatever its driveline (beside
-/// [`crate::params::DrivelineKind::unread_parameters`]), so that a value set there is named in
-/// `diagnostics.parameters_without_effect` rather than dropped in silence:
+impl SimulationRequest {
+    /// [`unread_in_run`] of this request's parameters and scenario.
+    pub fn unread_in_run(&self) -> Result<Vec<(&'static str, &'static str)>, ValidationError> {
+        Ok(unread_in_run(&self.parameters, &self.resolved_scenario()?))
+    }
+}
+
+/// The parameters a run of scenario `sc` does not read whatever its driveline (beside
+/// [`crate::params::DrivelineKind::unread_parameters`]), each with why, so that a value set
+/// there is named in `diagnostics.parameters_without_effect` (and a batch varying one in
+/// every run is refused) rather than dropped in silence:
 /// - the driver model without a speed trace (it only follows traces);
 /// - High mode and the shift on a `low_only` run (the paper's);
 /// - the slip noise's seed and interval where its standard deviation is 0;
 /// - the Willans line where a fuel-rate map is given.
-fn unread_in_run(p: &Parameters, schedule: &Schedule) -> Vec<&'static str> {
+pub(crate) fn unread_in_run(
+    p: &Parameters,
+    sc: &CustomScenario,
+) -> Vec<(&'static str, &'static str)> {
     let mut unread = Vec::new();
-    if schedule.trace().is_none() {
-        unread.push("driver");
+    if sc.speed_trace.is_none() {
+        unread.push(("driver", "the scenario has no speed trace"));
     }
-    if schedule.modes() == scenario::Modes::LowOnly {
-        unread.extend([
-            "mode_shift",
-            "clutches.capacity_c2_nm",
-            "clutches.time_constant_s",
-            "controller.slip_setpoint_high",
-            "controller.ratio_feedforward_high",
-        ]);
+    if sc.modes == scenario::Modes::LowOnly {
+        let why = "the scenario runs in Low alone (modes low_only)";
+        unread.extend(
+            [
+                "mode_shift",
+                "clutches.capacity_c2_nm",
+                "clutches.time_constant_s",
+                "controller.slip_setpoint_high",
+                "controller.ratio_feedforward_high",
+            ]
+            .map(|path| (path, why)),
+        );
     }
     if p.sensor.slip_noise_std == 0.0 {
-        unread.extend(["sensor.seed", "sensor.slip_noise_interval_s"]);
+        let why = "parameters.sensor.slip_noise_std is 0";
+        unread.extend([("sensor.seed", why), ("sensor.slip_noise_interval_s", why)]);
     }
     if p.fuel.fuel_rate_g_s.is_some() {
-        unread.extend(["fuel.indicated_efficiency", "fuel.lower_heating_value_j_kg"]);
+        let why = "parameters.fuel.fuel_rate_g_s (a fuel-rate map) is given";
+        unread.extend([
+            ("fuel.indicated_efficiency", why),
+            ("fuel.lower_heating_value_j_kg", why),
+        ]);
     }
     unread
 }
