@@ -482,3 +482,16 @@ pub async fn events(
         .keep_alive(KeepAlive::default())
         .into_response())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_states_name_is_the_one_serde_writes() {
+        use BatchState::*;
+        for s in [Queued, Running, Done, Cancelled, Failed] {
+            assert_eq!(serde_json::to_value(s).unwrap(), s.name(), "{s:?}");
+        }
+    }
+}
