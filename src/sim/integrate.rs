@@ -423,8 +423,7 @@ impl Simulation {
 
     /// One segment with fixed setpoint structure, ending at `t_end_s` or at an event.
     fn integrate_segment(&mut self, t_end_s: f64) -> Result<(), SimulationError> {
-        let method = self.model.solver.method;
-        let (rtol, atol) = self.model.solver.tolerances();
+        let solver = self.model.solver;
         // The crate's own cap stays above the run budget, which is checked per step below.
         let n = 2 * self.max_steps() + 16;
         // A first step that does not depend on where the segment ends (the crate's own
@@ -432,12 +431,21 @@ impl Simulation {
         // length): a segment integrated again up to a live change then takes the steps it
         // took the first time, so a live client's earlier frames stay the run's samples.
         let h0 = FIRST_STEP_MAX_S.min(t_end_s - self.t_s);
+        // One tolerance for all states unless the lags take their own: the crate's error
+        // norm indexes a per-state tolerance on every step.
         macro_rules! run {
-            ($method:expr) => {
-                self.integrate_with($method.rtol(rtol).atol(atol).h0(h0).max_steps(n), t_end_s)
-            };
+            ($method:expr) => {{
+                let m = $method.h0(h0).max_steps(n);
+                let m = if solver.lag_tolerance_factor == 1.0 {
+                    m.rtol(solver.rtol).atol(solver.atol)
+                } else {
+                    let (rtol, atol) = solver.tolerances();
+                    m.rtol(rtol).atol(atol)
+                };
+                self.integrate_with(m, t_end_s)
+            }};
         }
-        match method {
+        match solver.method {
             Method::Dopri5 => run!(ExplicitRungeKutta::dopri5()),
             Method::Dop853 => run!(ExplicitRungeKutta::dop853()),
             Method::Rkf45 => run!(ExplicitRungeKutta::rkf45()),
