@@ -1,7 +1,7 @@
 //! Fuel (MODEL.md §12): a Willans line on the indicated torque, or a user's fuel-rate map.
 
 use crate::engine::Engine;
-use crate::error::{Fields, Range, ValidationError};
+use crate::error::{Range, ValidationError};
 use crate::params::FuelParams;
 use crate::table::Table2;
 
@@ -27,6 +27,14 @@ pub struct FuelModel {
 impl FuelModel {
     /// Admissible indicated efficiency of the Willans line.
     pub const INDICATED_EFFICIENCY: Range = Range::new(0.05, 0.6);
+    /// The fuel's lower heating value (J/kg): from below any engine fuel's (methanol 20
+    /// MJ/kg) to above hydrogen's (120 MJ/kg). A positive value alone let 5e-324 through,
+    /// and the fuel rate became infinite in a run answered 200 (schemathesis).
+    pub const LOWER_HEATING_VALUE_J_KG: Range = Range::new(1e6, 2e8);
+    /// The fuel's density (kg/L), for the volumes: liquids (LPG 0.51, gasoline 0.745, diesel
+    /// 0.83) and gases compressed in a tank (hydrogen at 700 bar 0.042); a tiny positive
+    /// value made the litres infinite.
+    pub const DENSITY_KG_L: Range = Range::new(0.01, 2.0);
 }
 
 impl TryFrom<&FuelParams> for FuelModel {
@@ -60,15 +68,13 @@ impl TryFrom<&FuelParams> for FuelModel {
             None => FuelMap::Willans {
                 indicated_efficiency: Self::INDICATED_EFFICIENCY
                     .check("indicated_efficiency", f.indicated_efficiency)?,
-                lower_heating_value_j_kg: Fields::positive(
-                    "lower_heating_value_j_kg",
-                    f.lower_heating_value_j_kg,
-                )?,
+                lower_heating_value_j_kg: Self::LOWER_HEATING_VALUE_J_KG
+                    .check("lower_heating_value_j_kg", f.lower_heating_value_j_kg)?,
             },
         };
         Ok(Self {
             map,
-            density_kg_l: Fields::positive("density_kg_l", f.density_kg_l)?,
+            density_kg_l: Self::DENSITY_KG_L.check("density_kg_l", f.density_kg_l)?,
         })
     }
 }

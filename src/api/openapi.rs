@@ -664,11 +664,15 @@ pub fn parameter_bounds() -> Vec<ParameterBounds> {
         bounds(
             "fuel",
             "FuelParams",
-            vec![("indicated_efficiency", FuelModel::INDICATED_EFFICIENCY)],
             vec![
-                ("density_kg_l", Positive),
-                ("lower_heating_value_j_kg", Positive),
+                ("indicated_efficiency", FuelModel::INDICATED_EFFICIENCY),
+                (
+                    "lower_heating_value_j_kg",
+                    FuelModel::LOWER_HEATING_VALUE_J_KG,
+                ),
+                ("density_kg_l", FuelModel::DENSITY_KG_L),
             ],
+            vec![],
         ),
         bounds(
             "vehicle",
