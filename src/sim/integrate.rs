@@ -113,6 +113,12 @@ pub struct Simulation {
     restarts: Option<Vec<Restart>>,
     /// What the request set that this driveline does not read (reported, not refused).
     parameters_without_effect: Vec<String>,
+    /// The first sample holding a non-finite signal, `(index in Signal::ALL, time)`: the
+    /// states are checked on every step, but a signal computed from finite states and a
+    /// parameter far outside its physical range can still overflow (a fuel heating value of
+    /// 5e-324 J/kg made the fuel rate infinite at t = 0, answered 200 with nulls). The run
+    /// fails on it ([`Self::advance_to`]).
+    non_finite_signal: Option<(usize, f64)>,
 }
 
 impl Simulation {
@@ -148,6 +154,7 @@ impl Simulation {
             cancel: None,
             restarts: None,
             parameters_without_effect: Vec::new(),
+            non_finite_signal: None,
         };
         sim.emit_sample(0.0, &x, 0.0);
         let p0 = sim.segment().point(0.0, &x);
@@ -380,6 +387,7 @@ impl Simulation {
                 .schedule
                 .next_breakpoint_after(self.t_s)
                 .min(chunk_end_s);
+            self.check_signals()?;
             self.integrate_segment(seg_end_s)?;
         }
         if self.t_s >= self.schedule.t_end_s {
@@ -389,7 +397,21 @@ impl Simulation {
                 self.emit_sample(t_s, &x, self.t_s);
             }
         }
-        Ok(())
+        self.check_signals()
+    }
+
+    /// The run's failure if a sample so far holds a non-finite signal.
+    fn check_signals(&self) -> Result<(), SimulationError> {
+        match self.non_finite_signal {
+            Some((i, t_s)) => Err(self.fail(
+                t_s,
+                format!(
+                    "the signal {} is not finite (a parameter far outside its physical range?)",
+                    super::signals::Signal::ALL[i].name()
+                ),
+            )),
+            None => Ok(()),
+        }
     }
 
     /// Record the sample at `t_s` of the segment that started at `t0_s`.
@@ -401,6 +423,13 @@ impl Simulation {
             self.mode,
             self.noise.at(t_s),
         );
+        if self.non_finite_signal.is_none()
+            && let Some(i) = super::signals::row(t_s, &p.sample)
+                .iter()
+                .position(|v| !v.is_finite())
+        {
+            self.non_finite_signal = Some((i, t_s));
+        }
         self.signals.push(t_s, &p.sample);
     }
 
@@ -772,6 +801,28 @@ mod tests {
         let mut req = SimulationRequest::named("paper_fig8");
         req.t_end_s = Some(t_end_s);
         req.start().unwrap()
+    }
+
+    #[test]
+    fn a_non_finite_signal_fails_the_run() {
+        // A heating value far below its range (the type refuses it now; schemathesis sent
+        // 5e-324 when it only had to be positive): the fuel rate of the first sample is
+        // infinite while every state is finite.
+        let req = SimulationRequest::named("paper_fig8");
+        let mut model = Model::try_from(&req.parameters).unwrap();
+        model.fuel.map = crate::fuel::FuelMap::Willans {
+            indicated_efficiency: 0.38,
+            lower_heating_value_j_kg: 5e-324,
+        };
+        let sc = req.resolved_scenario().unwrap();
+        let schedule = Schedule::new(&sc, &model, "scenario", Simulation::MAX_DURATION_S).unwrap();
+        let mut sim = Simulation::new(model, schedule, 0.01);
+        let e = sim.advance_to(f64::INFINITY).unwrap_err().to_string();
+        assert!(e.contains("fuel_rate_g_s is not finite"), "{e}");
+        assert_eq!(sim.time_s(), 0.0, "stopped before integrating");
+        // The same run at the default heating value passes the check.
+        let mut ok = fig8(0.5);
+        ok.advance_to(f64::INFINITY).unwrap();
     }
 
     #[test]
