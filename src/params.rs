@@ -98,11 +98,18 @@ impl DrivelineKind {
     /// Whether this driveline reads the parameter at `path` (dotted, under `parameters`):
     /// false at or below one of [`Self::unread_parameters`].
     pub fn reads(self, path: &str) -> bool {
-        !self.unread_parameters().iter().any(|u| {
-            path.strip_prefix(u)
-                .is_some_and(|rest| rest.is_empty() || rest.starts_with('.'))
-        })
+        !self
+            .unread_parameters()
+            .iter()
+            .any(|u| at_or_below(path, u))
     }
+}
+
+/// Whether the dotted `path` is `section` or lies below it (`engine.inertia_kg_m2` is below
+/// `engine`, `engine_x` is not).
+pub fn at_or_below(path: &str, section: &str) -> bool {
+    path.strip_prefix(section)
+        .is_some_and(|rest| rest.is_empty() || rest.starts_with('.'))
 }
 
 impl Parameters {

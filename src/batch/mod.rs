@@ -23,6 +23,7 @@ use crate::error::ValidationError;
 use crate::params::DrivelineKind;
 use crate::sim::SimulationRequest;
 use crate::sim::report::Summary;
+use crate::sim::request::unread_in_run;
 
 pub use path::RequestPath;
 use path::Segment;
@@ -214,10 +215,11 @@ impl BatchRequest {
         let outputs = self.outputs()?;
         let mut paths = Vec::new();
         let mut values = Vec::new();
-        let mut longest_s = run_seconds(&base);
+        let base_scenario = base.resolved_scenario().map_err(|e| e.under("base"))?;
+        let mut longest_s = base_scenario.t_end_s;
         // What no run reads whatever its driveline: unread in the base and in the base with
         // each varied value (each condition of `unread_in_run` is decided by one path).
-        let mut unread_everywhere = base.unread_in_run().map_err(|e| e.under("base"))?;
+        let mut unread_everywhere = unread_in_run(&base.parameters, &base_scenario);
         // The drivelines the runs use: those of a path that sets the kind, else the base's.
         let mut kinds: Vec<DrivelineKind> = Vec::new();
         for (name, vary) in &self.vary {
@@ -236,10 +238,11 @@ impl BatchRequest {
                     .map_err(|m| ValidationError::new(&field, m))?;
                 let req =
                     parse_request(&probe, "").map_err(|e| value_error(&field, i, v, &path, e))?;
-                longest_s = longest_s.max(run_seconds(&req));
-                let unread = req
-                    .unread_in_run()
+                let sc = req
+                    .resolved_scenario()
                     .map_err(|e| value_error(&field, i, v, &path, e))?;
+                longest_s = longest_s.max(sc.t_end_s);
+                let unread = unread_in_run(&req.parameters, &sc);
                 unread_everywhere.retain(|u| unread.contains(u));
                 if sets_driveline(&path) && !kinds.contains(&req.parameters.driveline.kind) {
                     kinds.push(req.parameters.driveline.kind);
@@ -364,11 +367,10 @@ fn unread_by_every_run(
         let Some(rest) = name.strip_prefix("parameters.") else {
             continue;
         };
-        let under = |u: &str| {
-            rest.strip_prefix(u)
-                .is_some_and(|r| r.is_empty() || r.starts_with('.'))
-        };
-        if let Some((_, why)) = unread_everywhere.iter().find(|(u, _)| under(u)) {
+        if let Some((_, why)) = unread_everywhere
+            .iter()
+            .find(|(u, _)| crate::params::at_or_below(rest, u))
+        {
             return Err(ValidationError::new(
                 format!("vary.{name}"),
                 format!(
@@ -497,11 +499,6 @@ fn parse_request(value: &Value, prefix: &str) -> Result<SimulationRequest, Valid
         ApiError::Validation(v) => v,
         other => ValidationError::new(prefix, other.to_string()),
     })
-}
-
-/// The simulated seconds of a run (0 when its scenario does not resolve: the run fails).
-fn run_seconds(req: &SimulationRequest) -> f64 {
-    req.resolved_scenario().map_or(0.0, |s| s.t_end_s)
 }
 
 /// The error of the `i`-th value of `vary.<path>`: the field `vary.<path>[i]`, the message

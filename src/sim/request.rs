@@ -181,13 +181,6 @@ impl SimulationRequest {
     }
 }
 
-impl SimulationRequest {
-    /// [`unread_in_run`] of this request's parameters and scenario.
-    pub fn unread_in_run(&self) -> Result<Vec<(&'static str, &'static str)>, ValidationError> {
-        Ok(unread_in_run(&self.parameters, &self.resolved_scenario()?))
-    }
-}
-
 /// The parameters a run of scenario `sc` does not read whatever its driveline (beside
 /// [`crate::params::DrivelineKind::unread_parameters`]), each with why, so that a value set
 /// there is named in `diagnostics.parameters_without_effect` (and a batch varying one in
