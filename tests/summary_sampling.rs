@@ -47,6 +47,38 @@ fn the_summary_agrees_between_coarse_and_fine_sampling() {
     assert!(r.summary.time_to_90pct_torque_s.unwrap() > 0.0);
 }
 
+/// A run reaches its `t_end_s` whatever the grid: where the end is off the grid the last
+/// sample is at the end (the run had stopped at the grid's last point before it: `paper_fig8`
+/// to 14.5 s on a 0.7 s grid ended at 14.0 s with 100.1 m of its 107.4 m).
+#[test]
+fn a_run_off_the_grid_still_runs_to_its_end() {
+    let to = |t_end: f64, dt: f64| {
+        let req = json!({"scenario": "paper_fig8", "t_end_s": t_end, "sample_interval_s": dt});
+        simulate(&SimulationRequest::from_json(&req.to_string()).unwrap()).unwrap()
+    };
+    let (off, on) = (to(14.5, 0.7), to(14.5, 0.01));
+    let time = off.signals.get("time_s").unwrap();
+    assert_eq!(time.len(), 22, "0, 0.7, ..., 14.0 and the end");
+    assert_eq!(*time.last().unwrap(), 14.5);
+    assert!((time[20] - 14.0).abs() < 1e-9);
+    let (a, b) = (off.summary.distance_m, on.summary.distance_m);
+    assert!((a - b).abs() < 1e-3 * b, "{a} m vs {b} m");
+    let speed = |r: &SimulationResult| *r.signals.get("vehicle_speed_m_s").unwrap().last().unwrap();
+    assert!((speed(&off) - speed(&on)).abs() < 1e-6);
+    // Each end its own run: 2, 2.5 and 2.9 s on the default 1 s grid.
+    let d: Vec<f64> = [2.0, 2.5, 2.9]
+        .iter()
+        .map(|&t| {
+            let req = json!({"scenario": "full_launch", "t_end_s": t});
+            simulate(&SimulationRequest::from_json(&req.to_string()).unwrap())
+                .unwrap()
+                .summary
+                .energy_engine_j
+        })
+        .collect();
+    assert!(d[0] < d[1] && d[1] < d[2], "{d:?}");
+}
+
 #[test]
 fn the_summary_energies_balance_to_the_residual() {
     for name in ["paper_fig8", "full_launch", "launch_and_stop"] {

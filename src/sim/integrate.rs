@@ -73,6 +73,22 @@ pub fn samples_through(t_s: f64, dt_s: f64) -> usize {
     (t_s / dt_s + 1e-9).floor() as usize + 1
 }
 
+/// Output samples of a run to `t_end_s`: the grid through it and, where the end is off the
+/// grid, one more at the end. A run ended at the grid's last point before its end: with
+/// `t_end_s` 14.5 on a 0.7 s grid `paper_fig8` stopped at 14.0 s and its summary covered
+/// 100.1 m of the 107.4 m it drives; a batch varying `t_end_s` over 2, 2.5 and 2.9 on the
+/// default 1 s grid gave three runs to 2 s.
+pub fn samples_in_run(t_end_s: f64, dt_s: f64) -> usize {
+    let on_grid = samples_through(t_end_s, dt_s);
+    let last_s = (on_grid - 1) as f64 * dt_s;
+    on_grid + usize::from(t_end_s - last_s > 1e-9 * dt_s)
+}
+
+/// Time of output sample `k` of a run to `t_end_s`: `k dt`, the last one at the end.
+pub fn sample_time_s(k: usize, dt_s: f64, t_end_s: f64) -> f64 {
+    (k as f64 * dt_s).min(t_end_s)
+}
+
 /// Where one integration segment started: enough to integrate it again from there.
 #[derive(Debug, Clone)]
 struct Restart {
@@ -132,7 +148,7 @@ impl Simulation {
     pub fn new(model: Model, schedule: Schedule, sample_interval_s: f64) -> Self {
         let noise = model.sensor.noise(schedule.t_end_s);
         let (x, mode) = model.initial_state(&schedule.at(0.0));
-        let n_samples = samples_through(schedule.t_end_s, sample_interval_s);
+        let n_samples = samples_in_run(schedule.t_end_s, sample_interval_s);
         let thresholds = Thresholds {
             macro_slip: model.variator.macro_slip_threshold,
             trace_off_m_s: model.driver.trace_off_speed_m_s,
@@ -249,7 +265,12 @@ impl Simulation {
 
     /// Time of the next output sample not yet emitted.
     pub fn next_sample_time_s(&self) -> f64 {
-        self.signals.len() as f64 * self.dt_s
+        self.sample_time_s(self.signals.len())
+    }
+
+    /// Time of output sample `k` (see [`sample_time_s`]).
+    pub fn sample_time_s(&self, k: usize) -> f64 {
+        sample_time_s(k, self.dt_s, self.schedule.t_end_s)
     }
 
     /// Why this run cannot take `value` on `channel`, if it cannot: what only the GN-CVT
@@ -286,7 +307,7 @@ impl Simulation {
         if let Some(why) = self.refuses(channel, value) {
             return Err(ValidationError::new(channel.name(), why));
         }
-        let mut t_s = k as f64 * self.dt_s;
+        let mut t_s = self.sample_time_s(k);
         if t_s < self.t_s && self.restart_before(t_s).is_none() {
             t_s = self.next_sample_time_s().max(self.t_s);
         }
@@ -301,7 +322,7 @@ impl Simulation {
     /// last sample becomes the end of the run, integrated exactly to it.
     pub fn end_at_sample(&mut self, n: usize) -> Result<(), SimulationError> {
         let n = n.clamp(1, self.n_samples);
-        let t_stop_s = (n - 1) as f64 * self.dt_s;
+        let t_stop_s = self.sample_time_s(n - 1);
         if self.t_s > t_stop_s && !self.rewind_to(t_stop_s) {
             self.signals.truncate(n);
             self.n_samples = n;
@@ -603,7 +624,7 @@ impl Simulation {
                 &mut solver,
                 first,
                 self.n_samples,
-                self.dt_s,
+                (self.dt_s, self.schedule.t_end_s),
                 t_stop_s,
                 &mut pending,
             )
@@ -726,18 +747,18 @@ where
     Ok((Attempt::Rejected, rhs))
 }
 
-/// The output samples `first..` of the grid (`dt_s` apart, fewer than `n_samples`) up to
-/// `t_stop_s`, by the solver's dense output.
+/// The output samples `first..` of the grid (`dt_s` apart, fewer than `n_samples`, the
+/// last at the run's end `t_end_s`) up to `t_stop_s`, by the solver's dense output.
 fn grid_samples<S: Interpolation<f64, State>>(
     solver: &mut S,
     first: usize,
     n_samples: usize,
-    dt_s: f64,
+    (dt_s, t_end_s): (f64, f64),
     t_stop_s: f64,
     pending: &mut Vec<(f64, State)>,
 ) -> Result<(), (f64, String)> {
     for k in first..n_samples {
-        let tk = k as f64 * dt_s;
+        let tk = sample_time_s(k, dt_s, t_end_s);
         if tk > t_stop_s + 1e-9 * dt_s {
             break;
         }
@@ -894,6 +915,13 @@ mod tests {
         assert_eq!(samples_through(0.3, 0.1), 4);
         assert_eq!(samples_through(0.0, 0.01), 1);
         assert_eq!(samples_through(0.0149, 0.01), 2);
+        // A run's end off the grid is a sample of its own; on it (to rounding) it is not.
+        assert_eq!(samples_in_run(14.5, 0.7), 22);
+        assert_eq!(sample_time_s(21, 0.7, 14.5), 14.5);
+        assert_eq!(samples_in_run(0.3, 0.1), 4);
+        assert_eq!(sample_time_s(3, 0.1, 0.3), 0.3);
+        assert_eq!(samples_in_run(15.0, 0.01), 1501);
+        assert_eq!(samples_in_run(0.0149, 0.01), 3);
     }
 
     #[test]

@@ -123,7 +123,7 @@ impl LiveRun {
 
     /// Time of the last sample the client has (the run may be computed ahead of it).
     fn shown_s(&self, sent: usize) -> f64 {
-        sent.saturating_sub(1) as f64 * self.sim.sample_interval_s()
+        self.sim.sample_time_s(sent.saturating_sub(1))
     }
 
     /// Runs to the end (or the stop, or the cancel), taking commands on the way.

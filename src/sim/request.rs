@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Deserializer, Serialize};
 
-use super::integrate::{Simulation, samples_through};
+use super::integrate::{Simulation, samples_in_run};
 use super::solver::{RunKind, SolverConfig};
 use crate::error::{Range, ValidationError};
 use crate::model::Model;
@@ -152,7 +152,7 @@ impl SimulationRequest {
             .map_err(|e| ValidationError::new(e.field, format!("{} s", e.message)))?;
         let schedule = Schedule::new(&sc, &model, "scenario", Simulation::MAX_DURATION_S)?;
         // The count the run will have (the same rounding as `Simulation::new`).
-        let samples = samples_through(schedule.t_end_s, dt_s);
+        let samples = samples_in_run(schedule.t_end_s, dt_s);
         let max = Simulation::MAX_SAMPLES;
         if samples > max {
             // Say so when the grid is the default, which the request never wrote.
