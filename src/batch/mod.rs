@@ -225,6 +225,19 @@ impl BatchRequest {
         for (name, vary) in &self.vary {
             let field = format!("vary.{name}");
             let path = RequestPath::parse(name).map_err(|m| ValidationError::new(&field, m))?;
+            // A path inside another (or the same one written again) sets what the other
+            // sets: the later value won and the row showed the earlier one, a value never
+            // run (`parameters.vehicle.mass_kg` 1500 beside `parameters.vehicle` holding
+            // 1600: the row read 1500 and the run had 1600).
+            if let Some(other) = paths.iter().find(|p: &&RequestPath| p.overlaps(&path)) {
+                return Err(ValidationError::new(
+                    &field,
+                    format!(
+                        "overlaps vary.{}: one path sets what the other does; vary each value once",
+                        other.as_str()
+                    ),
+                ));
+            }
             if !crate::api::schema_check::has_path("SimulationRequest", path.segments()) {
                 return Err(ValidationError::new(
                     &field,
@@ -882,6 +895,29 @@ mod tests {
         assert_eq!(e.field, "base.parameters.vehicle.mass_kg");
         let e = plan(json!({"vary": {"parameters.vehicle.mass_kg": []}})).unwrap_err();
         assert_eq!(e.field, "vary.parameters.vehicle.mass_kg");
+        // A path inside another is refused, naming the later one.
+        for (text, later, earlier) in [
+            (
+                r#"{"vary": {"parameters.vehicle.mass_kg": [1500], "parameters.vehicle": [{"mass_kg": 1600}]}}"#,
+                "vary.parameters.vehicle",
+                "vary.parameters.vehicle.mass_kg",
+            ),
+            (
+                r#"{"vary": {"scenario": ["paper_fig8"], "scenario.t_end_s": [3]}}"#,
+                "vary.scenario.t_end_s",
+                "vary.scenario",
+            ),
+        ] {
+            let e = BatchRequest::from_json(text).unwrap().plan().unwrap_err();
+            assert_eq!(e.field, later, "{text}");
+            assert!(e.message.contains(earlier), "{}", e.message);
+        }
+        // Siblings and a path beside an index are not overlaps.
+        assert!(
+            plan(json!({"vary": {"parameters.vehicle.mass_kg": [1500],
+            "parameters.vehicle.wheel_radius_m": [0.3]}}))
+            .is_ok()
+        );
     }
 
     #[test]

@@ -58,6 +58,12 @@ impl RequestPath {
         &self.segments
     }
 
+    /// Whether one of the two paths lies inside the other (or they are the same).
+    pub fn overlaps(&self, other: &RequestPath) -> bool {
+        let n = self.segments.len().min(other.segments.len());
+        self.segments[..n] == other.segments[..n]
+    }
+
     /// Sets `value` at this path in `root`, making the missing objects on the way (the
     /// request is partial overrides); an index must exist in the base.
     pub fn set(&self, root: &mut Value, value: Value) -> Result<(), String> {

@@ -179,6 +179,24 @@ fn too_many_rows(field: &str) -> ValidationError {
 /// the closest unused header as a suggestion for misspellings.
 fn column_indices(header: &csv::StringRecord) -> Result<[usize; 6], ValidationError> {
     let position = |name: &str| header.iter().position(|h| h == name);
+    // A column given twice: the first was read and the second silently ignored, whichever
+    // held the measurement.
+    for name in COLUMNS {
+        let at: Vec<String> = (header.iter().enumerate())
+            .filter(|(_, h)| *h == name)
+            .map(|(i, _)| (i + 1).to_string())
+            .collect();
+        if at.len() > 1 {
+            return Err(ValidationError::new(
+                "columns",
+                format!(
+                    "name {name} {} times (columns {}); keep one",
+                    at.len(),
+                    at.join(", ")
+                ),
+            ));
+        }
+    }
     let missing: Vec<&str> = COLUMNS
         .iter()
         .copied()
@@ -415,6 +433,19 @@ mod tests {
             parse_csv(&csv, &AtomicBool::new(true)),
             Err(FitError::Cancelled)
         );
+    }
+
+    #[test]
+    fn a_column_given_twice_is_refused() {
+        let csv = format!(
+            "{},torque_pri_nm\n0.5,3000,150,40,100,60,1",
+            COLUMNS.join(",")
+        );
+        let Err(FitError::Invalid(e)) = parse_csv(&csv, &AtomicBool::new(false)) else {
+            panic!("accepted a duplicated column");
+        };
+        assert_eq!(e.field, "columns");
+        assert!(e.message.contains("torque_pri_nm 2 times"), "{}", e.message);
     }
 
     #[test]

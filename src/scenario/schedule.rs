@@ -483,6 +483,9 @@ fn add_steps(
     prefix: &str,
 ) -> Result<(), ValidationError> {
     let mut t_prev = 0.0;
+    // Where each channel was last set (step index and time): two steps setting one channel
+    // at one instant kept the later value alone, the earlier silently dropped.
+    let mut last_set: [Option<(usize, f64)>; 5] = [None; 5];
     for (i, step) in sc.steps.iter().enumerate() {
         let values = step.values();
         let field = |name: &str| format!("{prefix}.steps[{i}].{name}");
@@ -501,6 +504,17 @@ fn add_steps(
         for ch in Channel::ALL {
             if let Some(v) = ch.of(&values) {
                 limits.check(ch, v, || field(ch.name()))?;
+                if let Some((j, t_j)) = last_set[ch as usize]
+                    && t_j == step.t_s
+                {
+                    return Err(ValidationError::new(
+                        field(ch.name()),
+                        format!(
+                            "is set by steps[{j}] at the same time ({t_j} s) too; one value per setpoint and instant"
+                        ),
+                    ));
+                }
+                last_set[ch as usize] = Some((i, step.t_s));
                 // The auto flag switches at the step's time; only speeds ramp.
                 let ramp_s = if ch == Channel::EngineAuto {
                     0.0
@@ -642,6 +656,18 @@ mod tests {
             bad(r#"{"t_end_s": 5, "steps": [{"t_s": 2}]}"#),
             "scenario.steps[0]"
         );
+        // One setpoint set twice at one instant; two setpoints at one instant are fine.
+        assert_eq!(
+            bad(
+                r#"{"t_end_s": 5, "steps": [{"t_s": 2, "torque_out_demand_nm": 100}, {"t_s": 2, "brake": 0, "torque_out_demand_nm": 200}]}"#
+            ),
+            "scenario.steps[1].torque_out_demand_nm"
+        );
+        let sc: CustomScenario = serde_json::from_str(
+            r#"{"t_end_s": 5, "steps": [{"t_s": 2, "brake": 0}, {"t_s": 2, "torque_out_demand_nm": 200}]}"#,
+        )
+        .unwrap();
+        assert!(Schedule::new(&sc, &params(), "scenario", 600.0).is_ok());
         assert_eq!(
             bad(r#"{"t_end_s": 5, "initial": {"slip_setpoint": 0.9}}"#),
             "scenario.initial.slip_setpoint"
