@@ -61,8 +61,9 @@ pub struct SimulationRequest {
     /// Partial overrides of the default parameter set (`GET /api/v1/defaults`).
     #[serde(default)]
     pub parameters: Parameters,
-    /// Output grid spacing; unset, [`Self::SAMPLE_INTERVAL_DEFAULT_S`] on a scripted run
-    /// and [`Self::SAMPLE_INTERVAL_SPEED_TRACE_S`] on a speed trace.
+    /// Output grid spacing: samples at `0, dt, 2 dt, ...` and, where the run's end is off
+    /// that grid, one at the end. Unset, [`Self::SAMPLE_INTERVAL_DEFAULT_S`] on a scripted
+    /// run and [`Self::SAMPLE_INTERVAL_SPEED_TRACE_S`] on a speed trace.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sample_interval_s: Option<f64>,
     /// Overrides the scenario's end time. A named scenario's steps after it are not run
