@@ -110,7 +110,6 @@ enum Start {
 async fn await_start(
     socket: &mut WebSocket,
     state: &AppState,
-    has_slot: bool,
     shutdown: &mut tokio::sync::watch::Receiver<bool>,
 ) -> Start {
     let start_by = tokio::time::Instant::now() + state.config.live_start_timeout;
@@ -134,13 +133,6 @@ async fn await_start(
                 return Start::Close(POLICY, "no start");
             }
         };
-        if !has_slot && matches!(msg, Message::Text(_) | Message::Binary(_)) {
-            let e = ApiError::TooManyLiveRuns {
-                max: state.config.max_live_runs,
-            };
-            send(socket, error_message(e)).await;
-            return Start::Close(TRY_AGAIN_LATER, "too many live runs");
-        }
         let started = match parse(&msg) {
             Some(Ok(ClientMessage::Start { request, pace })) => begin(&request, pace),
             Some(Ok(_)) => {
@@ -157,8 +149,19 @@ async fn await_start(
 }
 
 async fn session(mut socket: WebSocket, state: AppState, slot: Option<OwnedSemaphorePermit>) {
+    // A socket over the cap is refused as soon as it is open: it was counted at its
+    // handshake, and waiting for its first message left a client that waits for the server
+    // (or sends nothing) upgraded and unanswered until the start timeout.
+    let Some(slot) = slot else {
+        let e = ApiError::TooManyLiveRuns {
+            max: state.config.max_live_runs,
+        };
+        send(&mut socket, error_message(e)).await;
+        close(socket, TRY_AGAIN_LATER, "too many live runs").await;
+        return;
+    };
     let mut shutdown = state.shutdown.clone();
-    let run = match await_start(&mut socket, &state, slot.is_some(), &mut shutdown).await {
+    let run = match await_start(&mut socket, &state, &mut shutdown).await {
         Start::Run(run) => *run,
         Start::Close(code, reason) => {
             drop(slot);
