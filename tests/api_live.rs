@@ -305,6 +305,12 @@ async fn plain_http_gets_426_in_the_error_body_and_the_spec_documents_the_messag
         types("LiveServerMessage"),
         ["frame", "progress", "done", "error"]
     );
+    // A set takes an engine speed or "auto", as a scenario step does (the spec said a
+    // number only).
+    for speed in [json!("auto"), json!(300.0)] {
+        let set = json!({"type": "set", "engine_speed_setpoint_rad_s": speed});
+        gncvt::api::schema_check::check("LiveSet", &set, "").unwrap();
+    }
 }
 
 #[tokio::test]

@@ -12,14 +12,14 @@ use crate::fit::FitError;
 
 /// The error body of every failed request.
 #[derive(Debug, Clone, Serialize, ToSchema)]
-#[schema(example = json!({"error": {"code": "validation_failed", "message": "must be positive", "field": "parameters.vehicle.mass_kg"}}))]
+#[schema(example = json!({"error": {"code": "validation_failed", "message": "must be > 0", "field": "parameters.vehicle.mass_kg"}}))]
 pub struct ErrorBody {
     pub error: ErrorDetail,
 }
 
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct ErrorDetail {
-    /// Stable machine-readable code, e.g. `validation_failed`, `malformed_json`.
+    /// Stable machine-readable code, e.g. `validation_failed`, `malformed_body`.
     pub code: &'static str,
     /// What is wrong, in words an engineer can act on.
     pub message: String,
@@ -207,5 +207,58 @@ impl IntoResponse for ApiError {
             );
         }
         resp
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One error of every variant.
+    fn every_error() -> Vec<ApiError> {
+        let s = String::new;
+        vec![
+            ApiError::Validation(ValidationError::new("f", "m")),
+            ApiError::Malformed(s()),
+            ApiError::UnsupportedMediaType(s()),
+            ApiError::NotAcceptable("text/csv"),
+            ApiError::PayloadTooLarge,
+            ApiError::UpgradeRequired(s()),
+            ApiError::NotFound,
+            ApiError::MethodNotAllowed,
+            ApiError::Overloaded,
+            ApiError::TooManyLiveRuns { max: 1 },
+            ApiError::Timeout { timeout_s: 1.0 },
+            ApiError::SimulationFailed(s()),
+            ApiError::FitFailed(s()),
+            ApiError::CycleNotFound(s()),
+            ApiError::BatchNotFound(s()),
+            ApiError::BatchNotDone(s()),
+            ApiError::BatchCapacity(s()),
+            ApiError::Internal(s()),
+        ]
+    }
+
+    /// The codes the spec gives as examples are codes the server sends: the description
+    /// named `malformed_json`, which no answer ever carried (a malformed body is
+    /// `malformed_body`).
+    #[test]
+    fn the_specs_example_codes_are_sent() {
+        let spec: serde_json::Value =
+            serde_json::from_str(include_str!("../../openapi/openapi.json")).unwrap();
+        let schemas = &spec["components"]["schemas"];
+        let codes: Vec<&str> = every_error().iter().map(ApiError::code).collect();
+        let description = schemas["ErrorDetail"]["properties"]["code"]["description"]
+            .as_str()
+            .unwrap();
+        let mut examples: Vec<&str> = description.split('`').skip(1).step_by(2).collect();
+        assert!(!examples.is_empty(), "{description}");
+        examples.extend(schemas["ErrorBody"]["example"]["error"]["code"].as_str());
+        for code in examples {
+            assert!(
+                codes.contains(&code),
+                "`{code}` is not a code the server sends"
+            );
+        }
     }
 }

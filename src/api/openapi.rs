@@ -394,7 +394,9 @@ fn live_route() -> (Value, Schemas, Schemas) {
                 "set",
                 "LiveSet",
                 json!({
-                    "engine_speed_setpoint_rad_s": num("Engine speed setpoint"),
+                    // The scenario's own type (a speed or "auto"), as a step takes it.
+                    "engine_speed_setpoint_rad_s": {"$ref": "#/components/schemas/EngineSpeed",
+                        "description": "Engine speed setpoint: a speed (rad/s) or `\"auto\"`, the operating line"},
                     "torque_out_demand_nm": Setpoints::TORQUE_OUT_DEMAND_NM.schema(),
                     "brake": {"$ref": "#/components/schemas/BrakeValue"},
                     "slip_setpoint": SlipController::SLIP_SETPOINT.schema(),
