@@ -245,6 +245,20 @@ async fn bad_messages_get_error_messages() {
     ws.send(json!({"type": "start", "request": {}, "pace": -1}))
         .await;
     assert_eq!(ws.next().await["error"]["field"], "pace");
+    // A start message's own fields are named as a set's are (they all were `type`).
+    for (start, field) in [
+        (
+            json!({"type": "start", "request": {}, "pace": "fast"}),
+            "pace",
+        ),
+        (json!({"type": "start"}), "request"),
+        (json!({"type": "start", "request": {}, "bogus": 1}), "bogus"),
+        (json!({"type": "start", "request": 1}), "request"),
+    ] {
+        ws.send(start.clone()).await;
+        let e = ws.next().await;
+        assert_eq!(e["error"]["field"], field, "{start}: {e}");
+    }
     ws.send(json!({"type": "pause"})).await;
     assert_eq!(ws.next().await["error"]["field"], "type");
     // A set message's own fields are named, and a set of nothing is refused.

@@ -254,8 +254,20 @@ async fn stopped(flag: &mut tokio::sync::watch::Receiver<bool>) {
     let _ = flag.wait_for(|s| *s).await.map(|_| ());
 }
 
+/// Each client message's component schema (`LiveClientMessage`'s variants), by its `type`.
+const MESSAGE_SCHEMAS: [(&str, &str); 5] = [
+    ("start", "LiveStart"),
+    ("set", "LiveSet"),
+    ("pause", "LivePause"),
+    ("resume", "LiveResume"),
+    ("stop", "LiveStop"),
+];
+
 /// A client message through the one request-parsing path; `None` for frames that carry
-/// no text (pings, pongs).
+/// no text (pings, pongs). A message of a known `type` is read against its own variant's
+/// schema, so each field is named as it is in the message (`pace`, a missing `request`, an
+/// unknown `bogus`, a `set`'s `torq`): through the internally tagged enum every error was
+/// the message's `type`. Only a message without a known `type` fails at `type`.
 fn parse(msg: &Message) -> Option<Result<ClientMessage, ApiError>> {
     let text = match msg {
         Message::Text(t) => t.as_str(),
@@ -263,34 +275,18 @@ fn parse(msg: &Message) -> Option<Result<ClientMessage, ApiError>> {
         _ => return None,
     };
     Some(request::json_value(text, "the message").and_then(|v| {
-        if v.get("type").and_then(serde_json::Value::as_str) == Some("set") {
-            return parse_set(&v).map(ClientMessage::Set);
+        let tag = v.get("type").and_then(serde_json::Value::as_str);
+        let Some(&(_, schema)) = MESSAGE_SCHEMAS.iter().find(|(t, _)| Some(*t) == tag) else {
+            return crate::error::deserialize_named(&v)
+                .map_err(|e| ApiError::Validation(ValidationError::new("type", e.message)));
+        };
+        let message: ClientMessage = request::from_value(&v, schema, "")?;
+        if matches!(&message, ClientMessage::Set(values) if *values == SetpointValues::default()) {
+            // As a scenario step that changes no setpoint is.
+            return Err(ValidationError::new("type", "a set message changes no setpoint").into());
         }
-        crate::error::deserialize_named(&v).map_err(|e| {
-            // A message without a recognisable type fails at its root.
-            let field = if e.field == "request" {
-                "type".into()
-            } else {
-                e.field
-            };
-            ApiError::Validation(ValidationError::new(field, e.message))
-        })
+        Ok(message)
     }))
-}
-
-/// A `set` message's values, each field named as it is in the message (`torq`: unknown
-/// field; `torque_out_demand_nm`: must be number): through the internally tagged enum
-/// every error was the message's `type`. A `set` that changes nothing is refused, as a
-/// scenario step that changes no setpoint is.
-fn parse_set(v: &serde_json::Value) -> Result<SetpointValues, ApiError> {
-    let mut fields = v.as_object().cloned().unwrap_or_default();
-    fields.remove("type");
-    let values: SetpointValues =
-        request::from_value(&serde_json::Value::Object(fields), "SetpointValues", "")?;
-    if values == SetpointValues::default() {
-        return Err(ValidationError::new("type", "a set message changes no setpoint").into());
-    }
-    Ok(values)
 }
 
 /// Validates a start message's request (fields named from `request`) and sets up the run.
