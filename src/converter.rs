@@ -41,8 +41,8 @@ pub struct ConverterTorques {
 
 impl TorqueConverter {
     pub const TURBINE_INERTIA_KG_M2: Range = Range::new(1e-3, 10.0);
-    /// Tabulated speed ratios lie in `[0, SPEED_RATIO_MAX]` (below coupling, `SR = 1`).
-    pub const SPEED_RATIO_MAX: f64 = 0.99;
+    /// Tabulated speed ratios lie below coupling (`SR = 1`).
+    pub const SPEED_RATIO: Range = Range::new(0.0, 0.99);
     pub const K_FACTOR: Range = Range::new(1.0, 1000.0);
     pub const TORQUE_RATIO: Range = Range::new(1.0, 10.0);
     pub const LOCKUP_SPEED_RATIO: Range = Range::new(0.0, 0.99);
@@ -123,14 +123,8 @@ impl TryFrom<&TorqueConverterParams> for TorqueConverter {
                 ));
             }
         }
-        let sr_max = Self::SPEED_RATIO_MAX;
         for (i, &sr) in p.speed_ratio.iter().enumerate() {
-            if !(sr.is_finite() && (0.0..=sr_max).contains(&sr)) {
-                return Err(ValidationError::new(
-                    format!("speed_ratio[{i}]"),
-                    format!("must be within [0, {sr_max}]"),
-                ));
-            }
+            Self::SPEED_RATIO.check(&format!("speed_ratio[{i}]"), sr)?;
         }
         for (i, &k) in p.k_factor_rad_s_per_sqrt_nm.iter().enumerate() {
             Self::K_FACTOR.check(&format!("k_factor_rad_s_per_sqrt_nm[{i}]"), k)?;

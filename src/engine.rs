@@ -26,6 +26,9 @@ pub struct Engine {
 impl Engine {
     /// Admissible torque time constant.
     pub const TORQUE_TIME_CONSTANT_S: Range = Range::new(1e-3, 10.0);
+    /// Admissible full-load torques: not below zero (the fuel cut), and at most the bound
+    /// of every sign-checked parameter, so the engine's products stay finite.
+    pub const FULL_LOAD_TORQUE_NM: Range = Range::new(0.0, Fields::MAGNITUDE_MAX);
     /// Below this fraction of idle speed the engine counts as stalled and a run fails.
     pub const STALL_FRACTION_OF_IDLE: f64 = 0.25;
 
@@ -44,11 +47,8 @@ impl TryFrom<&EngineParams> for Engine {
             e.full_load_torque_nm.clone(),
         )
         .map_err(|err| ValidationError::caused_by("full_load_speed_rad_s", err))?;
-        if let Some(i) = e.full_load_torque_nm.iter().position(|&t| t < 0.0) {
-            return Err(ValidationError::new(
-                format!("full_load_torque_nm[{i}]"),
-                "must be >= 0",
-            ));
+        for (i, &t) in e.full_load_torque_nm.iter().enumerate() {
+            Self::FULL_LOAD_TORQUE_NM.check(&format!("full_load_torque_nm[{i}]"), t)?;
         }
         let idle_speed_rad_s = Fields::positive("idle_speed_rad_s", e.idle_speed_rad_s)?;
         Ok(Self {

@@ -220,6 +220,11 @@ fn refine(doc: &mut Value) {
             }
             p[field]["maximum"] = json!(crate::error::Fields::MAGNITUDE_MAX);
         }
+        for (field, range) in b.items {
+            let bounds = range.schema();
+            p[field]["items"]["minimum"] = bounds["minimum"].clone();
+            p[field]["items"]["maximum"] = bounds["maximum"].clone();
+        }
     }
     // The tolerances' bounds and the defaults of the two kinds of run, from `SolverConfig`.
     {
@@ -508,13 +513,22 @@ pub enum Sign {
 
 /// The bounds of one parameter section (`parameters.<section>`, schema `schema`): each
 /// property checked against a [`Range`](crate::error::Range) constant of the type that
-/// reads it, and each checked to be positive or non-negative (`tests`: each property
-/// exists, and a value past its bound is refused by the schema and by the type, naming it).
+/// reads it, each checked to be positive or non-negative, and each array property whose
+/// every value is checked against a range (`tests`: each property exists, and a value past
+/// its bound is refused by the schema and by the type, naming it).
 pub struct ParameterBounds {
     pub section: &'static str,
     pub schema: &'static str,
     pub ranges: Vec<(&'static str, crate::error::Range)>,
     pub signs: Vec<(&'static str, Sign)>,
+    pub items: Vec<(&'static str, crate::error::Range)>,
+}
+
+impl ParameterBounds {
+    fn with_items(mut self, items: Vec<(&'static str, crate::error::Range)>) -> Self {
+        self.items = items;
+        self
+    }
 }
 
 /// Every parameter section's [`ParameterBounds`].
@@ -535,6 +549,7 @@ pub fn parameter_bounds() -> Vec<ParameterBounds> {
         schema,
         ranges,
         signs,
+        items: vec![],
     };
     vec![
         bounds(
@@ -591,6 +606,12 @@ pub fn parameter_bounds() -> Vec<ParameterBounds> {
                 ("belt_length_m", Positive),
                 ("pressure_min_pa", NonNegative),
                 ("pressure_max_pa", Positive),
+                ("area_pri_m2", Positive),
+                ("area_sec_m2", Positive),
+                ("centrifugal_pri_n_s2", NonNegative),
+                ("centrifugal_sec_n_s2", NonNegative),
+                ("spring_pri_n", NonNegative),
+                ("spring_sec_n", NonNegative),
             ],
         ),
         bounds(
@@ -614,6 +635,7 @@ pub fn parameter_bounds() -> Vec<ParameterBounds> {
             "DriverParams",
             vec![
                 ("tracking_time_constant_s", Driver::TRACKING_TIME_CONSTANT_S),
+                ("stop_decel_m_s2", Driver::STOP_DECEL_M_S2),
                 ("trace_off_speed_m_s", Driver::TRACE_OFF_SPEED_M_S),
             ],
             vec![
@@ -662,7 +684,8 @@ pub fn parameter_bounds() -> Vec<ParameterBounds> {
                 ("friction_torque_per_rad_s", NonNegative),
                 ("friction_torque_per_rad2_s2", NonNegative),
             ],
-        ),
+        )
+        .with_items(vec![("full_load_torque_nm", Engine::FULL_LOAD_TORQUE_NM)]),
         bounds(
             "fuel",
             "FuelParams",
@@ -700,6 +723,10 @@ pub fn parameter_bounds() -> Vec<ParameterBounds> {
             "torque_converter",
             "TorqueConverterParams",
             vec![
+                (
+                    "turbine_inertia_kg_m2",
+                    TorqueConverter::TURBINE_INERTIA_KG_M2,
+                ),
                 ("lockup_speed_ratio", TorqueConverter::LOCKUP_SPEED_RATIO),
                 ("lockup_ramp_s", TorqueConverter::LOCKUP_RAMP_S),
                 ("lockup_engage_speed_m_s", TorqueConverter::LOCKUP_SPEED_M_S),
@@ -714,7 +741,12 @@ pub fn parameter_bounds() -> Vec<ParameterBounds> {
                 // Below `lockup_engine_speed_min_rad_s` (the type says so).
                 ("lockup_release_engine_speed_rad_s", Positive),
             ],
-        ),
+        )
+        .with_items(vec![
+            ("speed_ratio", TorqueConverter::SPEED_RATIO),
+            ("k_factor_rad_s_per_sqrt_nm", TorqueConverter::K_FACTOR),
+            ("torque_ratio", TorqueConverter::TORQUE_RATIO),
+        ]),
         bounds(
             "tc_cvt_control",
             "TcCvtControlParams",
@@ -773,9 +805,22 @@ mod bound_tests {
     /// `value` at `parameters.<section>.<field>`: refused by the spec's schema and by the
     /// type's own check, both naming the field.
     fn refused_by_both(section: &str, field: &str, value: f64) {
-        let path = format!("parameters.{section}.{field}");
+        refused_by_both_at(section, field, json!(value), &format!("{value}"), "");
+    }
+
+    /// The default array at `parameters.<section>.<field>` with its first value `value`:
+    /// refused by both, naming that value (`field[0]`).
+    fn value_refused_by_both(section: &str, field: &str, value: f64) {
+        let mut values =
+            serde_json::to_value(Parameters::default()).unwrap()[section][field].clone();
+        values[0] = json!(value);
+        refused_by_both_at(section, field, values, &format!("[{value}, ...]"), "[0]");
+    }
+
+    fn refused_by_both_at(section: &str, field: &str, sent: Value, value: &str, at: &str) {
+        let path = format!("parameters.{section}.{field}{at}");
         let mut req = json!({"parameters": {}});
-        req["parameters"][section] = json!({ field: value });
+        req["parameters"][section] = json!({ field: sent.clone() });
         match crate::api::request::from_value::<SimulationRequest>(&req, "SimulationRequest", "") {
             Err(crate::api::ApiError::Validation(e)) => assert_eq!(e.field, path, "{value}"),
             other => panic!(
@@ -784,7 +829,7 @@ mod bound_tests {
             ),
         }
         let mut p = serde_json::to_value(Parameters::default()).unwrap();
-        p[section][field] = json!(value);
+        p[section][field] = sent;
         let p: Parameters = serde_json::from_value(p).unwrap();
         let e = Model::try_from(&p).err();
         assert_eq!(
@@ -807,6 +852,14 @@ mod bound_tests {
                 let past = (range.max.abs() + 1.0) * 2.0;
                 refused_by_both(section, field, range.max + past);
                 refused_by_both(section, field, range.min - past);
+            }
+            for (field, range) in b.items {
+                let p = &schemas[schema]["properties"][field]["items"];
+                assert_eq!(p["minimum"], json!(range.min), "{schema}.{field}");
+                assert_eq!(p["maximum"], json!(range.max), "{schema}.{field}");
+                let past = (range.max.abs() + 1.0) * 2.0;
+                value_refused_by_both(section, field, range.max + past);
+                value_refused_by_both(section, field, range.min - past);
             }
             for (field, sign) in b.signs {
                 let p = &schemas[schema]["properties"][field];
