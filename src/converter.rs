@@ -114,12 +114,14 @@ impl TryFrom<&TorqueConverterParams> for TorqueConverter {
             ("torque_ratio", &p.torque_ratio),
         ] {
             if v.len() != n {
+                let len = v.len();
                 return Err(ValidationError::new(
                     name,
-                    format!(
-                        "has {} values; speed_ratio has {n} points and each needs one",
-                        v.len()
-                    ),
+                    format!("has {len} values; speed_ratio has {n} points and each needs one"),
+                )
+                .or_at(
+                    "speed_ratio",
+                    format!("has {n} points and {name} has {len} values: each point needs one"),
                 ));
             }
         }
@@ -133,11 +135,11 @@ impl TryFrom<&TorqueConverterParams> for TorqueConverter {
             Self::TORQUE_RATIO.check(&format!("torque_ratio[{i}]"), tr)?;
         }
         let table = |name: &str, y: &[f64]| {
-            Table1::new(p.speed_ratio.clone(), y.to_vec())
-                .map_err(|e| ValidationError::caused_by(name, e))
+            Table1::named("speed_ratio", p.speed_ratio.clone(), y.to_vec())
+                .map_err(|e| ValidationError::caused_within("", e.location(name), e))
         };
-        let k_factor = table("speed_ratio", &p.k_factor_rad_s_per_sqrt_nm)?;
-        let torque_ratio = table("speed_ratio", &p.torque_ratio)?;
+        let k_factor = table("k_factor_rad_s_per_sqrt_nm", &p.k_factor_rad_s_per_sqrt_nm)?;
+        let torque_ratio = table("torque_ratio", &p.torque_ratio)?;
         let sr_last = p.speed_ratio[n - 1];
         let k_last = p.k_factor_rad_s_per_sqrt_nm[n - 1];
         let release =
@@ -145,12 +147,15 @@ impl TryFrom<&TorqueConverterParams> for TorqueConverter {
         let engage =
             Self::LOCKUP_SPEED_M_S.check("lockup_engage_speed_m_s", p.lockup_engage_speed_m_s)?;
         if engage <= release {
+            let why = "the lock-up needs a hysteresis band or it would engage and release at \
+                       one speed";
             return Err(ValidationError::new(
                 "lockup_engage_speed_m_s",
-                format!(
-                    "must be > lockup_release_speed_m_s ({release}): the lock-up needs a \
-                     hysteresis band or it would engage and release at one speed"
-                ),
+                format!("must be > lockup_release_speed_m_s ({release}): {why}"),
+            )
+            .or_at(
+                "lockup_release_speed_m_s",
+                format!("must be < lockup_engage_speed_m_s ({engage}): {why}"),
             ));
         }
         let tc = Self {
@@ -176,14 +181,20 @@ impl TryFrom<&TorqueConverterParams> for TorqueConverter {
                 p.lockup_release_engine_speed_rad_s,
             )?,
         };
-        if tc.lockup_release_engine_speed_rad_s >= tc.lockup_engine_speed_min_rad_s {
+        let (release, held) = (
+            tc.lockup_release_engine_speed_rad_s,
+            tc.lockup_engine_speed_min_rad_s,
+        );
+        if release >= held {
+            let why = "the ratio control holds the engine above lockup_engine_speed_min_rad_s \
+                       while locked, and the release needs room below it";
             return Err(ValidationError::new(
                 "lockup_release_engine_speed_rad_s",
-                format!(
-                    "must be < lockup_engine_speed_min_rad_s ({}): the ratio control holds the \
-                     engine above that while locked, and the release needs room below it",
-                    tc.lockup_engine_speed_min_rad_s
-                ),
+                format!("must be < lockup_engine_speed_min_rad_s ({held}): {why}"),
+            )
+            .or_at(
+                "lockup_engine_speed_min_rad_s",
+                format!("must be > lockup_release_engine_speed_rad_s ({release}): {why}"),
             ));
         }
         // The converter must not make energy: TR(SR) SR <= 1 everywhere (checked on a fine
@@ -192,13 +203,12 @@ impl TryFrom<&TorqueConverterParams> for TorqueConverter {
             let sr = k as f64 / 1000.0;
             let eff = tc.torque_ratio(sr) * sr;
             if eff > 1.0 + 1e-12 {
-                return Err(ValidationError::new(
-                    "torque_ratio",
-                    format!(
-                        "gives a converter efficiency TR(SR) SR = {eff:.4} > 1 at SR = {sr}: \
-                         the converter would make energy"
-                    ),
-                ));
+                let message = format!(
+                    "gives a converter efficiency TR(SR) SR = {eff:.4} > 1 at SR = {sr}: the \
+                     converter would make energy"
+                );
+                return Err(ValidationError::new("torque_ratio", message.clone())
+                    .or_at("speed_ratio", message));
             }
         }
         Ok(tc)

@@ -42,11 +42,33 @@ impl TryFrom<&EngineParams> for Engine {
     type Error = ValidationError;
 
     fn try_from(e: &EngineParams) -> Result<Self, ValidationError> {
-        let full_load = Table1::new(
+        let (speeds, torques) = (e.full_load_speed_rad_s.len(), e.full_load_torque_nm.len());
+        if speeds != torques {
+            // Two arrays, either of which the request may have left at its default.
+            return Err(ValidationError::new(
+                "full_load_torque_nm",
+                format!(
+                    "has {torques} values and full_load_speed_rad_s has {speeds} points: \
+                     the curve needs one torque per speed"
+                ),
+            )
+            .or_at(
+                "full_load_speed_rad_s",
+                format!(
+                    "has {speeds} points and full_load_torque_nm has {torques} values: \
+                     the curve needs one torque per speed"
+                ),
+            ));
+        }
+        let full_load = Table1::named(
+            "full_load_speed_rad_s",
             e.full_load_speed_rad_s.clone(),
             e.full_load_torque_nm.clone(),
         )
-        .map_err(|err| ValidationError::caused_by("full_load_speed_rad_s", err))?;
+        .map_err(|err| {
+            let at = err.location("full_load_torque_nm");
+            ValidationError::caused_within("", at, err)
+        })?;
         for (i, &t) in e.full_load_torque_nm.iter().enumerate() {
             Self::FULL_LOAD_TORQUE_NM.check(&format!("full_load_torque_nm[{i}]"), t)?;
         }

@@ -9,6 +9,11 @@ use crate::variator::traction::TractionError;
 /// root (`parameters.vehicle.mass_kg`), `message` says what is wrong in words an engineer
 /// can act on; together they read as a sentence. Where a domain type found the fault (a
 /// table, the belt geometry) it stays in `cause` with its own type.
+///
+/// A rule over several fields (`ratio_max > ratio_min`, one torque per speed of a curve)
+/// names the field it is about, and carries the same fault as read from each other field
+/// it reads (`readings`): [`Self::naming_sent`] then names the field the request set,
+/// since a request that sets only `ratio_min` cannot act on an error about `ratio_max`.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{field} {message}")]
 pub struct ValidationError {
@@ -16,6 +21,66 @@ pub struct ValidationError {
     pub message: String,
     #[source]
     pub cause: Option<DomainError>,
+    pub readings: Vec<Reading>,
+}
+
+/// The fault of a rule over several fields, read from one of its other fields.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reading {
+    pub field: String,
+    pub message: String,
+}
+
+/// `path` below `prefix`: `prefix.path`, `prefix[3]`, or either alone when the other is
+/// empty.
+fn joined(prefix: &str, path: &str) -> String {
+    match (prefix.is_empty(), path.is_empty()) {
+        (true, _) => path.to_string(),
+        (false, true) => prefix.to_string(),
+        (false, false) if path.starts_with('[') => format!("{prefix}{path}"),
+        (false, false) => format!("{prefix}.{path}"),
+    }
+}
+
+/// Whether the request `sent` holds a value at `path` (`parameters.engine.idle_speed_rad_s`,
+/// `scenario.steps[2].t_s`); `null` is no value (it means absent).
+fn is_sent(sent: &serde_json::Value, path: &str) -> bool {
+    let mut at = sent;
+    for segment in path.split('.') {
+        let (name, indices) = segment.split_once('[').unwrap_or((segment, ""));
+        let Some(v) = at.get(name) else {
+            return false;
+        };
+        at = v;
+        for index in indices.split('[').filter(|i| !i.is_empty()) {
+            let Some(v) = index
+                .trim_end_matches(']')
+                .parse::<usize>()
+                .ok()
+                .and_then(|i| at.get(i))
+            else {
+                return false;
+            };
+            at = v;
+        }
+    }
+    !at.is_null()
+}
+
+/// `path` as named beside `field`: without the sections they share
+/// (`full_load_torque_nm` beside `parameters.engine.full_load_speed_rad_s`,
+/// `variator.ratio_min` beside `parameters.transmission.chain_ratio`).
+fn beside(field: &str, path: &str) -> String {
+    let shared: usize = field
+        .split('.')
+        .zip(path.split('.'))
+        .take_while(|(a, b)| a == b)
+        .map(|(a, _)| a.len() + 1)
+        .sum();
+    path.get(shared..)
+        .filter(|p| !p.is_empty())
+        .unwrap_or(path)
+        .to_string()
 }
 
 /// The domain faults a validation error can carry.
@@ -37,6 +102,7 @@ impl ValidationError {
             field: field.into(),
             message: message.into(),
             cause: None,
+            readings: Vec::new(),
         }
     }
 
@@ -44,21 +110,89 @@ impl ValidationError {
     pub fn caused_by(field: impl Into<String>, cause: impl Into<DomainError>) -> Self {
         let cause = cause.into();
         Self {
-            field: field.into(),
             message: cause.to_string(),
             cause: Some(cause),
+            ..Self::new(field, "")
         }
     }
 
-    /// The same error with its field path under `prefix` (`mass_kg` under
+    /// `field` (a table, say) is wrong at the place in it the domain fault names, `(path
+    /// from the field, what is wrong there)`: `traction.mu_eff[2][5]` "must be >= 0" for
+    /// `traction`, which the fault's own message gave as "(row 2, column 5)".
+    pub fn caused_within(
+        field: &str,
+        (path, message): (String, String),
+        cause: impl Into<DomainError>,
+    ) -> Self {
+        Self {
+            cause: Some(cause.into()),
+            ..Self::new(joined(field, &path), message)
+        }
+    }
+
+    /// The same fault read from `field`, another field the rule reads, in words that follow
+    /// that field's name (`ratio_min` "must be < ratio_max (2.3)" beside `ratio_max` "must be
+    /// > ratio_min (3)"); readings added first are preferred.
+    pub fn or_at(mut self, field: impl Into<String>, message: impl Into<String>) -> Self {
+        self.readings.push(Reading {
+            field: field.into(),
+            message: message.into(),
+        });
+        self
+    }
+
+    /// The same error with its field paths under `prefix` (`mass_kg` under
     /// `parameters.vehicle`); an empty field becomes the prefix itself.
     pub fn under(mut self, prefix: &str) -> Self {
-        self.field = match (prefix.is_empty(), self.field.is_empty()) {
-            (true, _) => self.field,
-            (false, true) => prefix.to_string(),
-            (false, false) if self.field.starts_with('[') => format!("{prefix}{}", self.field),
-            (false, false) => format!("{prefix}.{}", self.field),
+        self.field = joined(prefix, &self.field);
+        for r in &mut self.readings {
+            r.field = joined(prefix, &r.field);
+        }
+        self
+    }
+
+    /// The error of a rule over several fields as the request `sent` (the JSON it came as,
+    /// fields named from its root) can act on it: named at the rule's own field when the
+    /// request set it, else at the first other field the request set, and saying which of
+    /// the fields the rule read were left at their defaults. An error of one field, or of a
+    /// rule none of whose fields the request set, stays as it is.
+    pub fn naming_sent(mut self, sent: &serde_json::Value) -> Self {
+        let readings = std::mem::take(&mut self.readings);
+        if !is_sent(sent, &self.field)
+            && let Some(r) = readings.iter().find(|r| is_sent(sent, &r.field))
+        {
+            let own = Reading {
+                field: std::mem::replace(&mut self.field, r.field.clone()),
+                message: std::mem::replace(&mut self.message, r.message.clone()),
+            };
+            // The rule's own field first among the others.
+            let others = readings.into_iter().filter(|x| x.field != self.field);
+            self.readings = std::iter::once(own).chain(others).collect();
+            return self.with_defaults_named(sent);
+        }
+        if is_sent(sent, &self.field) {
+            self.readings = readings;
+            return self.with_defaults_named(sent);
+        }
+        self
+    }
+
+    /// The message with the rule's other fields that `sent` left out named as defaults.
+    fn with_defaults_named(mut self, sent: &serde_json::Value) -> Self {
+        let defaults: Vec<String> = std::mem::take(&mut self.readings)
+            .iter()
+            .filter(|r| !is_sent(sent, &r.field))
+            .map(|r| beside(&self.field, &r.field))
+            .collect();
+        let (list, verb) = match defaults.as_slice() {
+            [] => return self,
+            [one] => (one.clone(), "is the default"),
+            [init @ .., last] => (
+                format!("{} and {last}", init.join(", ")),
+                "are the defaults",
+            ),
         };
+        self.message = format!("{} ({list} {verb})", self.message);
         self
     }
 }
@@ -122,10 +256,10 @@ impl Fields {
     /// [`Self::MAGNITUDE_MAX`].
     pub fn greater(name: &str, v: f64, other: &str, bound: f64) -> Result<f64, ValidationError> {
         if Self::finite(name, v)? <= bound {
-            return Err(ValidationError::new(
-                name,
-                format!("must be > {other} ({bound})"),
-            ));
+            return Err(
+                ValidationError::new(name, format!("must be > {other} ({bound})"))
+                    .or_at(other, format!("must be < {name} ({v})")),
+            );
         }
         Self::at_most_magnitude(name, v)
     }
@@ -233,6 +367,43 @@ mod tests {
         let e = Range::new(1.0, 2.0).check("x", 3.0).unwrap_err();
         assert_eq!(e.to_string(), "x must be within [1, 2]");
         assert!(Range::new(1.0, 2.0).check("x", f64::NAN).is_err());
+    }
+
+    #[test]
+    fn a_rule_over_two_fields_names_the_one_the_request_set() {
+        let e = Fields::greater("ratio_max", 2.3, "ratio_min", 3.0)
+            .unwrap_err()
+            .under("parameters.variator");
+        let sent = |v: serde_json::Value| e.clone().naming_sent(&v);
+        // Only the other field set: that one, in its own words, the rule's field a default.
+        let only_min = sent(serde_json::json!({"parameters": {"variator": {"ratio_min": 3}}}));
+        assert_eq!(
+            only_min.to_string(),
+            "parameters.variator.ratio_min must be < ratio_max (2.3) (ratio_max is the default)"
+        );
+        assert!(only_min.readings.is_empty());
+        // Both set: the rule's own field, the other in its message.
+        let both = sent(
+            serde_json::json!({"parameters": {"variator": {"ratio_min": 3, "ratio_max": 2.3}}}),
+        );
+        assert_eq!(
+            both.to_string(),
+            "parameters.variator.ratio_max must be > ratio_min (3)"
+        );
+        // Only the rule's field, or neither (no request to read): as it was.
+        let only_max = sent(serde_json::json!({"parameters": {"variator": {"ratio_max": 2.3}}}));
+        assert_eq!(only_max.field, "parameters.variator.ratio_max");
+        assert!(only_max.message.ends_with("(ratio_min is the default)"));
+        assert_eq!(sent(serde_json::json!({})).field, e.field);
+        // A null member is absent; indices reach into arrays.
+        assert!(!is_sent(&serde_json::json!({"a": {"b": null}}), "a.b"));
+        assert!(is_sent(&serde_json::json!({"a": [[0, 1]]}), "a[0][1]"));
+        assert!(!is_sent(&serde_json::json!({"a": [[0, 1]]}), "a[0][2]"));
+        assert!(!is_sent(
+            &serde_json::json!({"s": "paper_fig8"}),
+            "s.steps[0]"
+        ));
+        assert_eq!(beside("p.t.chain", "p.v.ratio_min"), "v.ratio_min");
     }
 
     #[test]

@@ -62,7 +62,10 @@ impl TryFrom<&FuelParams> for FuelModel {
                         t.torque_nm.clone(),
                         &t.fuel_rate_g_s,
                     )
-                    .map_err(|e| ValidationError::caused_by("fuel_rate_g_s", e))?,
+                    .map_err(|e| {
+                        let at = e.location("fuel_rate_g_s");
+                        ValidationError::caused_within("fuel_rate_g_s", at, e)
+                    })?,
                 )
             }
             None => FuelMap::Willans {

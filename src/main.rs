@@ -215,7 +215,7 @@ fn request_value(text: &str) -> Result<serde_json::Value, Failure> {
 /// The request in that JSON as the service reads it: the published schema (so an explicit
 /// `null` means "absent" exactly where a field is optional), then serde with paths.
 fn request_from_value(value: &serde_json::Value) -> Result<SimulationRequest, Failure> {
-    gncvt::api::request::from_value(value, "SimulationRequest", "").map_err(api_failure)
+    gncvt::api::request::simulation_request(value, "").map_err(api_failure)
 }
 
 fn api_failure(e: gncvt::api::ApiError) -> Failure {

@@ -65,13 +65,25 @@ impl TryFrom<&Parameters> for Model {
         // (`DrivelineKind::unread_parameters`), and its ratio range is its own. A comparison
         // still meets the check on its GN-CVT half.
         if p.driveline.kind == DrivelineKind::GnCvt && !(ratio_min < r_gn && r_gn < ratio_max) {
+            // The end of the range the point lies beyond, and the gearing that puts it there.
+            let (end, side) = if r_gn <= ratio_min {
+                ("ratio_min", "at or above")
+            } else {
+                ("ratio_max", "at or below")
+            };
+            let gearing = format!(
+                "gives the geared-neutral ratio r_GN = (1 + planetary_ratio) chain_ratio = {r_gn}, \
+                 outside the variator's ratio limits [{ratio_min}, {ratio_max}]"
+            );
             return Err(ValidationError::new(
-                "parameters.variator.ratio_min",
+                format!("parameters.variator.{end}"),
                 format!(
-                    "ratio limits [{ratio_min}, {ratio_max}] must contain the geared-neutral ratio \
-                     r_GN = (1 + planetary_ratio) chain_ratio = {r_gn}"
+                    "is {side} the geared-neutral ratio r_GN = (1 + planetary_ratio) chain_ratio \
+                     = {r_gn}: the ratio limits [{ratio_min}, {ratio_max}] must contain it"
                 ),
-            ));
+            )
+            .or_at("parameters.transmission.chain_ratio", gearing.clone())
+            .or_at("parameters.transmission.planetary_ratio", gearing));
         }
         let engine: Engine = part("engine", &p.engine)?;
         let operating_line = OperatingLine::new(&p.operating_line, &engine)
@@ -134,9 +146,10 @@ mod tests {
                 r#"{"engine": {"inertia_kg_m2": -1}}"#,
                 "engine.inertia_kg_m2",
             ),
+            // Without the request's JSON, a rule over two fields names its own.
             (
                 r#"{"engine": {"full_load_torque_nm": [1, 2]}}"#,
-                "engine.full_load_speed_rad_s",
+                "engine.full_load_torque_nm",
             ),
             (
                 r#"{"engine": {"full_load_torque_nm": [1, 2, 3, 4, 5, 6, -1]}}"#,
@@ -167,8 +180,8 @@ mod tests {
         let e = err_of(
             r#"{"variator": {"traction": {"ratio_geometric": [0.4, 2.3], "slip": [0, 0.1], "mu_eff": [[0, 0.1], [0, -0.1]]}}}"#,
         );
-        assert_eq!(e.field, "parameters.variator.traction");
-        assert!(e.message.contains("row 1"), "{e}");
+        assert_eq!(e.field, "parameters.variator.traction.mu_eff[1][1]");
+        assert_eq!(e.message, "must be >= 0");
         assert!(
             matches!(e.cause, Some(crate::error::DomainError::Traction(_))),
             "{e:?}"

@@ -22,8 +22,51 @@ pub enum TableError {
     NotIncreasing { axis: &'static str, index: usize },
     #[error("values has {got} entries, expected {expected}")]
     Shape { got: usize, expected: usize },
+    /// A 2-D table's row `row` has the wrong length.
+    #[error("values row {row} has {got} entries, expected {expected}")]
+    RowShape {
+        row: usize,
+        got: usize,
+        expected: usize,
+    },
     #[error("values must be finite (index {index})")]
     NotFinite { index: usize },
+    #[error("values must be finite (row {row}, column {col})")]
+    NotFiniteAt { row: usize, col: usize },
+}
+
+impl TableError {
+    /// Where the fault lies, the values' array named `values` (the axes are named by the
+    /// table's own names), and what is wrong there: `(mu_eff[2][5], must be finite)`.
+    pub fn location(&self, values: &str) -> (String, String) {
+        match *self {
+            TableError::TooShort { axis, len } => {
+                (axis.into(), format!("needs at least 2 points, got {len}"))
+            }
+            TableError::TooLong { axis, len, max } => (
+                axis.into(),
+                format!("has {len} points; at most {max} are allowed"),
+            ),
+            TableError::NotIncreasing { axis, index } => (
+                format!("{axis}[{index}]"),
+                "must be strictly increasing and finite".into(),
+            ),
+            TableError::Shape { got, expected } => (
+                values.into(),
+                format!("has {got} entries; the grid needs {expected}"),
+            ),
+            TableError::RowShape { row, got, expected } => (
+                format!("{values}[{row}]"),
+                format!("has {got} entries; the grid needs {expected}"),
+            ),
+            TableError::NotFinite { index } => {
+                (format!("{values}[{index}]"), "must be finite".into())
+            }
+            TableError::NotFiniteAt { row, col } => {
+                (format!("{values}[{row}][{col}]"), "must be finite".into())
+            }
+        }
+    }
 }
 
 /// Most points on one table axis: ample for calibration maps, and it bounds both the
@@ -160,7 +203,12 @@ impl From<Table1> for Table1Raw {
 
 impl Table1 {
     pub fn new(x: Vec<f64>, y: Vec<f64>) -> Result<Self, TableError> {
-        let x = Axis::new("x", x)?;
+        Self::named("x", x, y)
+    }
+
+    /// [`Table1::new`] with its axis called `x_axis` in its errors.
+    pub fn named(x_axis: &'static str, x: Vec<f64>, y: Vec<f64>) -> Result<Self, TableError> {
+        let x = Axis::new(x_axis, x)?;
         check_values(&y, x.grid.len())?;
         Ok(Self { x, y })
     }
@@ -206,10 +254,13 @@ impl Table2 {
             });
         }
         let mut z = Vec::with_capacity(x.grid.len() * y.grid.len());
-        for row in rows {
+        for (i, row) in rows.iter().enumerate() {
             check_values(row, y.grid.len()).map_err(|e| match e {
-                TableError::NotFinite { index } => TableError::NotFinite {
-                    index: z.len() + index,
+                TableError::NotFinite { index } => TableError::NotFiniteAt { row: i, col: index },
+                TableError::Shape { got, expected } => TableError::RowShape {
+                    row: i,
+                    got,
+                    expected,
                 },
                 other => other,
             })?;

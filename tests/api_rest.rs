@@ -657,3 +657,116 @@ async fn comparisons_run_both_drivelines() {
         "{c}"
     );
 }
+
+#[tokio::test]
+async fn a_rule_over_several_fields_names_the_field_the_request_set() {
+    let s = Server::start(Config::default()).await;
+    let refused = |parameters: Value| {
+        let s = &s;
+        async move {
+            let body = json!({"parameters": parameters, "t_end_s": 1});
+            s.post_simulation(&body)
+                .await
+                .error(StatusCode::UNPROCESSABLE_ENTITY)
+                .await
+        }
+    };
+    // (parameters sent, the field named, words its message holds)
+    let cases = [
+        // The geared-neutral ratio against the ratio range: ratio_max or the gearing.
+        (
+            json!({"variator": {"ratio_max": 1.2}}),
+            "parameters.variator.ratio_max",
+            "(transmission.chain_ratio and transmission.planetary_ratio are the defaults)",
+        ),
+        (
+            json!({"transmission": {"chain_ratio": 10}}),
+            "parameters.transmission.chain_ratio",
+            "r_GN = (1 + planetary_ratio) chain_ratio = 35",
+        ),
+        (
+            json!({"transmission": {"planetary_ratio": 20}}),
+            "parameters.transmission.planetary_ratio",
+            "(variator.ratio_max and chain_ratio are the defaults)",
+        ),
+        // The shift model's coefficient against the end of the range: the end was sent.
+        (
+            json!({"variator": {"ratio_min": 1e-9}}),
+            "parameters.variator.ratio_min",
+            "(kappa_log_coefficient is the default)",
+        ),
+        // One of a pair: that one, in its own words; both: the rule's, the other named.
+        (
+            json!({"variator": {"ratio_min": 3}}),
+            "parameters.variator.ratio_min",
+            "must be < ratio_max (2.3) (ratio_max is the default)",
+        ),
+        (
+            json!({"variator": {"ratio_min": 3, "ratio_max": 2.3}}),
+            "parameters.variator.ratio_max",
+            "must be > ratio_min (3)",
+        ),
+        (
+            json!({"engine": {"idle_speed_rad_s": 700}}),
+            "parameters.engine.idle_speed_rad_s",
+            "must be < speed_max_rad_s",
+        ),
+        // A curve's two arrays: both lengths, and which one is the default.
+        (
+            json!({"engine": {"full_load_speed_rad_s": [100, 200, 300]}}),
+            "parameters.engine.full_load_speed_rad_s",
+            "has 3 points and full_load_torque_nm has 7 values: the curve needs one torque per \
+             speed (full_load_torque_nm is the default)",
+        ),
+        (
+            json!({"torque_converter": {"speed_ratio": [0, 0.5, 0.9]}}),
+            "parameters.torque_converter.speed_ratio",
+            "has 3 points and k_factor_rad_s_per_sqrt_nm has 5 values",
+        ),
+    ];
+    for (parameters, field, words) in cases {
+        let e = refused(parameters.clone()).await;
+        assert_eq!(e["field"], field, "{parameters}: {e}");
+        let message = e["message"].as_str().unwrap();
+        assert!(message.contains(words), "{parameters}: {message}");
+    }
+}
+
+#[tokio::test]
+async fn a_table_error_names_the_entry() {
+    let s = Server::start(Config::default()).await;
+    let defaults = s.get_defaults().await;
+    let variator = &defaults["parameters"]["variator"];
+    let mut traction = variator["traction"].clone();
+    traction["mu_eff"][2][5] = json!(-0.1);
+    let mut loss = variator["torque_loss"].clone();
+    loss["torque_loss_nm"][1][3] = json!(-1.0);
+    let mut short_row = variator["traction"].clone();
+    short_row["mu_eff"][3].as_array_mut().unwrap().pop();
+    let fuel = json!({"speed_rad_s": [0, 1], "torque_nm": [0, 1], "fuel_rate_g_s": [[0, 0], [0]]});
+    for (parameters, field) in [
+        (
+            json!({"variator": {"traction": traction}}),
+            "parameters.variator.traction.mu_eff[2][5]",
+        ),
+        (
+            json!({"variator": {"torque_loss": loss}}),
+            "parameters.variator.torque_loss.torque_loss_nm[1][3]",
+        ),
+        (
+            json!({"variator": {"traction": short_row}}),
+            "parameters.variator.traction.mu_eff[3]",
+        ),
+        (
+            json!({"fuel": {"fuel_rate_g_s": fuel}}),
+            "parameters.fuel.fuel_rate_g_s.fuel_rate_g_s[1]",
+        ),
+    ] {
+        let e = s
+            .post_simulation(&json!({"parameters": parameters, "t_end_s": 1}))
+            .await
+            .error(StatusCode::UNPROCESSABLE_ENTITY)
+            .await;
+        assert_eq!(e["field"], field, "{e}");
+    }
+}

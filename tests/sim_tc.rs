@@ -436,15 +436,16 @@ fn what_a_driveline_does_not_read_changes_nothing_and_is_named() {
     req.parameters.variator.ratio_max = 1.3;
     let r = simulate(&req).unwrap();
     assert!(r.diagnostics.invariants.ok && r.summary.min_ratio_geometric >= 0.38 - 1e-9);
+    // Named at the end of the range the point lies beyond.
     req.parameters.driveline.kind = DrivelineKind::GnCvt;
     assert_eq!(
         req.start().err().unwrap().field,
-        "parameters.variator.ratio_min"
+        "parameters.variator.ratio_max"
     );
     req.parameters.driveline.kind = DrivelineKind::default();
     let e = compare(&req, false, None, Threads::One).err().unwrap();
     assert!(
-        e.to_string().contains("parameters.variator.ratio_min"),
+        e.to_string().contains("parameters.variator.ratio_max"),
         "{e}"
     );
     // A field it reads is not listed, and does change the run.

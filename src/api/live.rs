@@ -291,7 +291,7 @@ fn parse(msg: &Message) -> Option<Result<ClientMessage, ApiError>> {
 
 /// Validates a start message's request (fields named from `request`) and sets up the run.
 fn begin(value: &serde_json::Value, pace: Option<f64>) -> Result<LiveRun, ApiError> {
-    let req: SimulationRequest = request::from_value(value, "SimulationRequest", "request")?;
+    let req: SimulationRequest = request::simulation_request(value, "request")?;
     LiveRun::new(&req, pace).map_err(|e| {
         let e = if e.field == "pace" {
             e

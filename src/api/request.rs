@@ -109,6 +109,17 @@ pub fn from_value<T: DeserializeOwned>(
     })
 }
 
+/// A simulation request through [`from_value`], remembering the JSON it came as so that an
+/// error of a rule over several fields names the field the request set
+/// ([`crate::sim::SimulationRequest::sent`]).
+pub fn simulation_request(
+    value: &Value,
+    prefix: &str,
+) -> Result<crate::sim::SimulationRequest, ApiError> {
+    from_value::<crate::sim::SimulationRequest>(value, "SimulationRequest", prefix)
+        .map(|r| r.sent_as(value.clone()))
+}
+
 fn has_null_member(value: &Value) -> bool {
     match value {
         Value::Object(m) => m.values().any(|v| v.is_null() || has_null_member(v)),

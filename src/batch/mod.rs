@@ -495,7 +495,7 @@ fn ordered_pairs<'de, D: serde::Deserializer<'de>, T: Deserialize<'de>>(
 /// A simulation request from JSON through the simulation body's parsing path.
 fn parse_request(value: &Value, prefix: &str) -> Result<SimulationRequest, ValidationError> {
     use crate::api::{ApiError, request};
-    request::from_value(value, "SimulationRequest", prefix).map_err(|e| match e {
+    request::simulation_request(value, prefix).map_err(|e| match e {
         ApiError::Validation(v) => v,
         other => ValidationError::new(prefix, other.to_string()),
     })

@@ -178,10 +178,23 @@ impl Limits {
     ) -> Result<f64, ValidationError> {
         let range = self.range(ch);
         if range.contains(v) {
-            Ok(v)
-        } else {
-            Err(ValidationError::new(field(), range.requirement()))
+            return Ok(v);
         }
+        let field = field();
+        let e = ValidationError::new(field.clone(), range.requirement());
+        // An engine speed's range is the engine's: a named scenario's setpoint (which the
+        // request did not write) can be out of it because the request moved a limit.
+        Err(match ch {
+            Channel::EngineSpeed if v > range.max => e.or_at(
+                "parameters.engine.speed_max_rad_s",
+                format!("is {}, below the setpoint {field} = {v}", range.max),
+            ),
+            Channel::EngineSpeed if v < range.min => e.or_at(
+                "parameters.engine.idle_speed_rad_s",
+                format!("is {}, above the setpoint {field} = {v}", range.min),
+            ),
+            _ => e,
+        })
     }
 }
 
@@ -293,13 +306,16 @@ impl Schedule {
             // speed limit from 65 s, 16.6 L/100 km, 565 s off the trace).
             let (r_min, r_f) = (model.variator.ratio_min, model.gear.chain_ratio);
             if r_min >= r_f {
+                let why = "the synchronous point lies at r_G = r_F / (1 + |s|), so the car could \
+                           never shift to High; hold Low with the scenario's modes = \"low_only\" \
+                           if that is meant";
                 return Err(ValidationError::new(
                     "parameters.variator.ratio_min",
-                    format!(
-                        "is {r_min}, at or above the chain ratio r_F = {r_f} where the synchronous \
-                         point lies (r_G = r_F / (1 + |s|)): the car could never shift to High; \
-                         lower it, or hold Low with the scenario's modes = \"low_only\""
-                    ),
+                    format!("is {r_min}, at or above the chain ratio r_F = {r_f}: {why}"),
+                )
+                .or_at(
+                    "parameters.transmission.chain_ratio",
+                    format!("is {r_f}, at or below the variator's ratio_min = {r_min}: {why}"),
                 ));
             }
         }

@@ -70,6 +70,21 @@ pub struct SimulationRequest {
     /// steps within it (422 naming the step: nothing sent is dropped).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub t_end_s: Option<f64>,
+    /// The request as it was sent, when it came as JSON: an error of a rule over several
+    /// fields names the one the request set ([`ValidationError::naming_sent`]).
+    #[serde(skip)]
+    pub sent: Sent,
+}
+
+/// The JSON a request came as. Not part of what the request is: two requests that run the
+/// same are equal however they were written.
+#[derive(Debug, Clone, Default)]
+pub struct Sent(Option<std::sync::Arc<serde_json::Value>>);
+
+impl PartialEq for Sent {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 impl SimulationRequest {
@@ -93,7 +108,16 @@ impl SimulationRequest {
 
     /// Parse a JSON request, naming the field of any error (`parameters.vehicle.mass_kg`).
     pub fn from_json(text: &str) -> Result<Self, ValidationError> {
-        crate::error::deserialize_named(&mut serde_json::Deserializer::from_str(text))
+        let value: serde_json::Value = serde_json::from_str(text)
+            .map_err(|e| ValidationError::new("request", e.to_string()))?;
+        let req: Self = crate::error::deserialize_named(&value)?;
+        Ok(req.sent_as(value))
+    }
+
+    /// This request, sent as `value` (see [`Self::sent`]).
+    pub fn sent_as(mut self, value: serde_json::Value) -> Self {
+        self.sent = Sent(Some(std::sync::Arc::new(value)));
+        self
     }
 
     /// The scenario this request runs, with `t_end_s` applied.
@@ -133,6 +157,13 @@ impl SimulationRequest {
 
     /// Validate everything and set up the run.
     pub fn start(&self) -> Result<Simulation, ValidationError> {
+        self.start_unnamed().map_err(|e| match &self.sent.0 {
+            Some(sent) => e.naming_sent(sent),
+            None => e,
+        })
+    }
+
+    fn start_unnamed(&self) -> Result<Simulation, ValidationError> {
         let mut model = Model::try_from(&self.parameters)?;
         let sc = self.resolved_scenario()?;
         if sc.speed_trace.is_some() {
@@ -161,11 +192,18 @@ impl SimulationRequest {
             } else {
                 String::new()
             };
+            let t_end_s = schedule.t_end_s;
             return Err(ValidationError::new(
                 "sample_interval_s",
                 format!(
-                    "gives {samples} samples over {} s{which}; at most {max} are allowed",
-                    schedule.t_end_s
+                    "gives {samples} samples over {t_end_s} s{which}; at most {max} are allowed"
+                ),
+            )
+            .or_at(
+                "t_end_s",
+                format!(
+                    "makes a run of {samples} samples at sample_interval_s = {dt_s} s; at most \
+                     {max} are allowed"
                 ),
             ));
         }
@@ -362,11 +400,19 @@ mod tests {
         let e = refused(r#"{"scenario": {"initial": {"brake": true}}}"#);
         assert_eq!(e.field, "scenario.t_end_s");
         assert!(e.message.starts_with("missing"), "{e}");
+        // The request set the end, not the grid: the end is what it can act on.
         let e = refused(r#"{"scenario": "full_launch", "t_end_s": 3600}"#);
+        assert_eq!(e.field, "t_end_s");
+        assert!(
+            e.message.ends_with("(sample_interval_s is the default)"),
+            "{e}"
+        );
+        let e = refused(r#"{"scenario": {"t_end_s": 3600, "initial": {"brake": true}}}"#);
         assert_eq!(e.field, "sample_interval_s");
         assert!(e.message.contains("the default 0.01 s"), "{e}");
         let e =
             refused(r#"{"scenario": "full_launch", "t_end_s": 3600, "sample_interval_s": 0.01}"#);
+        assert_eq!(e.field, "sample_interval_s");
         assert!(!e.message.contains("default"), "{e}");
     }
 }

@@ -25,6 +25,20 @@ pub enum LossError {
     Negative { row: usize, col: usize },
 }
 
+impl LossError {
+    /// Where in the table the fault lies and what is wrong there (see
+    /// [`TableError::location`]).
+    pub fn location(&self) -> (String, String) {
+        match self {
+            LossError::Table(t) => t.location("torque_loss_nm"),
+            LossError::Negative { row, col } => (
+                format!("torque_loss_nm[{row}][{col}]"),
+                "must be >= 0".into(),
+            ),
+        }
+    }
+}
+
 /// Validated torque-loss map.
 #[derive(Debug, Clone)]
 pub struct LossMap {

@@ -8,7 +8,7 @@ pub mod traction;
 
 use crate::error::{Fields, Range, ValidationError};
 use crate::params::VariatorParams;
-use geometry::{BeltGeometry, RadiusMap};
+use geometry::{BeltGeometry, GeometryError, RadiusMap};
 use hydraulics::PulleyCylinder;
 use loss::LossMap;
 use shift::ShiftModel;
@@ -101,14 +101,19 @@ fn shift_model(
             .check("shift_gain_per_n_rad", v.shift_gain_per_n_rad)?,
         kappa_log_coefficient: Fields::finite("kappa_log_coefficient", v.kappa_log_coefficient)?,
     };
-    for r in [ratio_min, ratio_max] {
-        if shift.kappa(r) <= Variator::KAPPA_MIN {
+    for (end, r) in [("ratio_min", ratio_min), ("ratio_max", ratio_max)] {
+        let (kappa, min) = (shift.kappa(r), Variator::KAPPA_MIN);
+        if kappa <= min {
+            // The coefficient and the end of the ratio range make the fault together.
             return Err(ValidationError::new(
                 "kappa_log_coefficient",
+                format!("gives a thrust ratio kappa = {kappa} <= {min} at {end} = {r}"),
+            )
+            .or_at(
+                end,
                 format!(
-                    "gives a thrust ratio kappa = {} <= {} at ratio {r}",
-                    shift.kappa(r),
-                    Variator::KAPPA_MIN
+                    "is {r}, where the thrust ratio kappa = 1 + kappa_log_coefficient ln(r_G) \
+                     = {kappa} <= {min}"
                 ),
             ));
         }
@@ -128,12 +133,23 @@ impl TryFrom<&VariatorParams> for Variator {
             center_distance_m: Fields::positive("center_distance_m", v.center_distance_m)?,
             belt_length_m: Fields::positive("belt_length_m", v.belt_length_m)?,
         };
-        let radius = RadiusMap::new(&geometry, ratio_min, ratio_max)
-            .map_err(|e| ValidationError::caused_by("belt_length_m", e))?;
-        let traction =
-            TractionMap::new(&v.traction).map_err(|e| ValidationError::caused_by("traction", e))?;
+        let radius = RadiusMap::new(&geometry, ratio_min, ratio_max).map_err(|e| {
+            // The belt, the centre distance and the end of the ratio range it failed at.
+            let GeometryError::DoesNotFit { ratio, .. } = e;
+            let end = if ratio - ratio_min < ratio_max - ratio {
+                "ratio_min"
+            } else {
+                "ratio_max"
+            };
+            let message = e.to_string();
+            ValidationError::caused_by("belt_length_m", e)
+                .or_at("center_distance_m", message.clone())
+                .or_at(end, message)
+        })?;
+        let traction = TractionMap::new(&v.traction)
+            .map_err(|e| ValidationError::caused_within("traction", e.location(), e))?;
         let loss = LossMap::new(&v.torque_loss)
-            .map_err(|e| ValidationError::caused_by("torque_loss", e))?;
+            .map_err(|e| ValidationError::caused_within("torque_loss", e.location(), e))?;
         let pressure_min_pa = Fields::non_negative("pressure_min_pa", v.pressure_min_pa)?;
         Ok(Self {
             ratio_min,

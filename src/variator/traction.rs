@@ -128,6 +128,32 @@ pub enum TractionError {
     NoTraction { row: usize },
 }
 
+impl TractionError {
+    /// Where in the table the fault lies and what is wrong there (see
+    /// [`TableError::location`]).
+    pub fn location(&self) -> (String, String) {
+        match self {
+            TractionError::Table(t) => t.location("mu_eff"),
+            TractionError::SlipStart => (
+                "slip[0]".into(),
+                "must be 0: the first column is zero slip".into(),
+            ),
+            TractionError::Negative { row, col } => {
+                (format!("mu_eff[{row}][{col}]"), "must be >= 0".into())
+            }
+            TractionError::NonZeroAtZeroSlip { row } => (
+                format!("mu_eff[{row}][0]"),
+                "must be 0: the belt carries no torque at zero slip".into(),
+            ),
+            TractionError::NoTraction { row } => (
+                format!("mu_eff[{row}]"),
+                "must be positive somewhere: a belt without traction at this ratio carries nothing"
+                    .into(),
+            ),
+        }
+    }
+}
+
 /// Validated traction table with each row's plateau `mu_max`.
 #[derive(Debug, Clone)]
 pub struct TractionMap {
