@@ -41,8 +41,8 @@ pub struct ConverterTorques {
 
 impl TorqueConverter {
     pub const TURBINE_INERTIA_KG_M2: Range = Range::new(1e-3, 10.0);
-    /// Tabulated speed ratios lie in `[0, SPEED_RATIO_MAX]` (below coupling, `SR = 1`).
-    pub const SPEED_RATIO_MAX: f64 = 0.99;
+    /// Tabulated speed ratios lie below coupling (`SR = 1`).
+    pub const SPEED_RATIO: Range = Range::new(0.0, 0.99);
     pub const K_FACTOR: Range = Range::new(1.0, 1000.0);
     pub const TORQUE_RATIO: Range = Range::new(1.0, 10.0);
     pub const LOCKUP_SPEED_RATIO: Range = Range::new(0.0, 0.99);
@@ -114,23 +114,19 @@ impl TryFrom<&TorqueConverterParams> for TorqueConverter {
             ("torque_ratio", &p.torque_ratio),
         ] {
             if v.len() != n {
+                let len = v.len();
                 return Err(ValidationError::new(
                     name,
-                    format!(
-                        "has {} values; speed_ratio has {n} points and each needs one",
-                        v.len()
-                    ),
+                    format!("has {len} values; speed_ratio has {n} points and each needs one"),
+                )
+                .or_at(
+                    "speed_ratio",
+                    format!("has {n} points and {name} has {len} values: each point needs one"),
                 ));
             }
         }
-        let sr_max = Self::SPEED_RATIO_MAX;
         for (i, &sr) in p.speed_ratio.iter().enumerate() {
-            if !(sr.is_finite() && (0.0..=sr_max).contains(&sr)) {
-                return Err(ValidationError::new(
-                    format!("speed_ratio[{i}]"),
-                    format!("must be within [0, {sr_max}]"),
-                ));
-            }
+            Self::SPEED_RATIO.check(&format!("speed_ratio[{i}]"), sr)?;
         }
         for (i, &k) in p.k_factor_rad_s_per_sqrt_nm.iter().enumerate() {
             Self::K_FACTOR.check(&format!("k_factor_rad_s_per_sqrt_nm[{i}]"), k)?;
@@ -139,11 +135,11 @@ impl TryFrom<&TorqueConverterParams> for TorqueConverter {
             Self::TORQUE_RATIO.check(&format!("torque_ratio[{i}]"), tr)?;
         }
         let table = |name: &str, y: &[f64]| {
-            Table1::new(p.speed_ratio.clone(), y.to_vec())
-                .map_err(|e| ValidationError::caused_by(name, e))
+            Table1::named("speed_ratio", p.speed_ratio.clone(), y.to_vec())
+                .map_err(|e| ValidationError::caused_within("", e.location(name), e))
         };
-        let k_factor = table("speed_ratio", &p.k_factor_rad_s_per_sqrt_nm)?;
-        let torque_ratio = table("speed_ratio", &p.torque_ratio)?;
+        let k_factor = table("k_factor_rad_s_per_sqrt_nm", &p.k_factor_rad_s_per_sqrt_nm)?;
+        let torque_ratio = table("torque_ratio", &p.torque_ratio)?;
         let sr_last = p.speed_ratio[n - 1];
         let k_last = p.k_factor_rad_s_per_sqrt_nm[n - 1];
         let release =
@@ -151,12 +147,15 @@ impl TryFrom<&TorqueConverterParams> for TorqueConverter {
         let engage =
             Self::LOCKUP_SPEED_M_S.check("lockup_engage_speed_m_s", p.lockup_engage_speed_m_s)?;
         if engage <= release {
+            let why = "the lock-up needs a hysteresis band or it would engage and release at \
+                       one speed";
             return Err(ValidationError::new(
                 "lockup_engage_speed_m_s",
-                format!(
-                    "must be > lockup_release_speed_m_s ({release}): the lock-up needs a \
-                     hysteresis band or it would engage and release at one speed"
-                ),
+                format!("must be > lockup_release_speed_m_s ({release}): {why}"),
+            )
+            .or_at(
+                "lockup_release_speed_m_s",
+                format!("must be < lockup_engage_speed_m_s ({engage}): {why}"),
             ));
         }
         let tc = Self {
@@ -182,14 +181,20 @@ impl TryFrom<&TorqueConverterParams> for TorqueConverter {
                 p.lockup_release_engine_speed_rad_s,
             )?,
         };
-        if tc.lockup_release_engine_speed_rad_s >= tc.lockup_engine_speed_min_rad_s {
+        let (release, held) = (
+            tc.lockup_release_engine_speed_rad_s,
+            tc.lockup_engine_speed_min_rad_s,
+        );
+        if release >= held {
+            let why = "the ratio control holds the engine above lockup_engine_speed_min_rad_s \
+                       while locked, and the release needs room below it";
             return Err(ValidationError::new(
                 "lockup_release_engine_speed_rad_s",
-                format!(
-                    "must be < lockup_engine_speed_min_rad_s ({}): the ratio control holds the \
-                     engine above that while locked, and the release needs room below it",
-                    tc.lockup_engine_speed_min_rad_s
-                ),
+                format!("must be < lockup_engine_speed_min_rad_s ({held}): {why}"),
+            )
+            .or_at(
+                "lockup_engine_speed_min_rad_s",
+                format!("must be > lockup_release_engine_speed_rad_s ({release}): {why}"),
             ));
         }
         // The converter must not make energy: TR(SR) SR <= 1 everywhere (checked on a fine
@@ -198,13 +203,12 @@ impl TryFrom<&TorqueConverterParams> for TorqueConverter {
             let sr = k as f64 / 1000.0;
             let eff = tc.torque_ratio(sr) * sr;
             if eff > 1.0 + 1e-12 {
-                return Err(ValidationError::new(
-                    "torque_ratio",
-                    format!(
-                        "gives a converter efficiency TR(SR) SR = {eff:.4} > 1 at SR = {sr}: \
-                         the converter would make energy"
-                    ),
-                ));
+                let message = format!(
+                    "gives a converter efficiency TR(SR) SR = {eff:.4} > 1 at SR = {sr}: the \
+                     converter would make energy"
+                );
+                return Err(ValidationError::new("torque_ratio", message.clone())
+                    .or_at("speed_ratio", message));
             }
         }
         Ok(tc)

@@ -26,6 +26,9 @@ pub struct Engine {
 impl Engine {
     /// Admissible torque time constant.
     pub const TORQUE_TIME_CONSTANT_S: Range = Range::new(1e-3, 10.0);
+    /// Admissible full-load torques: not below zero (the fuel cut), and at most the bound
+    /// of every sign-checked parameter, so the engine's products stay finite.
+    pub const FULL_LOAD_TORQUE_NM: Range = Range::new(0.0, Fields::MAGNITUDE_MAX);
     /// Below this fraction of idle speed the engine counts as stalled and a run fails.
     pub const STALL_FRACTION_OF_IDLE: f64 = 0.25;
 
@@ -39,16 +42,35 @@ impl TryFrom<&EngineParams> for Engine {
     type Error = ValidationError;
 
     fn try_from(e: &EngineParams) -> Result<Self, ValidationError> {
-        let full_load = Table1::new(
+        let (speeds, torques) = (e.full_load_speed_rad_s.len(), e.full_load_torque_nm.len());
+        if speeds != torques {
+            // Two arrays, either of which the request may have left at its default.
+            return Err(ValidationError::new(
+                "full_load_torque_nm",
+                format!(
+                    "has {torques} values and full_load_speed_rad_s has {speeds} points: \
+                     the curve needs one torque per speed"
+                ),
+            )
+            .or_at(
+                "full_load_speed_rad_s",
+                format!(
+                    "has {speeds} points and full_load_torque_nm has {torques} values: \
+                     the curve needs one torque per speed"
+                ),
+            ));
+        }
+        let full_load = Table1::named(
+            "full_load_speed_rad_s",
             e.full_load_speed_rad_s.clone(),
             e.full_load_torque_nm.clone(),
         )
-        .map_err(|err| ValidationError::caused_by("full_load_speed_rad_s", err))?;
-        if let Some(i) = e.full_load_torque_nm.iter().position(|&t| t < 0.0) {
-            return Err(ValidationError::new(
-                format!("full_load_torque_nm[{i}]"),
-                "must be >= 0",
-            ));
+        .map_err(|err| {
+            let at = err.location("full_load_torque_nm");
+            ValidationError::caused_within("", at, err)
+        })?;
+        for (i, &t) in e.full_load_torque_nm.iter().enumerate() {
+            Self::FULL_LOAD_TORQUE_NM.check(&format!("full_load_torque_nm[{i}]"), t)?;
         }
         let idle_speed_rad_s = Fields::positive("idle_speed_rad_s", e.idle_speed_rad_s)?;
         Ok(Self {

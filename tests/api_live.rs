@@ -245,6 +245,20 @@ async fn bad_messages_get_error_messages() {
     ws.send(json!({"type": "start", "request": {}, "pace": -1}))
         .await;
     assert_eq!(ws.next().await["error"]["field"], "pace");
+    // A start message's own fields are named as a set's are (they all were `type`).
+    for (start, field) in [
+        (
+            json!({"type": "start", "request": {}, "pace": "fast"}),
+            "pace",
+        ),
+        (json!({"type": "start"}), "request"),
+        (json!({"type": "start", "request": {}, "bogus": 1}), "bogus"),
+        (json!({"type": "start", "request": 1}), "request"),
+    ] {
+        ws.send(start.clone()).await;
+        let e = ws.next().await;
+        assert_eq!(e["error"]["field"], field, "{start}: {e}");
+    }
     ws.send(json!({"type": "pause"})).await;
     assert_eq!(ws.next().await["error"]["field"], "type");
     // A set message's own fields are named, and a set of nothing is refused.
@@ -305,6 +319,12 @@ async fn plain_http_gets_426_in_the_error_body_and_the_spec_documents_the_messag
         types("LiveServerMessage"),
         ["frame", "progress", "done", "error"]
     );
+    // A set takes an engine speed or "auto", as a scenario step does (the spec said a
+    // number only).
+    for speed in [json!("auto"), json!(300.0)] {
+        let set = json!({"type": "set", "engine_speed_setpoint_rad_s": speed});
+        gncvt::api::schema_check::check("LiveSet", &set, "").unwrap();
+    }
 }
 
 #[tokio::test]

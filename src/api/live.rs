@@ -110,7 +110,6 @@ enum Start {
 async fn await_start(
     socket: &mut WebSocket,
     state: &AppState,
-    has_slot: bool,
     shutdown: &mut tokio::sync::watch::Receiver<bool>,
 ) -> Start {
     let start_by = tokio::time::Instant::now() + state.config.live_start_timeout;
@@ -134,13 +133,6 @@ async fn await_start(
                 return Start::Close(POLICY, "no start");
             }
         };
-        if !has_slot && matches!(msg, Message::Text(_) | Message::Binary(_)) {
-            let e = ApiError::TooManyLiveRuns {
-                max: state.config.max_live_runs,
-            };
-            send(socket, error_message(e)).await;
-            return Start::Close(TRY_AGAIN_LATER, "too many live runs");
-        }
         let started = match parse(&msg) {
             Some(Ok(ClientMessage::Start { request, pace })) => begin(&request, pace),
             Some(Ok(_)) => {
@@ -157,8 +149,19 @@ async fn await_start(
 }
 
 async fn session(mut socket: WebSocket, state: AppState, slot: Option<OwnedSemaphorePermit>) {
+    // A socket over the cap is refused as soon as it is open: it was counted at its
+    // handshake, and waiting for its first message left a client that waits for the server
+    // (or sends nothing) upgraded and unanswered until the start timeout.
+    let Some(slot) = slot else {
+        let e = ApiError::TooManyLiveRuns {
+            max: state.config.max_live_runs,
+        };
+        send(&mut socket, error_message(e)).await;
+        close(socket, TRY_AGAIN_LATER, "too many live runs").await;
+        return;
+    };
     let mut shutdown = state.shutdown.clone();
-    let run = match await_start(&mut socket, &state, slot.is_some(), &mut shutdown).await {
+    let run = match await_start(&mut socket, &state, &mut shutdown).await {
         Start::Run(run) => *run,
         Start::Close(code, reason) => {
             drop(slot);
@@ -251,8 +254,20 @@ async fn stopped(flag: &mut tokio::sync::watch::Receiver<bool>) {
     let _ = flag.wait_for(|s| *s).await.map(|_| ());
 }
 
+/// Each client message's component schema (`LiveClientMessage`'s variants), by its `type`.
+const MESSAGE_SCHEMAS: [(&str, &str); 5] = [
+    ("start", "LiveStart"),
+    ("set", "LiveSet"),
+    ("pause", "LivePause"),
+    ("resume", "LiveResume"),
+    ("stop", "LiveStop"),
+];
+
 /// A client message through the one request-parsing path; `None` for frames that carry
-/// no text (pings, pongs).
+/// no text (pings, pongs). A message of a known `type` is read against its own variant's
+/// schema, so each field is named as it is in the message (`pace`, a missing `request`, an
+/// unknown `bogus`, a `set`'s `torq`): through the internally tagged enum every error was
+/// the message's `type`. Only a message without a known `type` fails at `type`.
 fn parse(msg: &Message) -> Option<Result<ClientMessage, ApiError>> {
     let text = match msg {
         Message::Text(t) => t.as_str(),
@@ -260,39 +275,23 @@ fn parse(msg: &Message) -> Option<Result<ClientMessage, ApiError>> {
         _ => return None,
     };
     Some(request::json_value(text, "the message").and_then(|v| {
-        if v.get("type").and_then(serde_json::Value::as_str) == Some("set") {
-            return parse_set(&v).map(ClientMessage::Set);
+        let tag = v.get("type").and_then(serde_json::Value::as_str);
+        let Some(&(_, schema)) = MESSAGE_SCHEMAS.iter().find(|(t, _)| Some(*t) == tag) else {
+            return crate::error::deserialize_named(&v)
+                .map_err(|e| ApiError::Validation(ValidationError::new("type", e.message)));
+        };
+        let message: ClientMessage = request::from_value(&v, schema, "")?;
+        if matches!(&message, ClientMessage::Set(values) if *values == SetpointValues::default()) {
+            // As a scenario step that changes no setpoint is.
+            return Err(ValidationError::new("type", "a set message changes no setpoint").into());
         }
-        crate::error::deserialize_named(&v).map_err(|e| {
-            // A message without a recognisable type fails at its root.
-            let field = if e.field == "request" {
-                "type".into()
-            } else {
-                e.field
-            };
-            ApiError::Validation(ValidationError::new(field, e.message))
-        })
+        Ok(message)
     }))
-}
-
-/// A `set` message's values, each field named as it is in the message (`torq`: unknown
-/// field; `torque_out_demand_nm`: must be number): through the internally tagged enum
-/// every error was the message's `type`. A `set` that changes nothing is refused, as a
-/// scenario step that changes no setpoint is.
-fn parse_set(v: &serde_json::Value) -> Result<SetpointValues, ApiError> {
-    let mut fields = v.as_object().cloned().unwrap_or_default();
-    fields.remove("type");
-    let values: SetpointValues =
-        request::from_value(&serde_json::Value::Object(fields), "SetpointValues", "")?;
-    if values == SetpointValues::default() {
-        return Err(ValidationError::new("type", "a set message changes no setpoint").into());
-    }
-    Ok(values)
 }
 
 /// Validates a start message's request (fields named from `request`) and sets up the run.
 fn begin(value: &serde_json::Value, pace: Option<f64>) -> Result<LiveRun, ApiError> {
-    let req: SimulationRequest = request::from_value(value, "SimulationRequest", "request")?;
+    let req: SimulationRequest = request::simulation_request(value, "request")?;
     LiveRun::new(&req, pace).map_err(|e| {
         let e = if e.field == "pace" {
             e
