@@ -230,6 +230,7 @@ pub struct TcControl {
     pub belt_protection: bool,
     pub belt_capacity_share: f64,
     pub belt_protection_gain: f64,
+    pub downshift_torque_share: f64,
 }
 
 impl TcControl {
@@ -247,6 +248,9 @@ impl TcControl {
     /// 1 is the steady limit alone; far above, the engine's run-up overshoots the budget
     /// (the loop through the engine torque's lag loses its damping).
     pub const BELT_PROTECTION_GAIN: Range = Range::new(1.0, 10.0);
+    /// Below 0.05 a kickdown hardly shifts; far above 1 the run-up may take the car's
+    /// kinetic energy as MODEL.md §13 as written does.
+    pub const DOWNSHIFT_TORQUE_SHARE: Range = Range::new(0.05, 100.0);
 }
 
 impl TryFrom<&TcCvtControlParams> for TcControl {
@@ -272,6 +276,8 @@ impl TryFrom<&TcCvtControlParams> for TcControl {
                 .check("belt_capacity_share", p.belt_capacity_share)?,
             belt_protection_gain: Self::BELT_PROTECTION_GAIN
                 .check("belt_protection_gain", p.belt_protection_gain)?,
+            downshift_torque_share: Self::DOWNSHIFT_TORQUE_SHARE
+                .check("downshift_torque_share", p.downshift_torque_share)?,
         })
     }
 }

@@ -304,6 +304,13 @@ pub struct TcCvtControlParams {
     /// locked): `g = 1` is the steady limit alone, which also holds back the engine's
     /// run-up; a larger gain lifts the limit while the belt is below its budget.
     pub belt_protection_gain: f64,
+    /// A downshift's thrust is held so that the primary side's run-up (the engine and
+    /// turbine brought up to the lower ratio's speed) takes at most this share of the torque
+    /// the converter and the lock-up bring into the primary, less the torque loss (product
+    /// extension; MODEL.md §13 shifts at the ratio gain whatever the run-up takes, and a
+    /// kickdown's run-up then drew it from the car: US06 at 115 km/h -132 N m at the output
+    /// for 290 N m demanded; above 1 the output may reverse).
+    pub downshift_torque_share: f64,
 }
 
 impl Default for TcCvtControlParams {
@@ -321,6 +328,7 @@ impl Default for TcCvtControlParams {
             belt_protection: true,
             belt_capacity_share: 0.97,
             belt_protection_gain: 2.0,
+            downshift_torque_share: 0.5,
         }
     }
 }

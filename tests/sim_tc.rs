@@ -649,6 +649,28 @@ fn a_car_short_of_power_catches_up_without_running_ahead() {
 }
 
 #[test]
+fn a_weak_engines_kickdowns_do_not_pull_the_car_back() {
+    // US06 with the full-load torques at 0.6 (a 1.2 L class engine): the TC-CVT's
+    // kickdowns at the ratio gain alone ran the engine up on the car's kinetic energy,
+    // 26 s of the cycle with the output pulling back under a demand above 100 N m (to
+    // -202 N m), 10.3 L/100 km and 109 s off the trace; the downshift is now held to what
+    // the torque into the primary leaves for the run-up (9.1 L/100 km, 77 s). The GN-CVT's
+    // upshifts had pulled back too (-90 N m at 55.5 s) until the overlap's setpoint
+    // followed the engine.
+    for kind in [DrivelineKind::TcCvt, DrivelineKind::GnCvt] {
+        let mut req = SimulationRequest::named("cycle_us06");
+        req.parameters.driveline.kind = kind;
+        for t in &mut req.parameters.engine.full_load_torque_nm {
+            *t *= 0.6;
+        }
+        req.sample_interval_s = Some(0.1);
+        let r = simulate(&req).unwrap();
+        cycle_bounds::assert_a_driving_demand_never_pulls_back(kind.name(), &r, 0.0);
+        assert!(r.diagnostics.invariants.ok, "{}", kind.name());
+    }
+}
+
+#[test]
 fn a_heavy_kickdown_keeps_the_belt_within_its_capacity() {
     // A 2500 kg car's full-load kickdown from rest asks the converter's multiplied torque
     // of a belt already at the 45 kN clamping limit: without the belt's protection it

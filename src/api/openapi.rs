@@ -761,6 +761,7 @@ pub fn parameter_bounds() -> Vec<ParameterBounds> {
                 ),
                 ("belt_capacity_share", TcControl::BELT_CAPACITY_SHARE),
                 ("belt_protection_gain", TcControl::BELT_PROTECTION_GAIN),
+                ("downshift_torque_share", TcControl::DOWNSHIFT_TORQUE_SHARE),
             ],
             vec![
                 ("clamp_force_min_n", Positive),

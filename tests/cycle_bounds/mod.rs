@@ -88,6 +88,7 @@ pub fn assert_follows_trace(name: &str, r: &SimulationResult) {
     );
     assert_forces_match_the_signals(name, r);
     assert_upshifts_keep_the_output_forward(name, r);
+    assert_a_driving_demand_never_pulls_back(name, r, 0.0);
     // The engine idles steadily through every stop: its speed control keeps the load it
     // carries. With back-calculation the GN-CVT's integrator had taken up the proportional
     // part of a long saturation braking to WLTC's stop at 567 s, and when the setpoint fell
@@ -141,6 +142,31 @@ pub fn assert_upshifts_keep_the_output_forward(name: &str, r: &SimulationResult)
             );
         }
     }
+}
+
+/// Wherever the driver demands more than 100 N m with the brake off, the output torque is
+/// positive but for at most `allowed_s` of the run: the driveline never draws the car's
+/// kinetic energy into a run-up under a driving demand. The TC-CVT's kickdown downshift
+/// did, at the ratio gain alone (US06 at 298 s: -127 N m on a 0.05 s grid for 290 N m
+/// demanded; with the full-load torques at 0.6, 26 s of the cycle).
+pub fn assert_a_driving_demand_never_pulls_back(name: &str, r: &SimulationResult, allowed_s: f64) {
+    use gncvt::sim::signals::Signal;
+    let time = r.signals.column(Signal::Time);
+    let torque = r.signals.column(Signal::TorqueOut);
+    let demand = r.signals.column(Signal::TorqueOutDemand);
+    let brake = r.signals.column(Signal::Brake);
+    let dt_s = time[1] - time[0];
+    let back: Vec<usize> = (0..time.len())
+        .filter(|&i| demand[i] > 100.0 && brake[i] == 0.0 && torque[i] <= 0.0)
+        .collect();
+    assert!(
+        back.len() as f64 * dt_s <= allowed_s,
+        "{name}: the output pulls back under a driving demand for {} s, first at {} s ({} N m for {} N m)",
+        back.len() as f64 * dt_s,
+        time[back[0]],
+        torque[back[0]],
+        demand[back[0]]
+    );
 }
 
 /// The trace's steepest deceleration on the run's signal grid.
