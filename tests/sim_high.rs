@@ -471,3 +471,29 @@ fn a_ratio_range_that_never_reaches_the_synchronous_point_is_refused_where_it_sh
         .is_ok()
     );
 }
+
+#[test]
+fn a_reverse_on_the_operating_line_gets_its_demand() {
+    // Reversing, the speed ratio lies beyond the geared neutral and the range ends at the
+    // OD stop: the engine must turn at least `rho |w_out| / (r_max - r_GN)`. With MODEL.md
+    // §12's forward bound alone the engine stayed at the shift-rate floor, the ratio met its
+    // stop at 3.1 s and the car was held at -20 km/h with -14 N m of the -300 demanded.
+    let r = run_json(json!({"sample_interval_s": 0.05, "scenario": {"t_end_s": 6,
+        "initial": {"engine_speed_setpoint_rad_s": "auto", "brake": true, "torque_out_demand_nm": 0},
+        "steps": [{"t_s": 1, "torque_out_demand_nm": -300, "brake": false}]}}));
+    let (t_out, v) = (col(&r, Signal::TorqueOut), col(&r, Signal::VehicleSpeed));
+    for i in window(&r, 1.5, 6.0) {
+        assert!(
+            (t_out[i] + 300.0).abs() < 15.0,
+            "{} N m at {} s",
+            t_out[i],
+            col(&r, Signal::Time)[i]
+        );
+    }
+    assert!(
+        v.last().unwrap() * 3.6 < -40.0,
+        "{} km/h",
+        v.last().unwrap() * 3.6
+    );
+    assert!(r.diagnostics.invariants.ok);
+}

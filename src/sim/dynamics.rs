@@ -949,7 +949,17 @@ impl Model {
             // through the slip's swings (UDDS with a 1400 kg car: 0.5 rad/s short for 1.5 s
             // on the low stop, the slip at 6-7 % against 3.5 %).
             let r_bottom = (var.ratio_min * (1.0 + 2.0 * sp.slip_setpoint)).min(g.chain_ratio);
-            let lo = g.planetary_ratio * w_out.abs() / (g.ratio_geared_neutral() - r_bottom);
+            // Reversing, the speed ratio lies beyond the geared neutral, towards OD, and the
+            // range ends at `r_max`: `w_in >= rho |w_out| / (r_max - r_GN)` (MODEL.md §12
+            // states the forward bound only; with it a reverse on the line held the engine
+            // at the shift-rate floor, the ratio met its OD stop at 3.1 s and the car stayed
+            // at -20 km/h with -14 N m of the -300 demanded).
+            let span = if w_out < 0.0 {
+                var.ratio_max * (1.0 - 2.0 * sp.slip_setpoint) - g.ratio_geared_neutral()
+            } else {
+                g.ratio_geared_neutral() - r_bottom
+            };
+            let lo = g.planetary_ratio * w_out.abs() / span;
             (lo, f64::INFINITY)
         };
         w = w.max(lo).min(hi);
