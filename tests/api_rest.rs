@@ -744,7 +744,20 @@ async fn a_table_error_names_the_entry() {
     let mut short_row = variator["traction"].clone();
     short_row["mu_eff"][3].as_array_mut().unwrap().pop();
     let fuel = json!({"speed_rad_s": [0, 1], "torque_nm": [0, 1], "fuel_rate_g_s": [[0, 0], [0]]});
+    // Axes outside what they measure: a negative geometric ratio, a negative force.
+    let mut negative_ratio = variator["traction"].clone();
+    negative_ratio["ratio_geometric"][0] = json!(-1.0);
+    let mut negative_force = variator["torque_loss"].clone();
+    negative_force["force_sec_n"][0] = json!(-100.0);
     for (parameters, field) in [
+        (
+            json!({"variator": {"traction": negative_ratio}}),
+            "parameters.variator.traction.ratio_geometric[0]",
+        ),
+        (
+            json!({"variator": {"torque_loss": negative_force}}),
+            "parameters.variator.torque_loss.force_sec_n[0]",
+        ),
         (
             json!({"variator": {"traction": traction}}),
             "parameters.variator.traction.mu_eff[2][5]",

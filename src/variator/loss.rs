@@ -23,6 +23,10 @@ pub enum LossError {
     Table(#[from] TableError),
     #[error("torque_loss_nm must be >= 0 (row {row}, column {col})")]
     Negative { row: usize, col: usize },
+    #[error("ratio_geometric must be > 0")]
+    RatioNotPositive,
+    #[error("force_sec_n must be >= 0")]
+    ForceNegative,
 }
 
 impl LossError {
@@ -34,6 +38,14 @@ impl LossError {
             LossError::Negative { row, col } => (
                 format!("torque_loss_nm[{row}][{col}]"),
                 "must be >= 0".into(),
+            ),
+            LossError::RatioNotPositive => (
+                "ratio_geometric[0]".into(),
+                "must be > 0: a geometric ratio is a ratio of pulley radii".into(),
+            ),
+            LossError::ForceNegative => (
+                "force_sec_n[0]".into(),
+                "must be >= 0: a clamping force pushes the sheaves together".into(),
             ),
         }
     }
@@ -54,6 +66,14 @@ impl LossMap {
             spec.force_sec_n.clone(),
             &spec.torque_loss_nm,
         )?;
+        // The axes increase (the table checks it): their first points bound them. A negative
+        // ratio or force was accepted, and the map was then read off its edges only.
+        if !(spec.ratio_geometric[0] > 0.0) {
+            return Err(LossError::RatioNotPositive);
+        }
+        if !(spec.force_sec_n[0] >= 0.0) {
+            return Err(LossError::ForceNegative);
+        }
         for (row, values) in spec.torque_loss_nm.iter().enumerate() {
             if let Some(col) = values.iter().position(|&t| t < 0.0) {
                 return Err(LossError::Negative { row, col });

@@ -126,6 +126,8 @@ pub enum TractionError {
     NonZeroAtZeroSlip { row: usize },
     #[error("mu_eff must be positive somewhere in every row (row {row})")]
     NoTraction { row: usize },
+    #[error("ratio_geometric must be > 0")]
+    RatioNotPositive,
 }
 
 impl TractionError {
@@ -144,6 +146,10 @@ impl TractionError {
             TractionError::NonZeroAtZeroSlip { row } => (
                 format!("mu_eff[{row}][0]"),
                 "must be 0: the belt carries no torque at zero slip".into(),
+            ),
+            TractionError::RatioNotPositive => (
+                "ratio_geometric[0]".into(),
+                "must be > 0: a geometric ratio is a ratio of pulley radii".into(),
             ),
             TractionError::NoTraction { row } => (
                 format!("mu_eff[{row}]"),
@@ -172,6 +178,10 @@ impl TractionMap {
         )?;
         if spec.slip[0] != 0.0 {
             return Err(TractionError::SlipStart);
+        }
+        // The axis increases (the table checks it): a negative ratio was accepted.
+        if !(spec.ratio_geometric[0] > 0.0) {
+            return Err(TractionError::RatioNotPositive);
         }
         let mut mu_max = Vec::with_capacity(spec.mu_eff.len());
         for (row, values) in spec.mu_eff.iter().enumerate() {
