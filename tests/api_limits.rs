@@ -110,17 +110,7 @@ async fn a_websocket_that_never_starts_is_closed_and_counts_against_the_cap() {
 async fn a_websocket_over_the_live_cap_is_refused_right_after_the_handshake() {
     // The start timeout stays at its default (5 s): a refusal that waited for the client's
     // first message, or for that timeout, would come far later than the one asserted.
-    let s = Server::start(Config {
-        max_live_runs: 1,
-        ..Config::default()
-    })
-    .await;
-    let mut first = s.live().await;
-    first
-        .send(json!({"type": "start", "request": {"scenario": "paper_fig8"}, "pace": 1.0}))
-        .await;
-    let m = first.next().await;
-    assert_ne!(m["type"], "error", "{m}");
+    let (s, first) = Server::with_its_one_live_run_going().await;
     let opened = std::time::Instant::now();
     // The second socket sends nothing: it is refused all the same.
     let mut second = s.live().await;

@@ -190,16 +190,7 @@ async fn pause_resume_and_stop() {
 
 #[tokio::test]
 async fn closing_the_socket_cancels_and_the_cap_answers_with_an_error() {
-    let s = Server::start(Config {
-        max_live_runs: 1,
-        ..Config::default()
-    })
-    .await;
-    let mut first = s.live().await;
-    first
-        .send(json!({"type": "start", "request": {"scenario": "paper_fig8"}, "pace": 1.0}))
-        .await;
-    first.next().await;
+    let (s, first) = Server::with_its_one_live_run_going().await;
     let mut second = s.live().await;
     second
         .send(json!({"type": "start", "request": {"scenario": "paper_fig8"}}))

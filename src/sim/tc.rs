@@ -280,8 +280,9 @@ impl Model {
     }
 
     /// The largest downshift thrust (N, as a magnitude) at which the primary side's run-up
-    /// takes at most `room_nm`: a downshift speeds the primary up at `-w_out / r_G² dr_G/dt
-    /// + a_out / r_G` (the lower ratio's speed), and its inertia torque `j_primary` times
+    /// takes at most `room_nm`: a downshift speeds the primary up at
+    /// `a_out / r_G - w_out / r_G² dr_G/dt` (the lower ratio's speed), and its inertia torque
+    /// `j_primary` times
     /// that comes out of what the converter and the lock-up bring in, the rest reaching the
     /// car. A transmission controller shifts a kickdown as fast as the engine's torque can
     /// run it up; at the ratio gain alone the run-up drew on the car (default US06 at 298 s:

@@ -68,10 +68,10 @@ impl LossMap {
         )?;
         // The axes increase (the table checks it): their first points bound them. A negative
         // ratio or force was accepted, and the map was then read off its edges only.
-        if !(spec.ratio_geometric[0] > 0.0) {
+        if spec.ratio_geometric[0] <= 0.0 {
             return Err(LossError::RatioNotPositive);
         }
-        if !(spec.force_sec_n[0] >= 0.0) {
+        if spec.force_sec_n[0] < 0.0 {
             return Err(LossError::ForceNegative);
         }
         for (row, values) in spec.torque_loss_nm.iter().enumerate() {

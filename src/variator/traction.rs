@@ -180,7 +180,7 @@ impl TractionMap {
             return Err(TractionError::SlipStart);
         }
         // The axis increases (the table checks it): a negative ratio was accepted.
-        if !(spec.ratio_geometric[0] > 0.0) {
+        if spec.ratio_geometric[0] <= 0.0 {
             return Err(TractionError::RatioNotPositive);
         }
         let mut mu_max = Vec::with_capacity(spec.mu_eff.len());

@@ -8,7 +8,7 @@ use futures_util::{SinkExt, StreamExt};
 use gncvt::api::Config;
 use reqwest::StatusCode;
 use reqwest::header::HeaderMap;
-use serde_json::Value;
+use serde_json::{Value, json};
 use tokio_tungstenite::tungstenite::Message;
 
 pub const SIMULATIONS: &str = "/api/v1/simulations";
@@ -147,6 +147,23 @@ impl Server {
             assert!(std::time::Instant::now() < until, "batch still {status}");
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
+    }
+
+    /// A server that takes one live run, with that run going (`paper_fig8` at real
+    /// time) on the returned socket, its first message read.
+    pub async fn with_its_one_live_run_going() -> (Server, Live) {
+        let s = Server::start(Config {
+            max_live_runs: 1,
+            ..Config::default()
+        })
+        .await;
+        let mut first = s.live().await;
+        first
+            .send(json!({"type": "start", "request": {"scenario": "paper_fig8"}, "pace": 1.0}))
+            .await;
+        let m = first.next().await;
+        assert_ne!(m["type"], "error", "{m}");
+        (s, first)
     }
 
     /// A WebSocket connected to the live-run route.
