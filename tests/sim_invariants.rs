@@ -432,3 +432,23 @@ fn what_a_run_does_not_read_changes_nothing_and_is_named() {
         ["parameters.fuel.indicated_efficiency"]
     );
 }
+
+#[test]
+fn a_table_read_beyond_its_axes_is_reported() {
+    // The default tables cover the ratio range, the clamping forces and 20 % of slip.
+    let r = simulate(&SimulationRequest::named("paper_fig8")).unwrap();
+    assert_eq!(r.diagnostics.tables_beyond_their_axes, []);
+    // A traction table from 0.39 on (a fitted one starts where the bench did): the Low
+    // stop's 0.38 is read at the table's edge, and the run says so.
+    let mut req = SimulationRequest::named("paper_fig8");
+    req.parameters.variator.traction.ratio_geometric[0] = 0.39;
+    let r = simulate(&req).unwrap();
+    let found = &r.diagnostics.tables_beyond_their_axes;
+    assert_eq!(found.len(), 1, "{found:?}");
+    assert_eq!(
+        found[0].axis,
+        "parameters.variator.traction.ratio_geometric"
+    );
+    assert_eq!(found[0].table_range[0], 0.39);
+    assert!((found[0].run_range[0] - 0.38).abs() < 1e-9, "{found:?}");
+}

@@ -143,6 +143,22 @@ pub struct Diagnostics {
     /// control; `parameters.torque_converter.*` on the GN-CVT): the run is the same without
     /// them. Empty when everything sent was used.
     pub parameters_without_effect: Vec<String>,
+    /// The variator tables' axes the run went beyond, where a table holds its edge values
+    /// (a fitted traction table from bench data at `r_G` 0.4–2.3 read at the Low stop's
+    /// 0.38): the table's range and the run's, on the output samples. Empty when every
+    /// lookup fell inside its table.
+    pub tables_beyond_their_axes: Vec<TableExcursion>,
+}
+
+/// One table axis a run read beyond (see [`Diagnostics::tables_beyond_their_axes`]).
+#[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
+pub struct TableExcursion {
+    /// The axis, as the request's path: `parameters.variator.traction.ratio_geometric`.
+    pub axis: String,
+    /// The axis's first and last points.
+    pub table_range: [f64; 2],
+    /// The smallest and largest values the run's samples read it at.
+    pub run_range: [f64; 2],
 }
 
 /// The result document of CONTRACT.md.
@@ -212,6 +228,7 @@ pub fn report(sim: &Simulation, started: Instant) -> (Summary, Diagnostics) {
         invariants: invariants(model, sig),
         wall_time_s: started.elapsed().as_secs_f64(),
         parameters_without_effect: sim.parameters_without_effect().to_vec(),
+        tables_beyond_their_axes: tables_beyond_their_axes(model, sig),
     };
     (summarize(sim), diagnostics)
 }
@@ -250,6 +267,40 @@ fn max_abs_of(n: usize, f: impl Fn(usize) -> f64) -> f64 {
 
 fn min_of(xs: &[f64]) -> f64 {
     xs.iter().cloned().fold(f64::INFINITY, f64::min)
+}
+
+/// The variator tables' axes the samples went beyond (see
+/// [`Diagnostics::tables_beyond_their_axes`]). The slip is read as its magnitude.
+fn tables_beyond_their_axes(model: &Model, sig: &Signals) -> Vec<TableExcursion> {
+    let range = |xs: &[f64], f: fn(f64) -> f64| {
+        xs.iter()
+            .map(|&x| f(x))
+            .fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], x| {
+                [lo.min(x), hi.max(x)]
+            })
+    };
+    let (traction, loss) = (model.variator.traction.table(), model.variator.loss.table());
+    let ratio = range(sig.column(Signal::RatioGeometric), |x| x);
+    let slip = range(sig.column(Signal::Slip), f64::abs);
+    let force = range(sig.column(Signal::ForceSecondary), |x| x);
+    [
+        ("traction.ratio_geometric", traction.x(), ratio),
+        ("traction.slip", traction.y(), slip),
+        ("torque_loss.ratio_geometric", loss.x(), ratio),
+        ("torque_loss.force_sec_n", loss.y(), force),
+    ]
+    .into_iter()
+    .filter_map(|(axis, grid, run)| {
+        let table_range = [grid[0], grid[grid.len() - 1]];
+        // A rounding error past an edge (the ratio resting on its stop) is on it.
+        let tol = 1e-9 * (table_range[1] - table_range[0]).abs().max(1.0);
+        (run[0] < table_range[0] - tol || run[1] > table_range[1] + tol).then(|| TableExcursion {
+            axis: format!("parameters.variator.{axis}"),
+            table_range,
+            run_range: run,
+        })
+    })
+    .collect()
 }
 
 fn invariants(model: &Model, sig: &Signals) -> Invariants {

@@ -58,6 +58,11 @@ pub struct LossMap {
 }
 
 impl LossMap {
+    /// The table over `(ratio_geometric, force_sec_n)`.
+    pub fn table(&self) -> &Table2 {
+        &self.table
+    }
+
     pub fn new(spec: &LossTableSpec) -> Result<Self, LossError> {
         let table = Table2::new(
             "ratio_geometric",

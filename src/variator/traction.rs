@@ -168,6 +168,11 @@ pub struct TractionMap {
 }
 
 impl TractionMap {
+    /// The table over `(ratio_geometric, slip)`.
+    pub fn table(&self) -> &Table2 {
+        &self.table
+    }
+
     pub fn new(spec: &TractionTableSpec) -> Result<Self, TractionError> {
         let table = Table2::new(
             "ratio_geometric",
