@@ -72,16 +72,6 @@ impl OperatingLine {
         self.speed_for_power.eval(power_w)
     }
 
-    /// The line's top: the lowest speed of the most power it delivers (the maximum-power
-    /// speed of its fraction of full load).
-    pub fn top_speed_rad_s(&self) -> f64 {
-        self.speed_for_power
-            .y()
-            .last()
-            .copied()
-            .unwrap_or(f64::INFINITY)
-    }
-
     /// The operating-line speed for an output-torque demand at output speed `w_out`
     /// (MODEL.md §12): `P_d = T_out,d w_out / eta` (only what drives the car counts).
     pub fn line_speed_rad_s(&self, torque_out_demand_nm: f64, omega_out_rad_s: f64) -> f64 {
@@ -178,7 +168,6 @@ mod tests {
         // More than the engine has: the maximum-power speed (about 6250 rpm on the default
         // curve, between its 5500 and 6500 rpm points).
         let top = line.speed_for_power_rad_s(1e6);
-        assert_eq!(line.top_speed_rad_s(), top);
         let power = |w: f64| engine.torque_max_nm(w) * w;
         let best = (0..=1000)
             .map(|k| idle + (engine.speed_max_rad_s - idle) * k as f64 / 1000.0)

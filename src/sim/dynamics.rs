@@ -537,10 +537,9 @@ impl Model {
         let t_eng = Engine::delivered_torque_nm(x[T_ENG], limits_nm);
         let brake = self.brake_command(sp);
         // The shafts and the vehicle with the belt torque of `b`.
-        let shafts_at = |b: &BeltStage, t_e: f64| {
-            self.shafts_and_vehicle(path, drive, mode.motion, b, t_e, w_out, brake)
+        let shafts_with = |b: &BeltStage| {
+            self.shafts_and_vehicle(path, drive, mode.motion, b, t_eng, w_out, brake)
         };
-        let shafts_with = |b: &BeltStage| shafts_at(b, t_eng);
         // The slip moves with the shafts only while the vehicle moves outside the overlap
         // (held at geared neutral or tied by both clutches it is fixed by the ratio).
         if mode.motion != Motion::Held && drive != DriveState::Overlap {
@@ -603,27 +602,7 @@ impl Model {
         // Without coordination (the paper's runs) the engine's own limits and no feedforward.
         let (t_min, t_max) = limits_nm;
         let (t_min, t_max, load_ff) = if let Some((shafts_d, _)) = at_demand {
-            // In the overlap the engine turns with the car (`w_out = r_F w_in`), and the
-            // shaft's torque at the demand is not a load: it follows the engine's own torque
-            // through the shared acceleration, so as a feedforward it only held whatever
-            // torque the engine had (a US06 upshift at 11 km/h after a run-down: the engine
-            // at its drag, the output at -29 N m for 68 N m demanded). There the feedforward
-            // is the engine torque at which the output carries the demand; the overlap's
-            // torques are affine in the engine's (see `OverlapMode::c1_torque_nm`). On the
-            // four cycles the clutches' heat fell to a fifth (WLTC 58 -> 21 J) and no upshift
-            // under a forward demand reverses the output (BENCHMARKS.md).
-            let t_in_d = if drive == DriveState::Overlap {
-                let out_at = |t_e: f64| shafts_at(&belt, t_e).0.out_nm;
-                let idle_out_nm = out_at(0.0);
-                let per_nm = out_at(1.0) - idle_out_nm;
-                if per_nm > 0.0 {
-                    (demand.torque_out_nm - idle_out_nm) / per_nm
-                } else {
-                    shafts_d.in_nm
-                }
-            } else {
-                shafts_d.in_nm
-            };
+            let t_in_d = shafts_d.in_nm;
             let (a_lo, a_hi) = ctl.engine_accel_window_rad_s2;
             // Never below idle: where the variator cannot follow even a steady engine (a
             // stop braked in Low, the ratio racing towards geared neutral) the window would
@@ -859,25 +838,17 @@ impl Model {
     #[inline(always)]
     fn demand(&self, sp: &Setpoints, x: &State, w: &Speeds, mode: Mode) -> Demand {
         let w_set = if sp.engine_speed_auto {
+            let line =
+                self.auto_engine_speed_rad_s(sp.torque_out_demand_nm, w.output_rad_s, mode, sp);
             if mode.drive() == DriveState::Overlap {
                 // Both clutches locked tie the engine to the vehicle (`w_out = r_F w_in`):
-                // its speed is the car's, and the speed controller has nothing to regulate.
-                // The setpoint is the present speed, so the engine delivers the feedforward
-                // (the demand's torque, below) through the overlap, up to the line's top (the
-                // maximum-power speed): a kickdown's upshift near it, the car accelerating
-                // the engine with it, is held back there as before (held at the present
-                // speed with the demand in full, `kickdown` ran past the engine's 6500 rpm to
-                // 6578). A setpoint above it made the speed controller push the car
-                // through the clutches (measured: 200 N m into a braked car while the
-                // shift-rate floor ran the engine up in a downshift); one below it, where
-                // the upshift lifts Low's engine-speed bound and the line drops, throttled
-                // the engine to its drag and braked the car through both clutches under a
-                // forward demand (WLTC at 516 s: the output 170 -> -58 N m for 150 N m
-                // demanded; 3 of 9 upshifts on WLTC, 3 of 18 on UDDS, 2 of 8 on US06),
-                // against MODEL.md §11's "the output torque dips but does not reverse".
-                w.engine_rad_s.min(self.operating_line.top_speed_rad_s())
+                // a setpoint above its present speed would make the speed controller push
+                // the car through the clutches (measured: 200 N m into a braked car while
+                // the shift-rate floor ran the engine up in a downshift). Below it, the
+                // setpoint still holds the engine back (an upshift at top speed).
+                line.min(w.engine_rad_s)
             } else {
-                self.auto_engine_speed_rad_s(sp.torque_out_demand_nm, w.output_rad_s, mode, sp)
+                line
             }
         } else {
             sp.engine_speed_setpoint_rad_s
