@@ -270,20 +270,38 @@ impl Model {
         a_out: f64,
         w_pri: f64,
     ) -> Option<f64> {
+        let room_nm = (budget_nm - traction_nm.max(0.0)).max(0.0);
+        self.thrust_for_primary_inertia_n(room_nm, j_primary_kg_m2, r_g, w_out, a_out, w_pri)
+    }
+
+    /// The thrust (N, a magnitude) that shifts the ratio away from the car's own speed change
+    /// at the rate whose primary-side inertia torque is `room_nm`: the primary's speed
+    /// `w_out / r_G` changes at `a_out / r_G - w_out / r_G² dr_G/dt`, and a shift at
+    /// `k_r |w_pri| thrust` (Ide, the pressures at their references) towards OD slows it,
+    /// towards Low speeds it up. `a_along` is the output's acceleration in the shift's
+    /// direction (`a_out` for an upshift, `-a_out` for a downshift). `None` with the output
+    /// or the primary standing.
+    #[inline(always)]
+    fn thrust_for_primary_inertia_n(
+        &self,
+        room_nm: f64,
+        j_primary_kg_m2: f64,
+        r_g: f64,
+        w_out: f64,
+        a_along: f64,
+        w_pri: f64,
+    ) -> Option<f64> {
         let rate_per_thrust = self.variator.shift.gain_per_n_rad * w_pri.abs();
         if !(w_out > 0.0 && rate_per_thrust > 0.0) {
             return None;
         }
-        let room_nm = (budget_nm - traction_nm.max(0.0)).max(0.0);
-        let rate_max = (room_nm / j_primary_kg_m2 + a_out / r_g) * r_g * r_g / w_out;
+        let rate_max = (room_nm / j_primary_kg_m2 + a_along / r_g) * r_g * r_g / w_out;
         Some((rate_max / rate_per_thrust).max(0.0))
     }
 
     /// The largest downshift thrust (N, as a magnitude) at which the primary side's run-up
-    /// takes at most `room_nm`: a downshift speeds the primary up at
-    /// `a_out / r_G - w_out / r_G² dr_G/dt` (the lower ratio's speed), and its inertia torque
-    /// `j_primary` times
-    /// that comes out of what the converter and the lock-up bring in, the rest reaching the
+    /// takes at most `room_nm` (see [`Self::thrust_for_primary_inertia_n`]): that inertia
+    /// torque comes out of what the converter and the lock-up bring in, the rest reaching the
     /// car. A transmission controller shifts a kickdown as fast as the engine's torque can
     /// run it up; at the ratio gain alone the run-up drew on the car (default US06 at 298 s:
     /// -132 N m at the output for 290 N m demanded, three times in 2 s as the engine hunted;
@@ -301,12 +319,7 @@ impl Model {
         a_out: f64,
         w_pri: f64,
     ) -> Option<f64> {
-        let rate_per_thrust = self.variator.shift.gain_per_n_rad * w_pri.abs();
-        if !(w_out > 0.0 && rate_per_thrust > 0.0) {
-            return None;
-        }
-        let rate_max = (room_nm / j_primary_kg_m2 - a_out / r_g) * r_g * r_g / w_out;
-        Some((rate_max / rate_per_thrust).max(0.0))
+        self.thrust_for_primary_inertia_n(room_nm, j_primary_kg_m2, r_g, w_out, -a_out, w_pri)
     }
 
     /// The TC-CVT at one instant (see the module's documentation), with the setpoints
