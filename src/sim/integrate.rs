@@ -67,6 +67,9 @@ const FIRST_STEP_MAX_S: f64 = 1e-2;
 /// stops there) while REST and live runs still take the same steps.
 const SEGMENT_MAX_S: f64 = 1.0;
 
+/// Below this `rtol` the step budget's message names the tolerance as the likely cause.
+const TIGHT_RTOL: f64 = 1e-8;
+
 /// Output samples on the grid `0, dt, 2 dt, ...` up to and including `t_s` (a sample a
 /// rounding error past `t_s` counts as on it).
 pub fn samples_through(t_s: f64, dt_s: f64) -> usize {
@@ -505,8 +508,25 @@ impl Simulation {
         }
     }
 
-    /// The budget message: an explicit method is pointed to the implicit one.
+    /// The budget message: a very tight tolerance is named first (an implicit method would
+    /// not help there: WLTC at rtol 1e-12 ran out of steps on rkf45 and on bdf at 1e-10,
+    /// and the message pointed to the implicit methods alone), else an explicit method is
+    /// pointed to the implicit one.
     fn too_many_steps(&self, t_s: f64) -> SimulationError {
+        let rtol = self.model.solver.rtol;
+        if rtol < TIGHT_RTOL {
+            return self.fail(
+                t_s,
+                format!(
+                    "the run needs more than {} integration steps (rtol {rtol:e} asks for \
+                     very small steps: loosen parameters.solver.rtol, which is {:e} on a \
+                     scripted run and {:e} on a speed trace unless set)",
+                    self.max_steps(),
+                    super::solver::SolverConfig::RTOL_DEFAULT,
+                    super::solver::SolverConfig::RTOL_SPEED_TRACE,
+                ),
+            );
+        }
         let hint = match self.model.solver.method {
             Method::Radau5 | Method::Bdf => {
                 "the parameters make the run too stiff or too fast-switching even for an implicit method"
@@ -822,6 +842,21 @@ mod tests {
         let mut req = SimulationRequest::named("paper_fig8");
         req.t_end_s = Some(t_end_s);
         req.start().unwrap()
+    }
+
+    #[test]
+    fn the_step_budget_names_a_very_tight_tolerance() {
+        let message = |rtol: f64| {
+            let mut req = SimulationRequest::named("paper_fig8");
+            req.t_end_s = Some(1.0);
+            req.parameters.solver.rtol = Some(rtol);
+            req.start().unwrap().too_many_steps(0.5).to_string()
+        };
+        let tight = message(1e-12);
+        assert!(tight.contains("loosen parameters.solver.rtol"), "{tight}");
+        let usual = message(1e-6);
+        assert!(usual.contains("\"bdf\""), "{usual}");
+        assert!(!usual.contains("loosen"), "{usual}");
     }
 
     #[test]
