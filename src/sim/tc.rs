@@ -299,29 +299,6 @@ impl Model {
         Some((rate_max / rate_per_thrust).max(0.0))
     }
 
-    /// The largest downshift thrust (N, as a magnitude) at which the primary side's run-up
-    /// takes at most `room_nm` (see [`Self::thrust_for_primary_inertia_n`]): that inertia
-    /// torque comes out of what the converter and the lock-up bring in, the rest reaching the
-    /// car. A transmission controller shifts a kickdown as fast as the engine's torque can
-    /// run it up; at the ratio gain alone the run-up drew on the car (default US06 at 298 s:
-    /// -132 N m at the output for 290 N m demanded, three times in 2 s as the engine hunted;
-    /// with the full-load torques at 0.6, 26 s of the cycle pulling back under a demand above
-    /// 100 N m, 10.3 L/100 km and 109 s off the trace, now 9.1 L/100 km and 77 s). With the
-    /// pressures at their references the rate is `k_r |w_pri| thrust` (Ide). `None` where
-    /// no limit applies (the output or the primary standing).
-    #[inline(always)]
-    fn downshift_thrust_max_n(
-        &self,
-        room_nm: f64,
-        j_primary_kg_m2: f64,
-        r_g: f64,
-        w_out: f64,
-        a_out: f64,
-        w_pri: f64,
-    ) -> Option<f64> {
-        self.thrust_for_primary_inertia_n(room_nm, j_primary_kg_m2, r_g, w_out, -a_out, w_pri)
-    }
-
     /// The TC-CVT at one instant (see the module's documentation), with the setpoints
     /// as [`Model::point`] has them after the driver model, and the rate of the driver's
     /// integral on a speed trace.
@@ -523,23 +500,33 @@ impl Model {
             None => thrust_wanted,
         };
         // And, locked, a downshift to what the torque into the primary leaves for the
-        // engine's run-up (see `downshift_thrust_max_n`). Unlocked the converter lets the
-        // engine run up on its own torque and the turbine's run-up is small; there the limit
-        // held a low-speed downshift's thrust near zero as the torque into the primary
-        // faded, and the ratio crept onto its low stop and grazed past it within a step (UDDS
-        // with a 900 rpm idle at 1260.9 s: 4.5e-8 below `ratio_min`).
-        let thrust_wanted = match locked.then(|| {
-            self.downshift_thrust_max_n(
-                tc.downshift_torque_share * (t_present - belt.torque_loss_nm).max(0.0),
-                j_primary,
-                r_g,
-                w_out,
-                veh.accel_out_rad_s2,
-                w_t,
-            )
-        }) {
-            Some(Some(max_n)) => thrust_wanted.max(-max_n),
-            _ => thrust_wanted,
+        // engine's run-up: its inertia torque comes out of what the converter and the lock-up
+        // bring in, and at most `downshift_torque_share` of that (less the torque loss) goes
+        // to it, the rest reaching the car. A transmission controller shifts a kickdown as
+        // fast as the engine's torque can run it up; at the ratio gain alone the run-up drew
+        // on the car (default US06 at 298 s: -132 N m at the output for 290 N m demanded,
+        // three times in 2 s as the engine hunted; with the full-load torques at 0.6, 26 s of
+        // the cycle pulling back under a demand above 100 N m, 10.3 L/100 km and 109 s off
+        // the trace, now 9.1 L/100 km and 77 s). Unlocked the converter lets the engine run
+        // up on its own torque and the turbine's run-up is small; there the limit held a
+        // low-speed downshift's thrust near zero as the torque into the primary faded, and
+        // the ratio crept onto its low stop and grazed past it within a step (UDDS with a
+        // 900 rpm idle at 1260.9 s: 4.5e-8 below `ratio_min`).
+        let downshift_max_n = locked
+            .then(|| {
+                self.thrust_for_primary_inertia_n(
+                    tc.downshift_torque_share * (t_present - belt.torque_loss_nm).max(0.0),
+                    j_primary,
+                    r_g,
+                    w_out,
+                    -veh.accel_out_rad_s2,
+                    w_t,
+                )
+            })
+            .flatten();
+        let thrust_wanted = match downshift_max_n {
+            Some(max_n) => thrust_wanted.max(-max_n),
+            None => thrust_wanted,
         };
         let thrust = match mode.ratio {
             RatioStop::Free => thrust_wanted,
@@ -805,7 +792,7 @@ mod tests {
         // thrust`): the room, whatever the car's acceleration.
         for (room, a_out) in [(40.0, 2.0), (80.0, -3.0), (10.0, 0.0)] {
             let thrust = m
-                .downshift_thrust_max_n(room, j, r_g, w_out, a_out, w_pri)
+                .thrust_for_primary_inertia_n(room, j, r_g, w_out, -a_out, w_pri)
                 .unwrap();
             let rate = -k_r * w_pri * thrust;
             let inertia = j * (-w_out * rate / (r_g * r_g) + a_out / r_g);
@@ -813,11 +800,11 @@ mod tests {
         }
         // No room while the car accelerates: no downshift.
         assert_eq!(
-            m.downshift_thrust_max_n(0.0, j, r_g, w_out, 2.0, w_pri),
+            m.thrust_for_primary_inertia_n(0.0, j, r_g, w_out, -2.0, w_pri),
             Some(0.0)
         );
         assert_eq!(
-            m.downshift_thrust_max_n(10.0, j, r_g, 0.0, 2.0, w_pri),
+            m.thrust_for_primary_inertia_n(10.0, j, r_g, 0.0, -2.0, w_pri),
             None
         );
     }
