@@ -19,7 +19,7 @@ use super::dynamics::{Mode, N_STATES, State, W_IN};
 use super::observe::{Observed, Thresholds};
 use super::segment::{Crossed, Guard, Segment, locate_event};
 use super::signals::Signals;
-use super::solver::Method;
+use super::solver::{Method, SolverConfig};
 use crate::error::{SimulationError, ValidationError};
 use crate::model::Model;
 use crate::scenario::{Channel, Schedule, Setpoints};
@@ -513,30 +513,25 @@ impl Simulation {
     /// and the message pointed to the implicit methods alone), else an explicit method is
     /// pointed to the implicit one.
     fn too_many_steps(&self, t_s: f64) -> SimulationError {
-        let rtol = self.model.solver.rtol;
-        if rtol < TIGHT_RTOL {
-            return self.fail(
-                t_s,
-                format!(
-                    "the run needs more than {} integration steps (rtol {rtol:e} asks for \
-                     very small steps: loosen parameters.solver.rtol, which is {:e} on a \
-                     scripted run and {:e} on a speed trace unless set)",
-                    self.max_steps(),
-                    super::solver::SolverConfig::RTOL_DEFAULT,
-                    super::solver::SolverConfig::RTOL_SPEED_TRACE,
-                ),
-            );
-        }
-        let hint = match self.model.solver.method {
-            Method::Radau5 | Method::Bdf => {
-                "the parameters make the run too stiff or too fast-switching even for an implicit method"
-            }
-            _ => {
-                // bdf first: radau5 stops at the tables' kinks on the drive cycles (WLTC at
-                // 926.9 s), bdf runs every shipped scenario (BENCHMARKS.md); radau5 takes
-                // the largest steps where no kink is met.
-                "very stiff parameters? try parameters.solver.method = \"bdf\" or \"radau5\", implicit methods"
-            }
+        let SolverConfig { method, rtol, .. } = self.model.solver;
+        let hint = if rtol < TIGHT_RTOL {
+            format!(
+                "rtol {rtol:e} asks for very small steps: loosen parameters.solver.rtol, which \
+                 is {:e} on a scripted run and {:e} on a speed trace unless set",
+                SolverConfig::RTOL_DEFAULT,
+                SolverConfig::RTOL_SPEED_TRACE,
+            )
+        } else if matches!(method, Method::Radau5 | Method::Bdf) {
+            "the parameters make the run too stiff or too fast-switching even for an implicit \
+             method"
+                .into()
+        } else {
+            // bdf first: radau5 stops at the tables' kinks on the drive cycles (WLTC at
+            // 926.9 s), bdf runs every shipped scenario (BENCHMARKS.md); radau5 takes the
+            // largest steps where no kink is met.
+            "very stiff parameters? try parameters.solver.method = \"bdf\" or \"radau5\", \
+             implicit methods"
+                .into()
         };
         self.fail(
             t_s,
