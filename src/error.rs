@@ -45,26 +45,7 @@ fn joined(prefix: &str, path: &str) -> String {
 /// Whether the request `sent` holds a value at `path` (`parameters.engine.idle_speed_rad_s`,
 /// `scenario.steps[2].t_s`); `null` is no value (it means absent).
 fn is_sent(sent: &serde_json::Value, path: &str) -> bool {
-    let mut at = sent;
-    for segment in path.split('.') {
-        let (name, indices) = segment.split_once('[').unwrap_or((segment, ""));
-        let Some(v) = at.get(name) else {
-            return false;
-        };
-        at = v;
-        for index in indices.split('[').filter(|i| !i.is_empty()) {
-            let Some(v) = index
-                .trim_end_matches(']')
-                .parse::<usize>()
-                .ok()
-                .and_then(|i| at.get(i))
-            else {
-                return false;
-            };
-            at = v;
-        }
-    }
-    !at.is_null()
+    crate::batch::RequestPath::parse(path).is_ok_and(|p| p.get(sent).is_some_and(|v| !v.is_null()))
 }
 
 /// `path` as named beside `field`: without the sections they share

@@ -58,6 +58,14 @@ impl RequestPath {
         &self.segments
     }
 
+    /// The value at this path in `root`, if there is one.
+    pub fn get<'a>(&self, root: &'a Value) -> Option<&'a Value> {
+        self.segments.iter().try_fold(root, |at, seg| match seg {
+            Segment::Member(name) => at.get(name),
+            Segment::Index(i) => at.get(*i),
+        })
+    }
+
     /// Whether one of the two paths lies inside the other (or they are the same).
     pub fn overlaps(&self, other: &RequestPath) -> bool {
         let n = self.segments.len().min(other.segments.len());
