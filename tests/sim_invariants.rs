@@ -44,11 +44,13 @@ fn invariants_hold_on_every_sample() {
                 "the brake never accelerates"
             );
             // The ratio stops are hard: a ratio that leaves a stop and is pushed straight
-            // back meets it again (it once ran through the OD stop to 3.19 in reverse_launch).
+            // back meets it again (it once ran through the OD stop to 3.19 in reverse_launch),
+            // and a sample between two steps is never past a stop either (the dense output's
+            // cubic put a ratio on the stop 1 ulp past it, in 17 samples of paper_fig8).
             let ratio = sig(&r, "ratio_geometric")[i];
             let v = &r.parameters.variator;
             assert!(
-                ratio >= v.ratio_min - 1e-12 && ratio <= v.ratio_max + 1e-12,
+                ratio >= v.ratio_min && ratio <= v.ratio_max,
                 "{name}: r_G = {ratio} at sample {i}"
             );
             for (name, col) in r.signals.columns() {

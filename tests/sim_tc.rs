@@ -929,3 +929,15 @@ fn a_tc_cvt_crawls_stop_and_go_at_walking_pace() {
     let worst = r.summary.trace_speed_error_max_m_s.unwrap();
     assert!(worst * 3.6 < 3.0, "{} km/h off the trace", worst * 3.6);
 }
+
+#[test]
+fn a_heavy_cars_samples_never_put_the_ratio_past_its_stop() {
+    // Leaving the low stop fast (UDDS at 1260.5 s), the dense output's cubic between two step
+    // ends on the right side of the stop undershot it by 3.4e-7, and the run's invariants
+    // read as broken (a sweep over the mass found it at 2500 kg).
+    let r = run_checked(&json!({
+        "scenario": "cycle_udds",
+        "parameters": {"driveline": {"kind": "tc_cvt"}, "vehicle": {"mass_kg": 2500}}
+    }));
+    assert_eq!(r.diagnostics.invariants.ratio_outside_limits_max, 0.0);
+}

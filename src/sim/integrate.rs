@@ -15,7 +15,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use serde::Serialize;
 
-use super::dynamics::{Mode, N_STATES, State, W_IN};
+use super::dynamics::{Mode, N_STATES, R_G, State, W_IN};
 use super::observe::{Observed, Thresholds};
 use super::segment::{Crossed, Guard, Segment, locate_event};
 use super::signals::Signals;
@@ -637,6 +637,7 @@ impl Simulation {
             let first = self.signals.len() + pending.len();
             grid_samples(
                 &mut solver,
+                (self.model.variator.ratio_min, self.model.variator.ratio_max),
                 first,
                 self.n_samples,
                 (self.dt_s, self.schedule.t_end_s),
@@ -764,8 +765,16 @@ where
 
 /// The output samples `first..` of the grid (`dt_s` apart, fewer than `n_samples`, the
 /// last at the run's end `t_end_s`) up to `t_stop_s`, by the solver's dense output.
+///
+/// The ratio of an interpolated sample is held within its stops: the dense output is a cubic
+/// Hermite between the step's ends, and where the ratio leaves a stop fast (its rate from
+/// about 0 at the step's start to a large one at its end) the cubic undershoots the stop
+/// between two ends that both lie on the right side of it, by up to 3.4e-7 (a 2500 kg
+/// TC-CVT on UDDS at 1260.5 s), where the integrated solution never crosses it (a crossing
+/// would have been an event). A ratio past its stop is not a state the variator can be in.
 fn grid_samples<S: Interpolation<f64, State>>(
     solver: &mut S,
+    (ratio_min, ratio_max): (f64, f64),
     first: usize,
     n_samples: usize,
     (dt_s, t_end_s): (f64, f64),
@@ -777,9 +786,10 @@ fn grid_samples<S: Interpolation<f64, State>>(
         if tk > t_stop_s + 1e-9 * dt_s {
             break;
         }
-        let yk = solver
+        let mut yk = solver
             .interpolate(tk.min(t_stop_s))
             .map_err(|e| (tk, solver_failure(&e)))?;
+        yk[R_G] = yk[R_G].clamp(ratio_min, ratio_max);
         pending.push((tk, yk));
     }
     Ok(())
