@@ -670,6 +670,27 @@ fn a_weak_engines_kickdowns_do_not_pull_the_car_back() {
 }
 
 #[test]
+fn a_converter_without_lock_up_does_not_pull_the_car_back_at_a_kickdown() {
+    // Unlocked, a kickdown's downshift at the ratio gain alone ran the turbine past the
+    // engine and the converter braked the car: US06 without a lock-up at 298 s and 576 s,
+    // -342 to -450 N m for +300 to +380 N m demanded (1.3 s of the cycle, the belt to
+    // 7.7 %; at 2500 kg 3.1 s and 13.8 %). The downshift is now held to what the turbine's
+    // torque leaves for its run-up while the driver asks for torque.
+    for mass_kg in [1500.0, 2500.0] {
+        let r = run_checked(&json!({
+            "scenario": "cycle_us06",
+            "sample_interval_s": 0.1,
+            "parameters": {"driveline": {"kind": "tc_cvt"},
+                           "torque_converter": {"lockup_capacity_nm": 0},
+                           "vehicle": {"mass_kg": mass_kg}}
+        }));
+        let name = format!("US06 without lock-up, {mass_kg} kg");
+        cycle_bounds::assert_a_driving_demand_never_pulls_back(&name, &r, 0.0);
+        assert!(r.summary.max_abs_slip < 0.06, "{name}: {}", r.summary.max_abs_slip);
+    }
+}
+
+#[test]
 fn a_heavy_kickdown_keeps_the_belt_within_its_capacity() {
     // A 2500 kg car's full-load kickdown from rest asks the converter's multiplied torque
     // of a belt already at the 45 kN clamping limit: without the belt's protection it

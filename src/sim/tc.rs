@@ -499,33 +499,38 @@ impl Model {
             Some(max_n) => thrust_wanted.min(max_n),
             None => thrust_wanted,
         };
-        // And, locked, a downshift to what the torque into the primary leaves for the
-        // engine's run-up: its inertia torque comes out of what the converter and the lock-up
-        // bring in, and at most `downshift_torque_share` of that (less the torque loss) goes
-        // to it, the rest reaching the car. A transmission controller shifts a kickdown as
-        // fast as the engine's torque can run it up; at the ratio gain alone the run-up drew
-        // on the car (default US06 at 298 s: -132 N m at the output for 290 N m demanded,
-        // three times in 2 s as the engine hunted; with the full-load torques at 0.6, 26 s of
-        // the cycle pulling back under a demand above 100 N m, 10.3 L/100 km and 109 s off
-        // the trace, now 9.1 L/100 km and 77 s). Unlocked the converter lets the engine run
-        // up on its own torque and the turbine's run-up is small; there the limit held a
-        // low-speed downshift's thrust near zero as the torque into the primary faded, and
-        // the ratio crept onto its low stop and grazed past it within a step (UDDS with a
-        // 900 rpm idle at 1260.9 s: 4.5e-8 below `ratio_min`).
-        let downshift_max_n = locked
-            .then(|| {
-                self.thrust_for_primary_inertia_n(
-                    tc.downshift_torque_share * (t_present - belt.torque_loss_nm).max(0.0),
-                    j_primary,
-                    r_g,
-                    w_out,
-                    -veh.accel_out_rad_s2,
-                    w_t,
-                )
-            })
-            .flatten();
+        // And a downshift to what the torque into the primary leaves for the primary side's
+        // run-up: its inertia torque comes out of what the converter (and, locked, the
+        // lock-up) bring in, and at most `downshift_torque_share` of that (less the torque
+        // loss) goes to it, the rest reaching the car. A transmission controller shifts a
+        // kickdown as fast as the engine's torque can run it up; at the ratio gain alone the
+        // run-up drew on the car (locked, default US06 at 298 s: -132 N m at the output for
+        // 290 N m demanded, three times in 2 s as the engine hunted; with the full-load
+        // torques at 0.6, 26 s of the cycle pulling back under a demand above 100 N m,
+        // 10.3 L/100 km and 109 s off the trace, now 9.1 L/100 km and 77 s). Unlocked the
+        // primary side is the turbine's, and the same run-up made it overrun the engine: the
+        // converter then brakes the car (a converter without lock-up on US06 at 298 s and
+        // 576 s: -342 to -450 N m for +300 to +380 N m demanded, 1 s in all). Unlocked the
+        // limit comes in with the driver's demand over the zero-demand threshold (as the
+        // torque PI does, continuously): coasting to a stop the downshift must reach the low
+        // stop whatever the turbine's torque, and there the run-up only helps the brake.
+        let downshift_max_n = self.thrust_for_primary_inertia_n(
+            tc.downshift_torque_share * (t_present - belt.torque_loss_nm).max(0.0),
+            j_primary,
+            r_g,
+            w_out,
+            -veh.accel_out_rad_s2,
+            w_t,
+        );
         let thrust_wanted = match downshift_max_n {
-            Some(max_n) => thrust_wanted.max(-max_n),
+            Some(max_n) => {
+                let limited = thrust_wanted.max(-max_n);
+                if locked {
+                    limited
+                } else {
+                    thrust_wanted + weight * (limited - thrust_wanted)
+                }
+            }
             None => thrust_wanted,
         };
         let thrust = match mode.ratio {
