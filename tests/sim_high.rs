@@ -341,6 +341,29 @@ fn a_demand_beyond_what_c1_carries_is_limited_to_it_and_the_car_launches() {
 }
 
 #[test]
+fn a_clutch_too_small_for_the_drive_fails_naming_the_capacity_to_raise() {
+    // A 300 N m C2 on US06: at the upshift C2 slips at its capacity, and at 11.45 s the
+    // torque on C1, being released, meets its falling capacity. The model has no mode with
+    // both clutches slipping, so the run fails, and the capacity to raise is C2's; the
+    // message once read "its capacity (216 N m) cannot carry 216 N m (raise
+    // parameters.clutches)".
+    let req = SimulationRequest::from_json(
+        &json!({"scenario": "cycle_us06",
+                "parameters": {"clutches": {"capacity_c2_nm": 300}}})
+        .to_string(),
+    )
+    .unwrap();
+    let e = simulate(&req).unwrap_err().to_string();
+    assert!(
+        e.contains("C1 must slip")
+            && e.contains("(216 N m, of 1500 N m full, being released)")
+            && e.contains("while C2 slips")
+            && e.ends_with("raise parameters.clutches.capacity_c2_nm"),
+        "{e}"
+    );
+}
+
+#[test]
 fn braking_through_the_synchronous_speed_at_idle_stays_in_low() {
     // UDDS 1080-1100 s after a launch, with a 2 % slip setpoint in Low: the car downshifts
     // at the idle engine's synchronous speed (about 9 km/h) while it brakes, and the engine

@@ -263,14 +263,28 @@ fn clutch_event(
             next.clutches
                 .set_state(i, ClutchState::Slipping(Direction::of(torque[i])));
             if next.clutches.drive().is_none() {
+                // The torque meets the capacity exactly at the event, so the two figures
+                // the message once gave read alike ("216 N m cannot carry 216 N m"): it
+                // names what ran out, how far the capacity had come (its lag, or the
+                // handover's ramp), the other clutch and the capacity to raise: the other
+                // clutch's when this one is being released (an on-coming clutch too small
+                // for the torque slips, and the off-going one then lets go), else its own.
+                let other = 1 - i;
+                let releasing = matches!(
+                    next.clutches.command[i],
+                    CapacityCommand::RampDown { .. } | CapacityCommand::Zero
+                );
+                let raise = if releasing { other } else { i };
                 return Err(format!(
-                    "{name} must slip while the other clutch slips too: its capacity \
-                     ({:.0} N m) cannot carry {:.0} N m (raise parameters.clutches)",
-                    [
-                        p.sample.capacity_clutch_c1_nm,
-                        p.sample.capacity_clutch_c2_nm
-                    ][i],
-                    torque[i].abs()
+                    "{name} must slip: the torque it carries reached its present capacity \
+                     ({:.0} N m, of {:.0} N m full{}) while {} slips, and with neither clutch \
+                     locked the driveline has no drive state (both clutches slipping is not \
+                     modelled); raise parameters.clutches.{}",
+                    torque[i].abs(),
+                    model.clutches.capacity_nm[i],
+                    if releasing { ", being released" } else { "" },
+                    ["C1", "C2"][other],
+                    ["capacity_c1_nm", "capacity_c2_nm"][raise],
                 ));
             }
             // A released off-going clutch has done its part in the shift.
