@@ -97,10 +97,10 @@ struct ServeArgs {
     /// A finished batch job is dropped this long after it ended.
     #[arg(long, env = "GNCVT_BATCH_EXPIRY_S", default_value_t = gncvt::api::batches::Batches::EXPIRY_DEFAULT_S as f64)]
     batch_expiry_s: f64,
-    /// Batch jobs held at once (queued, running and finished); more get 503.
+    /// Batch jobs held at once (queued, running and finished); more get 429 `batch_capacity`.
     #[arg(long, env = "GNCVT_BATCH_MAX_JOBS", default_value_t = gncvt::api::batches::Batches::MAX_JOBS_DEFAULT)]
     batch_max_jobs: usize,
-    /// Estimated bytes of the held batch tables; a batch that does not fit gets 503.
+    /// Estimated bytes of the held batch tables; a batch that does not fit gets 429 `batch_capacity`.
     #[arg(long, env = "GNCVT_BATCH_MAX_BYTES", default_value_t = gncvt::api::batches::Batches::MAX_BYTES_DEFAULT)]
     batch_max_bytes: usize,
 }
