@@ -686,7 +686,11 @@ fn a_converter_without_lock_up_does_not_pull_the_car_back_at_a_kickdown() {
         }));
         let name = format!("US06 without lock-up, {mass_kg} kg");
         cycle_bounds::assert_a_driving_demand_never_pulls_back(&name, &r, 0.0);
-        assert!(r.summary.max_abs_slip < 0.06, "{name}: {}", r.summary.max_abs_slip);
+        assert!(
+            r.summary.max_abs_slip < 0.06,
+            "{name}: {}",
+            r.summary.max_abs_slip
+        );
     }
 }
 
@@ -961,4 +965,40 @@ fn a_heavy_cars_samples_never_put_the_ratio_past_its_stop() {
         "parameters": {"driveline": {"kind": "tc_cvt"}, "vehicle": {"mass_kg": 2500}}
     }));
     assert_eq!(r.diagnostics.invariants.ratio_outside_limits_max, 0.0);
+}
+
+#[test]
+fn a_lock_up_smaller_than_the_engines_torque_slips_instead_of_chattering() {
+    // A lock-up of 100-200 N m meets its capacity at kickdowns and upshifts. The control
+    // switched its inertia and limits with the stick state and the lock-up chattered
+    // between locked and slipping at one instant (US06 at 200 N m, 142 s; WLTC at 150 N m,
+    // 1722 s), and at 150 N m `launch_and_stop` slipped both ways 6 000 times in its
+    // upshift until the steps ran out: now the controller takes a lock-up holding its full
+    // command as engaged, and a locked one sticks while slipping would turn straight back.
+    for (name, capacity_nm) in [
+        ("cycle_us06", 200.0),
+        ("cycle_us06", 100.0),
+        ("cycle_wltc_class3b", 150.0),
+        ("launch_and_stop", 150.0),
+        ("kickdown", 150.0),
+    ] {
+        let r = run_checked(&json!({
+            "scenario": name,
+            "parameters": {"driveline": {"kind": "tc_cvt"},
+                           "torque_converter": {"lockup_capacity_nm": capacity_nm}}
+        }));
+        let events = r.diagnostics.mode_events.len();
+        assert!(
+            events < 400,
+            "{name} at {capacity_nm} N m: {events} mode events"
+        );
+        let lockup = r.signals.column(Signal::TorqueLockup);
+        let over_nm = lockup
+            .iter()
+            .fold(0.0_f64, |m, t| m.max(t.abs() - capacity_nm));
+        assert!(
+            over_nm < 1.0,
+            "{name}: the lock-up carries {over_nm} N m past its capacity"
+        );
+    }
 }

@@ -95,6 +95,9 @@ pub struct Point {
     pub ratio_rate_free_per_s: f64,
     /// The slip controller's shift thrust before the stop drops it (positive towards OD).
     pub shift_thrust_n: f64,
+    /// A locked TC-CVT lock-up: how far it holds (its guard, see [`Model::point`]), else
+    /// infinite.
+    pub lockup_hold_nm: f64,
     pub derivative: State,
 }
 
@@ -409,7 +412,46 @@ impl Model {
                 dir.sign() * self.vehicle.output_speed_rad_s(accel_m_s2) * self.inertia_out_kg_m2;
             p.unhold_margin_nm = p.unhold_margin_nm.min(push_nm);
         }
+        if self.driveline == DrivelineKind::TcCvt && mode.clutches.c1 == ClutchState::Locked {
+            p.lockup_hold_nm = self.lockup_hold_nm(t_s, x, sp, mode, noise, &p);
+        }
         p
+    }
+
+    /// How far a locked lock-up holds: its capacity less the torque it carries, and past
+    /// its capacity, while the car moves, for as long as slipping the way that torque pushes
+    /// would turn the slip straight back (the locked and the slipping equations then
+    /// disagree, the sliding mode of stick-slip, and the clutch sticks): the slip's return
+    /// as the engine's inertia torque, `-dir d(w_e - w_t)/dt J_e`. The TC-CVT's control and
+    /// the micro-slip relaxation give the turbine its own acceleration once it turns free of
+    /// the engine, and a lock-up smaller than the engine's torque met its capacity in an
+    /// upshift (150 N m, `launch_and_stop` at 7.57 s: locked it had to carry 150.00003 N m,
+    /// slipping forwards at 150 the slip fell at 6.2 rad/s², backwards it rose at 5 000),
+    /// locked and slipped both ways 6 000 times and ran out of steps. It slips once the
+    /// slip grows the way it pushes (about 0.3 N m past its capacity there); the guard is
+    /// continuous at the capacity where the slip would grow at once.
+    fn lockup_hold_nm(
+        &self,
+        t_s: f64,
+        x: &State,
+        sp: &Setpoints,
+        mode: Mode,
+        noise: f64,
+        p: &Point,
+    ) -> f64 {
+        let (t_lu, cap) = (p.sample.torque_lockup_nm, p.sample.capacity_lockup_nm);
+        let hold_nm = cap - t_lu.abs();
+        if hold_nm >= 0.0 || mode.motion == Motion::Held {
+            return hold_nm;
+        }
+        let dir = Direction::of(t_lu);
+        let mut slipping = mode;
+        slipping.clutches.c1 = ClutchState::Slipping(dir);
+        let mut z = *x;
+        z[W_TURB] = x[W_IN];
+        let q = self.point_as(t_s, &z, sp, slipping, noise);
+        let slip_accel = q.derivative[W_IN] - q.derivative[W_TURB];
+        hold_nm.max(-dir.sign() * slip_accel * self.engine.inertia_kg_m2)
     }
 
     /// [`Self::point`] in exactly `mode`, the held margin as the held evaluation gives it.
@@ -672,6 +714,7 @@ impl Model {
             unhold_margin_nm: veh.unhold_margin_nm,
             ratio_rate_free_per_s: belt.ratio_rate_free_per_s,
             shift_thrust_n: ctl.thrust_wanted_n,
+            lockup_hold_nm: f64::INFINITY,
             derivative: d,
         }
     }

@@ -231,7 +231,7 @@ impl<'a> Segment<'a> {
         let command = self.mode.clutches.command[0];
         let stick = match self.mode.clutches.c1 {
             _ if crate::sim::tc::lockup_open(self.mode, s.capacity_lockup_nm) => f64::INFINITY,
-            ClutchState::Locked => s.capacity_lockup_nm - s.torque_lockup_nm.abs(),
+            ClutchState::Locked => p.lockup_hold_nm,
             ClutchState::Slipping(dir) => {
                 dir.sign() * (s.engine_speed_rad_s - s.turbine_speed_rad_s)
                     + slip_band_rad_s(command)

@@ -325,6 +325,15 @@ impl Model {
         let ct: ConverterTorques = cv.torques(w_e, w_t);
         let cap_lu = (x[CAP_C1] * NM_PER_STATE).max(0.0);
         let locked = mode.clutches.c1 == ClutchState::Locked;
+        // What the controller takes the lock-up to be: engaged while it is locked or holds
+        // its full command slipping (at its capacity, the engine and turbine within micro-
+        // radians per second of each other). The physics reads the stick state; the
+        // control's inertia, clamping and shift limits read this. A controller that switched
+        // them with the stick state had a lock-up smaller than the engine's torque chatter
+        // between locked and slipping at one instant (150 N m on WLTC at 1722 s: locked it
+        // had to carry 150.0000001 N m, slipping at 150 the turbine, shifted with the other
+        // limits, ran 0.7 rad/s² ahead of the engine, so it locked again at once).
+        let engaged = locked || mode.clutches.command[0] == CapacityCommand::Full;
         let brake = self.brake_command(sp);
 
         // Variator: traction from the regularised slip while moving; a sticking belt at rest
@@ -442,7 +451,7 @@ impl Model {
         // The torque that moves the primary side's inertia with the ratio
         // (`w_pri = w_out / r_w` changes at `-w_out/r_G² dr_G/dt` for a given output speed):
         // positive in an upshift, where the slowing primary adds it to the belt's load.
-        let j_primary = if locked { j_e + j_t } else { j_t };
+        let j_primary = if engaged { j_e + j_t } else { j_t };
         let t_upshift_inertia = j_primary * w_out * belt.ratio_rate_free_per_s / (r_g * r_g);
         let t_shift_inertia = t_upshift_inertia.abs();
         let radius_pri_m = r_g * belt.radius_sec_m;
@@ -525,7 +534,7 @@ impl Model {
         let thrust_wanted = match downshift_max_n {
             Some(max_n) => {
                 let limited = thrust_wanted.max(-max_n);
-                if locked {
+                if engaged {
                     limited
                 } else {
                     thrust_wanted + weight * (limited - thrust_wanted)
@@ -551,7 +560,7 @@ impl Model {
         // GN-CVT's feedforward clamps on the demand in the same way). At a steady command
         // it is the present torque: the command itself would also clamp for the torque
         // that accelerates the engine's own inertia (0.1 s slower to 100 km/h).
-        let t_requested = if locked {
+        let t_requested = if engaged {
             (ct.turbine_nm + t_lu + (cmd - t_eng)).abs()
         } else {
             0.0
@@ -665,6 +674,8 @@ impl Model {
             unhold_margin_nm: veh.unhold_margin_nm,
             ratio_rate_free_per_s: belt.ratio_rate_free_per_s,
             shift_thrust_n: thrust_wanted,
+            // Set by `Model::point` for a locked lock-up.
+            lockup_hold_nm: f64::INFINITY,
             derivative: d,
         }
     }

@@ -137,7 +137,8 @@ fn stick_slip_event(seg: &Segment, next: &mut Mode, te_s: f64, y: &mut State) ->
             let mut y_locked = *y;
             y_locked[W_TURB] = y_locked[W_IN];
             let p = seg.point_in(locked, te_s, &y_locked);
-            if p.sample.torque_lockup_nm.abs() <= p.sample.capacity_lockup_nm {
+            // It holds where its locked guard does (see `Model::lockup_hold_nm`).
+            if p.lockup_hold_nm >= 0.0 {
                 *next = locked;
                 *y = y_locked;
                 ModeEventKind::LockupLocked
