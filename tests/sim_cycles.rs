@@ -503,3 +503,60 @@ fn the_time_above_figures_count_from_their_parameters() {
         tight.signals.column(Signal::VehicleSpeed)
     );
 }
+
+#[test]
+fn an_upshift_overlap_under_a_driving_demand_does_not_reverse_the_output() {
+    // With both clutches locked the engine is tied to the car. Where the upshift lifts
+    // Low's engine-speed bound the speed controller throttled the engine towards its drag
+    // and braked the car through the clutches under a forward demand (WLTC at 516 s: -58 N m
+    // for 150 N m demanded; UDDS with 0.3 s clutches -66 N m, 4.6 s of the cycle and 516 C1
+    // slip reversals). The engine's command is now held at least at the torque that leaves
+    // the output at zero: it dips to 0 and does not reverse (MODEL.md §11).
+    let cases = [
+        (
+            "WLTC",
+            json!({"scenario": "cycle_wltc_class3b", "sample_interval_s": 0.05}),
+        ),
+        (
+            "UDDS",
+            json!({"scenario": "cycle_udds", "sample_interval_s": 0.05}),
+        ),
+        (
+            "UDDS, 0.3 s clutches",
+            json!({"scenario": "cycle_udds", "sample_interval_s": 0.05,
+                   "parameters": {"clutches": {"time_constant_s": 0.3}}}),
+        ),
+    ];
+    for (name, req) in cases {
+        let r = run_checked(&req);
+        let col = |s| r.signals.column(s);
+        let (mode, torque, demand, brake) = (
+            col(Signal::Mode),
+            col(Signal::TorqueOut),
+            col(Signal::TorqueOutDemand),
+            col(Signal::Brake),
+        );
+        let overlap: Vec<usize> = (0..mode.len())
+            .filter(|&i| mode[i] == 1.0 && demand[i] > 20.0 && brake[i] == 0.0)
+            .collect();
+        assert!(!overlap.is_empty(), "{name}: no upshift under a demand");
+        let lowest = overlap
+            .iter()
+            .map(|&i| torque[i])
+            .fold(f64::INFINITY, f64::min);
+        assert!(
+            lowest > -5.0,
+            "{name}: the output reaches {lowest} N m in the overlap"
+        );
+        let reversals = r
+            .diagnostics
+            .mode_events
+            .iter()
+            .filter(|e| e.event == ModeEventKind::C1SlipReversed)
+            .count();
+        assert!(
+            reversals < 20,
+            "{name}: C1's slip reversed {reversals} times"
+        );
+    }
+}

@@ -667,6 +667,31 @@ impl Model {
         } else {
             (t_min, t_max, 0.0)
         };
+        // In the overlap both clutches tie the engine to the car (`w_out = r_F w_in`), so
+        // the engine's torque reaches the output at once, `dT_out/dT_eng = J_v r_F /
+        // (J_e + r_F² J_v)`. Where an upshift lifts Low's engine-speed bound the operating
+        // line falls below the engine's speed, and the speed controller throttled the engine
+        // towards its drag and braked the car through the clutches under a forward demand
+        // (WLTC at 516 s: -58 N m at the output for 150 N m demanded; 3 of 9 upshifts on
+        // WLTC; with 0.3 s clutches 2.6 s of the cycle and -67 N m). Under a driving demand
+        // (faded in over the zero-demand threshold) the command is now held at least at the
+        // engine torque that leaves the output at zero: the output dips to 0 in the overlap
+        // but does not reverse (MODEL.md §11). The setpoint and the feedforward stay: moving
+        // them (BENCHMARKS.md, "The overlap's engine control, tried") made C1 chatter at its
+        // release with slower clutches; the floor has fewer C1 slip reversals than before
+        // (WLTC at 0.3 s clutches 159 -> 3, UDDS 516 -> 0).
+        let (t_min, t_max) = if drive == DriveState::Overlap && sp.modes == Modes::Auto {
+            let r_f = self.gear.chain_ratio;
+            let j_out = self.inertia_out_kg_m2;
+            let per_engine_nm = j_out * r_f / (e.inertia_kg_m2 + r_f * r_f * j_out);
+            let t_zero_out = t_eng - shafts.out_nm / per_engine_nm;
+            let w = (demand.torque_out_nm / self.slip_controller.zero_demand_threshold_nm)
+                .clamp(0.0, 1.0);
+            let floor = (t_min + w * (t_zero_out - t_min)).min(limits_nm.1);
+            (t_min.max(floor), t_max.max(floor))
+        } else {
+            (t_min, t_max)
+        };
         let speed = self.speed_controller.control_with_feedforward(
             demand.engine_speed_rad_s - w_in,
             x[I_ENG],
