@@ -655,7 +655,7 @@ fn a_weak_engines_kickdowns_do_not_pull_the_car_back() {
     // 26 s of the cycle with the output pulling back under a demand above 100 N m (to
     // -202 N m), 10.3 L/100 km and 109 s off the trace; the downshift is now held to what
     // the torque into the primary leaves for the run-up (9.1 L/100 km, 77 s). (The
-    // GN-CVT's upshifts can still pull back, -90 N m at 55.5 s: README, known limitations.)
+    // GN-CVT's upshift overlap no longer reverses the output either: tests/sim_cycles.rs.)
     for kind in [DrivelineKind::TcCvt] {
         let mut req = SimulationRequest::named("cycle_us06");
         req.parameters.driveline.kind = kind;
