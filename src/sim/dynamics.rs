@@ -95,8 +95,8 @@ pub struct Point {
     pub ratio_rate_free_per_s: f64,
     /// The slip controller's shift thrust before the stop drops it (positive towards OD).
     pub shift_thrust_n: f64,
-    /// A locked TC-CVT lock-up: how far it holds (its guard, see [`Model::point`]), else
-    /// infinite.
+    /// A locked TC-CVT lock-up: how far it holds (its stick guard, set by `Model::point`),
+    /// else infinite.
     pub lockup_hold_nm: f64,
     pub derivative: State,
 }
@@ -428,8 +428,9 @@ impl Model {
     /// upshift (150 N m, `launch_and_stop` at 7.57 s: locked it had to carry 150.00003 N m,
     /// slipping forwards at 150 the slip fell at 6.2 rad/s², backwards it rose at 5 000),
     /// locked and slipped both ways 6 000 times and ran out of steps. It slips once the
-    /// slip grows the way it pushes (about 0.3 N m past its capacity there); the guard is
-    /// continuous at the capacity where the slip would grow at once.
+    /// slip grows the way it pushes (at most 0.14 N m past its capacity on the runs of
+    /// `tests/sim_tc.rs`); the guard is continuous at the capacity where the slip would grow
+    /// at once.
     fn lockup_hold_nm(
         &self,
         t_s: f64,
