@@ -13,6 +13,9 @@ pub struct ClutchSet {
     pub handover_s: f64,
     pub hold_off_s: f64,
     pub shift_back_accel_m_s2: f64,
+    /// The share of a driving demand the output keeps in the overlap (see
+    /// [`ModeShiftParams::overlap_torque_share`]).
+    pub overlap_torque_share: f64,
 }
 
 impl ClutchSet {
@@ -20,6 +23,7 @@ impl ClutchSet {
     pub const HANDOVER_S: Range = Range::new(0.01, 5.0);
     pub const HOLD_OFF_S: Range = Range::new(0.0, 60.0);
     pub const SHIFT_BACK_ACCEL_M_S2: Range = Range::new(0.0, 100.0);
+    pub const OVERLAP_TORQUE_SHARE: Range = Range::new(0.0, 1.0);
 
     pub fn new(c: &ClutchParams, s: &ModeShiftParams) -> Result<Self, ValidationError> {
         let clutches =
@@ -40,6 +44,11 @@ impl ClutchSet {
                 "shift_back_accel_m_s2",
                 s.shift_back_accel_m_s2,
                 Self::SHIFT_BACK_ACCEL_M_S2,
+            )?,
+            overlap_torque_share: shift(
+                "overlap_torque_share",
+                s.overlap_torque_share,
+                Self::OVERLAP_TORQUE_SHARE,
             )?,
         })
     }

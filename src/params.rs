@@ -606,6 +606,10 @@ pub struct ModeShiftParams {
     /// (into High braking, into Low speeding up) leaves past the synchronous point: the
     /// shift back is pending, started at the hold-off's end.
     pub shift_back_accel_m_s2: f64,
+    /// In a shift's overlap both clutches tie the engine to the car: under a driving demand
+    /// the engine's command is held at least where the output carries this share of the
+    /// demand, so the output dips to it and no lower (0 only keeps it from reversing).
+    pub overlap_torque_share: f64,
 }
 
 impl Default for ModeShiftParams {
@@ -614,6 +618,7 @@ impl Default for ModeShiftParams {
             handover_s: 0.20,
             hold_off_s: 1.0,
             shift_back_accel_m_s2: 1.0,
+            overlap_torque_share: 0.5,
         }
     }
 }

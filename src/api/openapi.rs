@@ -627,6 +627,7 @@ pub fn parameter_bounds() -> Vec<ParameterBounds> {
                 ("handover_s", ClutchSet::HANDOVER_S),
                 ("hold_off_s", ClutchSet::HOLD_OFF_S),
                 ("shift_back_accel_m_s2", ClutchSet::SHIFT_BACK_ACCEL_M_S2),
+                ("overlap_torque_share", ClutchSet::OVERLAP_TORQUE_SHARE),
             ],
             vec![],
         ),

@@ -676,19 +676,23 @@ impl Model {
         // (WLTC at 516 s: -58 N m at the output for 150 N m demanded; 3 of 9 upshifts on
         // WLTC; with 0.3 s clutches 2.6 s of the cycle and -67 N m). Under a driving demand
         // (faded in over the zero-demand threshold) the command is now held at least at the
-        // engine torque that leaves the output at zero: the output dips to 0 in the overlap
-        // but does not reverse (MODEL.md §11). The setpoint and the feedforward stay: moving
-        // them (BENCHMARKS.md, "The overlap's engine control, tried") made C1 chatter at its
-        // release with slower clutches; the floor has fewer C1 slip reversals than before
-        // (WLTC at 0.3 s clutches 159 -> 3, UDDS 516 -> 0).
+        // engine torque with which the output carries `mode_shift.overlap_torque_share` of
+        // the demand: the output dips to that share and does not reverse (MODEL.md §11).
+        // The setpoint and the feedforward stay: moving them (BENCHMARKS.md, "The overlap's
+        // engine control, tried") made C1 chatter at its release with slower clutches. At
+        // share 0 (the floor at zero output) and 0.5 (the default) C1's slip reverses less
+        // often than without the floor (UDDS with 0.3 s clutches 516 -> 0), at 1 more
+        // (UDDS 2 -> 44 with the default clutches); `full_launch`'s dip is 75 % without the
+        // floor, 49 % at 0.5 and 16 % at 1 (MODEL.md §11's prototype 36 %).
         let (t_min, t_max) = if drive == DriveState::Overlap && sp.modes == Modes::Auto {
             let r_f = self.gear.chain_ratio;
             let j_out = self.inertia_out_kg_m2;
             let per_engine_nm = j_out * r_f / (e.inertia_kg_m2 + r_f * r_f * j_out);
-            let t_zero_out = t_eng - shafts.out_nm / per_engine_nm;
-            let w = (demand.torque_out_nm / self.slip_controller.zero_demand_threshold_nm)
-                .clamp(0.0, 1.0);
-            let floor = (t_min + w * (t_zero_out - t_min)).min(limits_nm.1);
+            let t_d = demand.torque_out_nm.max(0.0);
+            let t_floor = t_eng
+                + (self.clutches.overlap_torque_share * t_d - shafts.out_nm) / per_engine_nm;
+            let w = (t_d / self.slip_controller.zero_demand_threshold_nm).clamp(0.0, 1.0);
+            let floor = (t_min + w * (t_floor - t_min)).min(limits_nm.1);
             (t_min.max(floor), t_max.max(floor))
         } else {
             (t_min, t_max)
