@@ -114,9 +114,21 @@ fn full_launch_shifts_once_synchronously_and_reaches_100_kmh() {
             );
         }
     }
-    // The output torque dips through the shift but stays forward.
+    // The output torque dips through the shift but stays forward, in the overlap at least
+    // at `mode_shift.overlap_torque_share` (0.5) of the 400 N m demand: the dip was 76 %
+    // before the overlap's engine floor, MODEL.md §11's prototype dips 36 %.
     let t_up = events(&r, "upshift started")[0];
     let t_out = col(&r, Signal::TorqueOut);
+    let mode = col(&r, Signal::Mode);
+    let overlap_min = window(&r, t_up - 0.5, t_up + 2.0)
+        .into_iter()
+        .filter(|&i| mode[i] == 1.0)
+        .map(|i| t_out[i])
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        (0.45 * 400.0..400.0).contains(&overlap_min),
+        "{overlap_min} N m in the overlap"
+    );
     for i in window(&r, t_up - 0.5, t_up + 2.0) {
         assert!(
             t_out[i] > 0.0,
@@ -127,7 +139,6 @@ fn full_launch_shifts_once_synchronously_and_reaches_100_kmh() {
     }
     // Before the shift Low (slip < 0, secondary drives), after it High (slip > 0).
     let slip = col(&r, Signal::Slip);
-    let mode = col(&r, Signal::Mode);
     for i in window(&r, t_up - 1.0, t_up - 0.1) {
         assert!(mode[i] == 0.0 && slip[i] < 0.0);
     }
