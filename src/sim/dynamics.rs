@@ -689,8 +689,8 @@ impl Model {
             let j_out = self.inertia_out_kg_m2;
             let per_engine_nm = j_out * r_f / (e.inertia_kg_m2 + r_f * r_f * j_out);
             let t_d = demand.torque_out_nm.max(0.0);
-            let t_floor = t_eng
-                + (self.clutches.overlap_torque_share * t_d - shafts.out_nm) / per_engine_nm;
+            let t_floor =
+                t_eng + (self.clutches.overlap_torque_share * t_d - shafts.out_nm) / per_engine_nm;
             let w = (t_d / self.slip_controller.zero_demand_threshold_nm).clamp(0.0, 1.0);
             let floor = (t_min + w * (t_floor - t_min)).min(limits_nm.1);
             (t_min.max(floor), t_max.max(floor))
