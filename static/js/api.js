@@ -2,10 +2,34 @@
 
 export class ApiError extends Error {
   constructor(status, error) {
-    super(error?.message || `HTTP ${status}`);
+    super(error?.message || `The server answered HTTP ${status}.`);
     this.status = status;
     this.code = error?.code || 'http_error';
     this.field = error?.field || null;
+  }
+}
+
+/** The server could not be reached at all (fetch rejected: server down, network gone). */
+export class NetworkError extends Error {
+  constructor() {
+    super(`The server did not answer: is it running? (no answer from ${location.host})`);
+    this.network = true;
+  }
+}
+
+/** A sentence for any error a request may end in (never "TypeError: Failed to fetch"). */
+export function errorText(e) {
+  if (e instanceof ApiError || e instanceof NetworkError) return e.message;
+  if (e instanceof TypeError) return new NetworkError().message;
+  return e?.message || String(e);
+}
+
+async function send(path, init) {
+  try {
+    return await fetch(path, init);
+  } catch (e) {
+    if (e?.name === 'AbortError') throw e;
+    throw new NetworkError();
   }
 }
 
@@ -14,27 +38,27 @@ async function handle(res) {
   if (!res.ok) {
     let body = null;
     try { body = type.includes('json') ? await res.json() : { error: { message: await res.text() } }; } catch { /* empty */ }
-    throw new ApiError(res.status, body?.error || { message: `HTTP ${res.status}` });
+    throw new ApiError(res.status, body?.error || { message: `The server answered HTTP ${res.status}.` });
   }
   return type.includes('json') ? res.json() : res.text();
 }
 
 export async function getJson(path) {
-  return handle(await fetch(path, { headers: { Accept: 'application/json' } }));
+  return handle(await send(path, { headers: { Accept: 'application/json' } }));
 }
 
 export async function getText(path) {
-  return handle(await fetch(path));
+  return handle(await send(path));
 }
 
 export async function postJson(path, body) {
-  return handle(await fetch(path, {
+  return handle(await send(path, {
     method: 'POST', headers: { 'Content-Type': 'application/json', Accept: 'application/json' }, body: JSON.stringify(body),
   }));
 }
 
 export async function postCsv(path, text) {
-  return handle(await fetch(path, {
+  return handle(await send(path, {
     method: 'POST', headers: { 'Content-Type': 'text/csv', Accept: 'application/json' }, body: text,
   }));
 }

@@ -1,5 +1,5 @@
 // gncvt dashboard: simulation view (REST and live WebSocket runs) and the fit view.
-import { ApiError, apiBase, getJson, liveUrl, postJson } from './api.js';
+import { ApiError, apiBase, errorText, getJson, liveUrl, postJson } from './api.js';
 import { COLORS, TimePlot, runsOf } from './plots.js';
 import { initFit } from './fit.js';
 import { initCompare } from './compare.js';
@@ -21,6 +21,7 @@ const state = {
   runs: 0,
   cycles: [],       // GET /cycles
   view: { tc: false, trace: false }, // which optional series the plots show (set per run)
+  shown: null,      // {label, summary, diagnostics, stale}: the result on screen
 };
 
 // ---------------------------------------------------------------- debug hook for tests
@@ -29,7 +30,9 @@ window.gncvtDebug = Object.assign(window.gncvtDebug || {}, {
   plots: () => Object.fromEntries(Object.entries(plots).map(([k, p]) => [k, p.lengths()])),
   summary: () => state.result?.summary ?? null,
   lastRequest: () => state.lastRequest,
-  column: (name) => state.cols?.[name] ?? null,
+  // The columns of the latest run: none while a new run has not sent its first samples.
+  column: (name) => (state.pending ? null : state.cols?.[name] ?? null),
+  shown: () => state.shown,
   modeRuns: () => modeRuns(),
   uplot: (name) => plots[name]?.u ?? null,
 });
@@ -130,6 +133,9 @@ const PARAMS = [
   ['t_end_s', 'Run to (blank = scenario)', 's'],
 ];
 
+// Fields that may be negative (no decimal keypad, which lacks a minus sign on some phones).
+const NEGATIVE_OK = new Set(['parameters.vehicle.grade_rad']);
+
 const getPath = (obj, path) => path.split('.').reduce((o, k) => (o == null ? undefined : o[k]), obj);
 function setPath(obj, path, value) {
   const keys = path.split('.');
@@ -154,12 +160,16 @@ function buildParamFields() {
     div.className = 'param';
     if (driveline) div.dataset.driveline = driveline;
     const def = defaultOf(path);
+    // Text, not type=number: Chromium's number input silently drops what it cannot parse
+    // ("0,31" becomes 031, "1e" becomes blank); the text is checked here instead (checkNumber).
     div.innerHTML = `<label for="${id}">${label} <span class="unit">${unit}</span></label>
-      <input type="number" step="any" id="${id}" data-field="${path}" data-testid="param-${path.replace(/^parameters\./, '')}">
+      <input type="text" autocomplete="off" spellcheck="false" id="${id}" data-field="${path}" data-testid="param-${path.replace(/^parameters\./, '')}">
       <span class="field-error" data-error-for="${path}"></span>`;
     const input = div.querySelector('input');
+    input.dataset.label = label;
+    if (!NEGATIVE_OK.has(path)) input.inputMode = 'decimal';
     input.value = def ?? '';
-    input.placeholder = def == null ? 'scenario' : String(def);
+    input.placeholder = def == null ? 'not set' : `default ${def}`;
     box.append(div);
   }
   showDrivelineParams();
@@ -176,6 +186,11 @@ const STEP_COLS = [
   ['t_s', 'number'], ['ramp_s', 'number'], ['engine_speed_setpoint_rad_s', 'number'],
   ['torque_out_demand_nm', 'number'], ['brake', 'brake'], ['slip_setpoint', 'number'],
 ];
+
+const STEP_WORDS = {
+  t_s: 'time', ramp_s: 'ramp', engine_speed_setpoint_rad_s: 'engine setpoint', torque_out_demand_nm: 'demand',
+  brake: 'brake', slip_setpoint: 'slip setpoint',
+};
 
 function brakeText(v) {
   if (v === true) return 'on';
@@ -195,12 +210,15 @@ function addStepRow(step, index) {
     }
     const input = document.createElement('input');
     const engine = key === 'engine_speed_setpoint_rad_s';
-    input.type = key === 'brake' || engine ? 'text' : 'number';
-    if (engine) { input.inputMode = 'decimal'; input.setAttribute('list', 'engine-choices'); }
-    input.step = 'any';
+    input.type = 'text';
+    input.autocomplete = 'off';
+    input.spellcheck = false;
+    if (engine) input.setAttribute('list', 'engine-choices');
+    if (key !== 'brake' && key !== 'torque_out_demand_nm') input.inputMode = 'decimal';
     input.dataset.key = key;
     input.dataset.field = `${prefix}.${key}`;
     input.setAttribute('aria-label', `${index === 'initial' ? 'initial' : `step ${index + 1}`} ${key}`);
+    input.dataset.label = `${index === 'initial' ? 'Initial setpoints' : `Step ${index + 1}`}: ${STEP_WORDS[key]}`;
     const v = step[key];
     input.value = key === 'brake' ? brakeText(v) : (v ?? '');
     td.append(input);
@@ -233,14 +251,17 @@ function addStepRow(step, index) {
 }
 
 function fillCustom(sc) {
-  $('#custom-t-end').value = sc.t_end_s;
+  $('#custom-t-end').value = sc.t_end_s ?? '';
   $('#custom-modes').value = sc.modes === 'low_only' ? 'low_only' : 'auto';
   $('#steps-body').textContent = '';
   addStepRow(sc.initial || {}, 'initial');
   (sc.steps || []).forEach((s, i) => addStepRow(s, i));
 }
 
-function readCell(input) {
+// A cell's value; blank = unchanged (undefined). With `problems` (an array) a cell that is no
+// valid entry is reported there and read as undefined; without it (editing: add or remove a
+// row) the text is kept as it is.
+function readCell(input, problems) {
   const raw = input.value.trim();
   if (raw === '') return undefined;
   if (input.dataset.key === 'brake') {
@@ -248,17 +269,23 @@ function readCell(input) {
     if (/^(off|false|no)$/i.test(raw)) return false;
   }
   if (input.dataset.key === 'engine_speed_setpoint_rad_s' && /^auto$/i.test(raw)) return 'auto';
-  const n = Number(raw);
-  return Number.isFinite(n) ? n : raw; // the server names the bad field
+  if (!problems) { const n = Number(raw); return NUMBER_RE.test(raw) && Number.isFinite(n) ? n : raw; }
+  const extra = input.dataset.key === 'brake' ? ' (on, off or a level 0–1)' : input.dataset.key === 'engine_speed_setpoint_rad_s' ? ' (rad/s or auto)' : '';
+  const v = checkNumber(input, problems, extra);
+  return v === null ? undefined : v;
 }
 
-function readCustom() {
-  const sc = { name: 'custom', t_end_s: Number($('#custom-t-end').value), modes: $('#custom-modes').value, initial: {}, steps: [] };
+function readCustom(problems) {
+  const tEnd = $('#custom-t-end');
+  const rawEnd = tEnd.value.trim();
+  // Blank "Run to" is not set: omitted (the request's own t_end_s, or a trace's end, applies).
+  const end = problems ? checkNumber(tEnd, problems) : (rawEnd === '' ? null : (Number.isFinite(Number(rawEnd)) && NUMBER_RE.test(rawEnd) ? Number(rawEnd) : rawEnd));
+  const sc = { name: 'custom', ...(end == null ? {} : { t_end_s: end }), modes: $('#custom-modes').value, initial: {}, steps: [] };
   for (const tr of $('#steps-body').children) {
     const row = tr.dataset.row;
     const obj = {};
     for (const input of tr.querySelectorAll('input')) {
-      const v = readCell(input);
+      const v = readCell(input, problems);
       if (v !== undefined) obj[input.dataset.key] = v;
     }
     if (row === 'initial') sc.initial = obj;
@@ -310,6 +337,44 @@ function describeScenario() {
   hint.textContent = `${fmtNum(sc.t_end_s)} s, ${(sc.steps || []).length} steps, ${modes}${auto ? ', auto engine speed' : ''}.`;
 }
 
+// ---------------------------------------------------------------- Low-only scenarios
+// A scenario with modes "low_only" (paper_fig8, reverse_launch, or a custom one) needs the
+// GN-CVT's Low mode: the TC-CVT has none and the service refuses it there. While one is
+// picked, tc_cvt and Compare are off, and a note under the driveline picker says why.
+function lowOnlyScenario() {
+  const sel = $('#scenario').value;
+  if (sel === 'custom') return $('#custom-modes').value === 'low_only' ? 'This custom scenario (modes low_only)' : null;
+  return state.defaults?.scenarios?.[sel]?.modes === 'low_only' ? sel : null;
+}
+
+const TC_TEXT = 'tc_cvt — torque converter + CVT (baseline)';
+function applyLowOnly() {
+  const name = lowOnlyScenario();
+  const dl = $('#driveline');
+  const tc = dl.querySelector('option[value="tc_cvt"]');
+  let switched = false;
+  if (name && dl.value === 'tc_cvt') { dl.value = 'gn_cvt'; showDrivelineParams(); switched = true; }
+  tc.disabled = Boolean(name);
+  tc.textContent = name ? `${TC_TEXT} — not for ${name === $('#scenario').value ? name : 'this scenario'}: Low mode only` : TC_TEXT;
+  const why = name ? `${name} runs in Low mode only (modes: low_only), which the TC-CVT does not have` : '';
+  tc.title = name ? `${why}.` : '';
+  dl.title = name ? `tc_cvt is off: ${why}.` : '';
+  const cmp = $('#run-compare');
+  cmp.title = name ? `Compare is off: ${why}. Pick stall_compare to compare the drivelines.` : 'Run this request on both drivelines';
+  const note = $('#lowonly-note');
+  note.hidden = !name;
+  note.textContent = '';
+  if (name) {
+    note.append(`${why}: tc_cvt and Compare are off for it${switched ? ', and the driveline went back to gn_cvt' : ''}. `);
+    if (state.defaults?.scenarios?.stall_compare) {
+      const b = document.createElement('button');
+      b.type = 'button'; b.className = 'link'; b.dataset.testid = 'lowonly-use-stall'; b.textContent = 'Pick stall_compare';
+      note.append(b, ' to compare GN-CVT and TC-CVT.');
+    }
+  }
+  refreshControls();
+}
+
 // ---------------------------------------------------------------- drive cycles
 // Picking a cycle picks the scenario cycle_<name>; the picker follows the scenario picker back.
 // A cycle is long (up to 1800 s), so it is sampled every 0.1 s unless the sample interval was
@@ -352,25 +417,73 @@ function syncCycle() {
 }
 
 // ---------------------------------------------------------------- request
+// A plain decimal number as typed ("1500", "-0.02", ".5", "2e-3"); no comma, no unit.
+const NUMBER_RE = /^[+-]?(\d+\.?\d*|\.\d+)(e[+-]?\d+)?$/i;
+
+/** Thrown by buildRequest when a field holds no valid number: nothing is sent. */
+class InvalidInput extends Error {
+  constructor(problems) {
+    super(problems.map((p) => p.message).join(' '));
+    this.problems = problems;
+  }
+}
+
+const fieldLabel = (input) => input.dataset.label || input.getAttribute('aria-label') || input.dataset.field;
+
+// The number in a text field: null when blank (not set), else a finite number within the
+// field's declared min/max; anything else is reported in `problems` (and read as null).
+function checkNumber(input, problems, extra = '') {
+  const raw = input.value.trim();
+  if (raw === '') return null;
+  const label = fieldLabel(input);
+  const bad = (why) => { problems.push({ input, field: input.dataset.field, label, message: `${label}: ${why}` }); return null; };
+  if (!NUMBER_RE.test(raw)) {
+    if (/^[+-]?\d*,\d+$/.test(raw)) return bad(`“${raw}” is not a number; write the decimal with a point (${raw.replace(',', '.')}).`);
+    return bad(`“${raw}” is not a number${extra}.`);
+  }
+  const v = Number(raw);
+  if (!Number.isFinite(v)) return bad(`“${raw}” is too large to be a number.`);
+  const min = input.getAttribute('min'); const max = input.getAttribute('max');
+  if (min != null && v < +min) return bad(`${raw} is below the least value allowed, ${min}.`);
+  if (max != null && v > +max) return bad(`${raw} is above the greatest value allowed, ${max}.`);
+  if (input.dataset.minExcl != null && !(v > +input.dataset.minExcl)) return bad(`${raw} must be greater than ${input.dataset.minExcl}.`);
+  return v;
+}
+
+// The simulation request from the form. Every field is checked here first: a field that
+// holds no valid number throws InvalidInput (nothing is sent, no value is replaced). A blank
+// field is not set: omitted, so the default (or the scenario's own value) applies.
 function buildRequest() {
+  const problems = [];
   const sel = $('#scenario').value;
-  const req = { scenario: sel === 'custom' ? readCustom() : sel };
+  const req = { scenario: sel === 'custom' ? readCustom(problems) : sel };
   for (const [path] of PARAMS) {
     const input = document.querySelector(`[data-field="${path}"]`);
-    const raw = input.value.trim();
-    if (raw === '') continue;
-    const v = Number(raw);
-    if (v === defaultOf(path)) continue;
-    setPath(req, path, Number.isFinite(v) ? v : raw);
+    const v = checkNumber(input, problems);
+    if (v == null || v === defaultOf(path)) continue;
+    setPath(req, path, v);
   }
   setPath(req, 'parameters.driveline.kind', $('#driveline').value);
+  if (problems.length) throw new InvalidInput(problems);
   return req;
 }
 
+// The pace of a live run: null when blank (as fast as possible), else checked like any field.
+function readPace() {
+  const problems = [];
+  const pace = checkNumber($('#pace'), problems);
+  if (problems.length) throw new InvalidInput(problems);
+  return pace;
+}
+
 // ---------------------------------------------------------------- errors beside fields
+// Each message is shown once: beside the field it is about (that field marked invalid and
+// described by it), with a short pointer in the status line; a message about no field goes
+// in the status line, or, when long, in the error box under it.
 function clearErrors() {
   for (const el of document.querySelectorAll('#view-sim [data-error-for]')) el.textContent = '';
   for (const el of document.querySelectorAll('#view-sim [aria-invalid]')) el.removeAttribute('aria-invalid');
+  for (const el of document.querySelectorAll('#view-sim [data-described]')) { el.removeAttribute('aria-describedby'); delete el.dataset.described; }
   $('#sim-errors').hidden = true;
   $('#sim-errors').textContent = '';
 }
@@ -386,38 +499,68 @@ function fieldControl(field) {
   return null;
 }
 
-function showError(err) {
-  let field = err.field || null;
-  if (field?.startsWith('request.')) field = field.slice('request.'.length);
-  const ctl = field && fieldControl(field);
-  const input = ctl?.input;
-  if (ctl) {
-    input.setAttribute('aria-invalid', 'true');
-    ctl.slot.textContent = ctl.f === field ? err.message : `${field}: ${err.message}`;
-    input.focus();
-  }
-  // A message that names another control's field (the TC-CVT refusing low_only names
-  // parameters.driveline.kind) is shown beside that control too.
-  for (const other of document.querySelectorAll('#view-sim [data-field*="."]')) {
-    const f = other.dataset.field;
-    const slot = document.querySelector(`#view-sim [data-error-for="${CSS.escape(f)}"]`);
-    if (f === ctl?.f || !slot || !err.message?.includes(f) || !other.getClientRects().length) continue;
-    other.setAttribute('aria-invalid', 'true');
-    slot.textContent = `${field ? `${field}: ` : ''}${err.message}`;
-  }
-  const box = $('#sim-errors');
-  const p = document.createElement('p');
-  const label = input?.closest('.param')?.querySelector('label')?.firstChild?.textContent?.trim();
-  p.textContent = field ? `${label ? `${label} (${field})` : field} ${err.message}` : err.message;
-  box.append(p);
-  box.hidden = false;
-  setStatus(`error: ${field ? `${field} ` : ''}${err.message}`, true);
+let slotIds = 0;
+function markField(input, slot, message) {
+  input.setAttribute('aria-invalid', 'true');
+  slot.textContent = message;
+  slot.id ||= `field-error-${++slotIds}`;
+  if (!input.hasAttribute('aria-describedby')) { input.setAttribute('aria-describedby', slot.id); input.dataset.described = '1'; }
 }
 
-function setStatus(text, bad = false) {
+const LONG_MESSAGE = 110;
+// Shows an error of the service (or the network) once; returns the short status text it set.
+function showError(err, what = 'The run') {
+  let field = err.field || null;
+  if (field?.startsWith('request.')) field = field.slice('request.'.length);
+  const message = err instanceof ApiError ? err.message : errorText(err);
+  const ctl = field && fieldControl(field);
+  let short;
+  if (ctl) {
+    markField(ctl.input, ctl.slot, ctl.f === field ? message : `${field}: ${message}`);
+    ctl.input.focus();
+    short = `error: ${what} was refused; see the message beside ${fieldLabel(ctl.input)}.`;
+  } else if (message.length > LONG_MESSAGE) {
+    const box = $('#sim-errors');
+    const p = document.createElement('p');
+    p.textContent = field ? `${field}: ${message}` : message;
+    box.append(p);
+    box.hidden = false;
+    short = `error: ${what} failed; see the message below.`;
+  } else {
+    short = `error: ${field ? `${field}: ` : ''}${message}`;
+  }
+  setStatus(short, true);
+  return short;
+}
+
+// Fields that hold no valid number: each marked, its message beside it; nothing was sent.
+function showInvalid(e, what = 'The run') {
+  for (const p of e.problems) {
+    const slot = document.querySelector(`#view-sim [data-error-for="${CSS.escape(p.field)}"]`);
+    if (slot) markField(p.input, slot, p.message);
+  }
+  const names = [...new Set(e.problems.map((p) => p.label))];
+  const first = e.problems[0].input;
+  if (first.getClientRects().length) first.focus();
+  const short = `error: ${what} was not sent: ${names.length === 1 ? `${names[0]} holds` : `${names.join(', ')} hold`} no valid number (see beside the field).`;
+  setStatus(short, true);
+  return short;
+}
+
+// The status line shows every change at once; the screen-reader copy (a polite live region)
+// says state changes at once and the running progress at most every 3 s.
+let announcedAt = 0;
+let announceTimer = null;
+function setStatus(text, bad = false, progress = false) {
   const el = $('#status');
   el.textContent = text;
   el.classList.toggle('bad', bad);
+  const sr = $('#status-sr');
+  clearTimeout(announceTimer);
+  const now = performance.now();
+  if (!progress) { sr.textContent = text; announcedAt = now; return; }
+  const wait = announcedAt + 3000 - now;
+  if (wait <= 0) { sr.textContent = text; announcedAt = now; } else announceTimer = setTimeout(() => { sr.textContent = $('#status').textContent; announcedAt = performance.now(); }, wait);
 }
 
 // ---------------------------------------------------------------- plots
@@ -519,8 +662,11 @@ function scenarioHasTrace(req) {
 }
 
 // Before a run: the optional series for its request; the plots are rebuilt when they change.
+function viewOf(req) {
+  return { tc: getPath(req, 'parameters.driveline.kind') === 'tc_cvt', trace: scenarioHasTrace(req) };
+}
 function viewFor(req) {
-  const view = { tc: getPath(req, 'parameters.driveline.kind') === 'tc_cvt', trace: scenarioHasTrace(req) };
+  const view = viewOf(req);
   if (view.tc === state.view.tc && view.trace === state.view.trace) return;
   state.view = view;
   buildPlots();
@@ -576,7 +722,8 @@ function display(key, v) {
   if (typeof v !== 'number') return String(v);
   const u = unitOf(key);
   if (u === 'm' && Math.abs(v) >= 1000) return `${fmtNum(v / 1000)} km`;
-  if (u === 'm/s' && key.includes('vehicle_speed')) return `${fmtNum(v)} m/s (${fmtNum(v * KMH)} km/h)`;
+  // Speeds (the vehicle's, the trace error) in the display unit first, SI beside it.
+  if (u === 'm/s') return $('#unit-kmh').checked ? `${fmtNum(v * KMH)} km/h (${fmtNum(v)} m/s)` : `${fmtNum(v)} m/s (${fmtNum(v * KMH)} km/h)`;
   if (u === 'rad/s') return `${fmtNum(v)} rad/s (${Math.round(v * RPM)} rpm)`;
   if (u === 'W' && Math.abs(v) >= 1000) return `${fmtNum(v / 1000)} kW`;
   if (u === 'J' && Math.abs(v) >= 1000) return `${fmtNum(v / 1000)} kJ`;
@@ -642,6 +789,8 @@ function renderSummary(summary, diagnostics) {
     const h = document.createElement('h3');
     h.textContent = title;
     const dl = document.createElement('dl');
+    // The drive-cycle figures are all null on a run without a speed trace: hidden then.
+    if (title === 'Drive cycle' && entries.every(([k]) => all[k] == null)) { h.hidden = true; dl.hidden = true; }
     for (const [k, label] of entries) dl.append(summaryFigure(k, label, all[k]));
     box.append(h, dl);
   }
@@ -649,13 +798,26 @@ function renderSummary(summary, diagnostics) {
     const d = document.createElement('div');
     d.className = 'diag';
     const inv = diagnostics.invariants;
-    const events = (diagnostics.mode_events || []).map((e) => `${e.event} at ${fmtNum(e.time_s)} s`).join('; ');
+    const events = diagnostics.mode_events || [];
     d.innerHTML = `<dl>
       <div class="fig" data-key="energy_residual_rel" data-value="${diagnostics.energy_residual_rel}"><dt>energy residual (relative)</dt><dd>${fmtNum(diagnostics.energy_residual_rel)}</dd></div>
       <div class="fig"><dt>invariants</dt><dd class="${inv?.ok ? 'okflag' : 'badflag'}">${inv ? (inv.ok ? 'ok' : 'VIOLATED') : '–'}</dd></div>
       <div class="fig"><dt>solver steps / rejected</dt><dd>${diagnostics.steps ?? '–'} / ${diagnostics.rejected_steps ?? '–'}</dd></div>
       <div class="fig"><dt>samples</dt><dd>${diagnostics.samples ?? '–'}</dd></div>
-    </dl><p class="hint">${diagnostics.solver ?? ''}${diagnostics.rtol != null ? ` at rtol ${diagnostics.rtol}, atol ${diagnostics.atol}` : ''}${events ? ` — events: ${events}` : ''}</p>`;
+      <div class="fig" data-key="mode_events" data-value="${events.length}"><dt>mode events</dt><dd>${events.length}</dd></div>
+    </dl><p class="hint">${diagnostics.solver ?? ''}${diagnostics.rtol != null ? ` at rtol ${diagnostics.rtol}, atol ${diagnostics.atol}` : ''}</p>`;
+    // The mode events (several hundred on a long cycle) as a count, the list folded away.
+    if (events.length) {
+      const det = document.createElement('details');
+      det.className = 'events';
+      det.dataset.testid = 'mode-events';
+      const sum = document.createElement('summary');
+      sum.textContent = `${events.length} mode event${events.length === 1 ? '' : 's'}: the list`;
+      const ol = document.createElement('ol');
+      for (const e of events) { const li = document.createElement('li'); li.textContent = `${e.event} at ${fmtNum(e.time_s)} s`; ol.append(li); }
+      det.append(sum, ol);
+      d.append(det);
+    }
     // What the request set that this driveline does not read: said, not dropped in silence.
     const unread = diagnostics.parameters_without_effect || [];
     if (unread.length) {
@@ -670,21 +832,84 @@ function renderSummary(summary, diagnostics) {
 }
 
 // ---------------------------------------------------------------- runs
-function busy(on, live = false) {
+// What is running ('rest', 'live', 'compare' or null); the buttons and inputs follow it.
+let running = null;
+let liveView = { tc: false, trace: false }; // the optional parts of the live run's request
+
+// kind: 'rest', true or 'live', 'compare'.
+function busy(on, kind = 'rest') {
+  running = on ? (kind === true ? 'live' : kind) : null;
+  refreshControls();
+}
+
+function refreshControls() {
+  const on = running != null;
+  const live = running === 'live';
   $('#run-rest').disabled = on;
   $('#run-live').disabled = on;
-  $('#live-stop').disabled = !(on && live);
-  $('#live-pause').disabled = !(on && live);
-  for (const s of document.querySelectorAll('#live-controls input')) s.disabled = !(on && live);
+  $('#run-compare').disabled = on || lowOnlyScenario() != null;
+  $('#live-stop').disabled = !live;
+  $('#live-pause').disabled = !live;
+  // What cannot change in a running live run: the scenario, driveline, parameters and pace.
+  for (const id of ['#fs-scenario', '#fs-params']) $(id).disabled = live;
+  $('#pace').disabled = live;
+  for (const s of document.querySelectorAll('#live-controls input')) s.disabled = !live;
   if ($('#live-engine-auto').checked) $('#live-engine').disabled = true;
   // What the run takes from elsewhere stays disabled (the service refuses it): on a speed
   // trace the driver model sets the demand and the brake and the operating line the engine
   // speed; the TC-CVT has no slip control.
-  const fixed = [...(state.view.trace ? ['#live-engine', '#live-engine-auto', '#live-demand', '#live-brake'] : []),
-    ...(state.view.tc ? ['#live-slip'] : [])];
+  const fixed = [...(liveView.trace ? ['#live-engine', '#live-engine-auto', '#live-demand', '#live-brake'] : []),
+    ...(liveView.tc ? ['#live-slip'] : [])];
   for (const id of fixed) $(id).disabled = true;
   $('#download-csv').disabled = on || !state.result;
   $('#download-json').disabled = on || !state.result;
+  const what = state.shown ? `${state.shown.stale ? 'the previous run: ' : ''}${state.shown.label}` : '';
+  $('#download-csv').title = what ? `CSV of ${what}` : '';
+  $('#download-json').title = what ? `JSON of ${what}` : '';
+}
+
+// ---------------------------------------------------------------- what is on screen
+const drivelineName = (req) => (getPath(req, 'parameters.driveline.kind') === 'tc_cvt' ? 'TC-CVT (tc_cvt)' : 'GN-CVT (gn_cvt)');
+const scenarioText = (req) => (typeof req.scenario === 'string' ? req.scenario : 'custom scenario');
+const runName = (req, kind) => `${scenarioText(req)} on the ${drivelineName(req)}, ${kind}`;
+
+// The caption over the plots names the run they show; `stale` greys plots and summary.
+function caption(text, stale = false) {
+  $('#run-caption').textContent = text;
+  $('#run-caption').classList.toggle('stale', stale);
+  $('#sim-plots').classList.toggle('stale', stale);
+  $('#summary').classList.toggle('stale', stale);
+}
+
+// A new run starts: its summary is not there yet; the plots still show the last result, marked.
+function startShowing(req, kind) {
+  const next = runName(req, kind);
+  $('#summary').innerHTML = `<p class="hint">Running ${next}: its figures appear when it finishes.</p>`;
+  caption(state.shown ? `Running ${next}… The plots still show the previous run: ${state.shown.label}.` : `Running ${next}…`, true);
+}
+
+// The run did not happen (refused, or the server is away): the previous result stays, marked
+// as the previous run, with its summary back.
+function keepPrevious(req, kind, why = 'was refused') {
+  const next = runName(req, kind);
+  if (!state.shown) {
+    const earlier = state.cols?.time_s?.length > 0;
+    caption(earlier ? `The plots show an earlier, unfinished run. The new run (${next}) ${why}.` : `No result: ${next} ${why}.`, earlier);
+    $('#summary').innerHTML = '<p class="hint">Run a simulation to see its figures.</p>';
+    return;
+  }
+  state.shown.stale = true;
+  renderSummary(state.shown.summary, state.shown.diagnostics);
+  const h = document.createElement('p');
+  h.className = 'hint previous';
+  h.textContent = `Previous run: ${state.shown.label}.`;
+  $('#summary').prepend(h);
+  caption(`Previous run shown: ${state.shown.label}. The new run (${next}) ${why}.`, true);
+}
+
+function nowShowing(req, kind, summary, diagnostics, detail) {
+  state.shown = { label: runName(req, kind), summary, diagnostics, stale: false };
+  caption(`Shown: ${state.shown.label}${detail ? ` — ${detail}` : ''}.`, false);
 }
 
 function tEndOf(req) {
@@ -693,25 +918,44 @@ function tEndOf(req) {
   return state.defaults?.scenarios?.[req.scenario]?.t_end_s ?? null;
 }
 
+// The request of the form, or null when a field holds no valid number (then marked).
+function validRequest(what = 'The run') {
+  try {
+    return buildRequest();
+  } catch (e) {
+    if (e instanceof InvalidInput) { showInvalid(e, what); return null; }
+    throw e;
+  }
+}
+
 async function runRest() {
+  if (running) return;
   clearErrors();
-  const req = buildRequest();
+  const req = validRequest();
+  if (!req) return;
   state.lastRequest = req;
-  viewFor(req);
   busy(true);
+  state.pending = true;
+  startShowing(req, 'REST run');
   setStatus('running (REST)…');
   try {
     const res = await postJson(`${API}/simulations`, req);
     state.result = res;
     state.cols = res.signals;
     state.tEnd = tEndOf(req) ?? res.signals.time_s.at(-1);
+    viewFor(req); // the plots' layout changes with a result, never for a refused run
     drawNow();
     renderSummary(res.summary, res.diagnostics);
     state.runs += 1;
-    setStatus(`done: REST run, ${res.signals.time_s.length} samples to ${fmtNum(res.signals.time_s.at(-1))} s`);
+    const detail = `${res.signals.time_s.length} samples to ${fmtNum(res.signals.time_s.at(-1))} s`;
+    nowShowing(req, 'REST run', res.summary, res.diagnostics, detail);
+    setStatus(`done: REST run, ${detail}`);
   } catch (e) {
-    showError(e instanceof ApiError ? e : { message: String(e) });
+    busy(false);
+    keepPrevious(req, 'REST run', e instanceof ApiError ? 'was refused' : 'could not be run');
+    showError(e instanceof ApiError ? e : { message: errorText(e) });
   } finally {
+    state.pending = false;
     busy(false);
   }
 }
@@ -727,74 +971,179 @@ function initialSetpoints(req) {
   return { engine, engineAuto: auto, demand: i.torque_out_demand_nm ?? 0, brake, slip };
 }
 
+// ---------------------------------------------------------------- live setpoint sliders
+// The sliders follow the run: each frame's last setpoints move them (and their outputs), so
+// a nudge starts from the run's present value. Not moved: the slider being dragged, the
+// focused one the user moved in the last 2 s, and one whose set the frames do not show yet
+// (waited for up to 2 s). A focused slider left alone follows again, so an arrow key pressed
+// later starts from the present value, not from where it was when it got the focus.
+const SLIDERS = [
+  { id: '#live-engine', sig: 'engine_speed_setpoint_rad_s', k: RPM },
+  { id: '#live-demand', sig: 'torque_out_demand_nm', k: 1 },
+  { id: '#live-brake', sig: 'brake', k: 1 },
+  { id: '#live-slip', sig: 'slip_setpoint', k: 1 },
+];
+const held = new Set();       // sliders under a pointer
+const movedAt = {};           // id -> when the user last moved it
+const reported = {};          // id -> the run's value in slider units (shown in the output)
+const sentSet = {};           // signal -> {value, at}: the last value sent, until the run shows it
+let engineTouched = false;    // the user set the engine speed (or auto) in this run
+
 function setSliders(v) {
   $('#live-engine').value = v.engine; $('#live-demand').value = v.demand;
   $('#live-brake').value = v.brake; $('#live-slip').value = v.slip;
   $('#live-engine-auto').checked = v.engineAuto;
+  for (const { id } of SLIDERS) delete reported[id];
+  for (const k of Object.keys(sentSet)) delete sentSet[k];
+  engineTouched = false;
   updateSliderOutputs();
 }
 
+function followRun(signals, req) {
+  const now = performance.now();
+  for (const { id, sig, k } of SLIDERS) {
+    const v = signals[sig]?.at(-1);
+    if (typeof v !== 'number' || !Number.isFinite(v)) continue;
+    const el = $(id);
+    const sent = sentSet[sig];
+    if (sent) {
+      const seen = typeof sent.value === 'number' && Math.abs(v - sent.value) <= 1e-6 * Math.max(1, Math.abs(v));
+      if (seen || now - sent.at > 2000) delete sentSet[sig]; else continue;
+    }
+    if (held.has(id) || (document.activeElement === el && now - (movedAt[id] ?? -Infinity) < 2000)) continue;
+    el.value = String(v * k);
+    reported[id] = v * k;
+  }
+  // The auto box follows the scenario's own schedule until the user sets the engine speed.
+  if (!engineTouched && document.activeElement !== $('#live-engine-auto')) {
+    const t = signals.time_s?.at(-1);
+    const auto = engineAutoAt(req, t);
+    if (auto != null && auto !== $('#live-engine-auto').checked) {
+      $('#live-engine-auto').checked = auto;
+      if (!liveView.trace) $('#live-engine').disabled = auto;
+    }
+  }
+  updateSliderOutputs();
+}
+
+// Whether the scenario's engine setpoint is "auto" at time t (null: not known).
+function engineAutoAt(req, t) {
+  const sc = typeof req.scenario === 'object' ? req.scenario : state.defaults?.scenarios?.[req.scenario];
+  if (!sc || t == null) return null;
+  let auto = sc.initial?.engine_speed_setpoint_rad_s === 'auto';
+  for (const st of sc.steps || []) if (st.t_s <= t && st.engine_speed_setpoint_rad_s != null) auto = st.engine_speed_setpoint_rad_s === 'auto';
+  return auto;
+}
+
 function updateSliderOutputs() {
-  $('#live-engine-out').textContent = $('#live-engine-auto').checked ? 'auto' : `${Math.round($('#live-engine').value)} rpm`;
-  $('#live-demand-out').textContent = `${Math.round($('#live-demand').value)} N m`;
-  $('#live-brake-out').textContent = (+$('#live-brake').value).toFixed(2);
-  $('#live-slip-out').textContent = `${(+$('#live-slip').value * 100).toFixed(2)} %`;
+  const val = (id) => reported[id] ?? +$(id).value;
+  const engine = `${Math.round(val('#live-engine'))} rpm`;
+  const text = {
+    '#live-engine': $('#live-engine-auto').checked ? (reported['#live-engine'] != null ? `auto (${engine})` : 'auto') : engine,
+    '#live-demand': `${Math.round(val('#live-demand'))} N m`,
+    '#live-brake': val('#live-brake').toFixed(2),
+    '#live-slip': `${(val('#live-slip') * 100).toFixed(2)} %`,
+  };
+  for (const [id, t] of Object.entries(text)) {
+    $(`${id}-out`).textContent = t;
+    $(id).setAttribute('aria-valuetext', t);
+  }
 }
 
 function runLive() {
+  if (running) return;
   clearErrors();
-  const req = buildRequest();
-  const paceRaw = $('#pace').value.trim();
-  const pace = paceRaw === '' ? null : Number(paceRaw);
+  const req = validRequest('The live run');
+  if (!req) return;
+  let pace;
+  try { pace = readPace(); } catch (e) { if (e instanceof InvalidInput) { showInvalid(e, 'The live run'); return; } throw e; }
   state.lastRequest = req;
-  viewFor(req);
-  state.tEnd = tEndOf(req);
-  state.cols = null;
+  liveView = viewOf(req);
   state.paused = false;
   $('#live-pause').textContent = 'Pause';
   setSliders(initialSetpoints(req));
   busy(true, true);
+  state.pending = true;
+  startShowing(req, 'live run');
   setStatus('live: connecting…');
-  let started = false; let finished = false;
+  let opened = false; let started = false; let finished = false;
+  let cols = null; // this run's columns; on screen from its first frame
   const ws = new WebSocket(liveUrl());
   state.ws = ws;
   ws.addEventListener('open', () => {
-    ws.send(JSON.stringify({ type: 'start', request: req, pace: Number.isFinite(pace) ? pace : (paceRaw === '' ? null : paceRaw) }));
+    opened = true;
+    ws.send(JSON.stringify({ type: 'start', request: req, pace }));
     setStatus('live: started');
   });
   ws.addEventListener('message', (ev) => {
     let m;
     try { m = JSON.parse(ev.data); } catch { return; }
     if (m.type === 'frame') {
-      started = true;
-      if (!state.cols) state.cols = Object.fromEntries(Object.keys(m.signals).map((k) => [k, []]));
+      if (!started) {
+        // The first frame: the plots switch to this run (its layout, its samples).
+        started = true;
+        state.pending = false;
+        cols = Object.fromEntries(Object.keys(m.signals).map((k) => [k, []]));
+        state.result = null;
+        state.shown = null;
+        state.cols = cols;
+        state.tEnd = tEndOf(req);
+        viewFor(req);
+        caption(`Shown: ${runName(req, 'live run')} — running.`, false);
+        $('#summary').classList.remove('stale');
+        refreshControls();
+      }
       for (const [k, vals] of Object.entries(m.signals)) {
-        const col = (state.cols[k] ??= []);
+        const col = (cols[k] ??= []);
         for (const v of vals) col.push(v);
       }
+      followRun(m.signals, req);
       scheduleDraw();
     } else if (m.type === 'progress') {
-      if (!state.paused) setStatus(`live: ${fmtNum(m.simulated_s)} / ${fmtNum(m.t_end_s)} s`);
-      state.tEnd = m.t_end_s;
+      if (!state.paused) setStatus(`live: ${fmtNum(m.simulated_s)} / ${fmtNum(m.t_end_s)} s`, false, true);
+      if (started) state.tEnd = m.t_end_s;
     } else if (m.type === 'done') {
       finished = true;
-      state.result = { signals: state.cols || {}, summary: m.summary, diagnostics: m.diagnostics, scenario: m.scenario, request: req };
+      state.result = { signals: cols || {}, summary: m.summary, diagnostics: m.diagnostics, scenario: m.scenario, request: req };
+      state.cols = cols || {};
       drawNow();
       renderSummary(m.summary, m.diagnostics);
       state.runs += 1;
-      const t = state.cols?.time_s?.at(-1) ?? 0;
+      const t = cols?.time_s?.at(-1) ?? 0;
       const stopped = state.tEnd != null && t < state.tEnd - 1e-9;
-      setStatus(`done: live run, ${state.cols?.time_s?.length ?? 0} samples to ${fmtNum(t)} s${stopped ? ' (stopped)' : ''}`);
+      const detail = `${cols?.time_s?.length ?? 0} samples to ${fmtNum(t)} s${stopped ? ' (stopped)' : ''}`;
+      nowShowing(req, 'live run', m.summary, m.diagnostics, detail);
       busy(false);
+      setStatus(`done: live run, ${detail}`);
       ws.close();
     } else if (m.type === 'error') {
-      showError(m.error || { message: 'live run failed' });
-      if (!started) { finished = true; busy(false); ws.close(); }
+      if (!started) {
+        finished = true;
+        state.pending = false;
+        busy(false);
+        keepPrevious(req, 'live run');
+        ws.close();
+      }
+      showError(m.error || { message: 'The live run failed.' }, 'The live run');
     }
   });
   ws.addEventListener('close', () => {
     if (state.ws === ws) state.ws = null;
-    if (!finished) { setStatus('live: connection closed before the run finished', true); busy(false); }
+    state.pending = false;
+    if (finished) return;
+    busy(false);
+    if (!opened) {
+      keepPrevious(req, 'live run', 'did not start');
+      setStatus('error: The server did not answer: is it running? (the live connection did not open)', true);
+    } else if (!started) {
+      keepPrevious(req, 'live run', 'did not start');
+      setStatus('error: The connection to the server closed before the run started: is the server still running?', true);
+    } else {
+      const t = cols?.time_s?.at(-1) ?? 0;
+      caption(`Shown: ${runName(req, 'live run')} — incomplete: the connection closed at ${fmtNum(t)} s.`, false);
+      $('#summary').innerHTML = '<p class="hint">No figures: the live run did not finish.</p>';
+      setStatus(`error: The connection to the server closed at ${fmtNum(t)} s, before the run finished: is the server still running?`, true);
+    }
   });
   ws.addEventListener('error', () => { /* close follows */ });
 }
@@ -803,12 +1152,19 @@ function sendLive(msg) {
   if (state.ws && state.ws.readyState === WebSocket.OPEN) state.ws.send(JSON.stringify(msg));
 }
 
-// Sliders send `set`, at most every 50 ms while dragging and always on release.
+// Sliders send `set`, at most every 50 ms while dragging and always on release; only in
+// answer to the user's own input (never when a frame moves them).
 const pendingSet = {};
 let setTimer = null;
 function queueSet(key, value, now = false) {
   pendingSet[key] = value;
-  const flush = () => { setTimer = null; if (Object.keys(pendingSet).length) { sendLive({ type: 'set', ...pendingSet }); for (const k of Object.keys(pendingSet)) delete pendingSet[k]; } };
+  if (key === 'engine_speed_setpoint_rad_s') engineTouched = true;
+  const flush = () => {
+    setTimer = null;
+    if (!Object.keys(pendingSet).length) return;
+    sendLive({ type: 'set', ...pendingSet });
+    for (const [k, v] of Object.entries(pendingSet)) { sentSet[k] = { value: v, at: performance.now() }; delete pendingSet[k]; }
+  };
   if (now) { clearTimeout(setTimer); flush(); } else if (!setTimer) setTimer = setTimeout(flush, 50);
 }
 
@@ -845,6 +1201,20 @@ function scenarioName() {
 }
 
 // ---------------------------------------------------------------- tabs
+// The ARIA tabs pattern: ←/→ (wrapping), Home and End move to a tab and select it. A click
+// selects (batch.js listens to the clicks too, for its own tab).
+function tabKeys(e) {
+  const tabs = [...document.querySelectorAll('.tabs [role="tab"]')];
+  const i = tabs.indexOf(e.target);
+  if (i < 0) return;
+  const to = { ArrowRight: i + 1, ArrowLeft: i - 1, Home: 0, End: tabs.length - 1 }[e.key];
+  if (to == null) return;
+  e.preventDefault();
+  const next = tabs[(to + tabs.length) % tabs.length];
+  next.click();
+  next.focus();
+}
+
 function selectTab(which) {
   for (const [tab, view] of [['#tab-sim', '#view-sim'], ['#tab-fit', '#view-fit']]) {
     const on = tab === which;
@@ -857,15 +1227,8 @@ function selectTab(which) {
 
 // ---------------------------------------------------------------- wiring
 async function main() {
-  for (const t of ['#tab-sim', '#tab-fit']) {
-    $(t).addEventListener('click', () => selectTab(t));
-    $(t).addEventListener('keydown', (e) => {
-      if (e.key === 'ArrowRight' || e.key === 'ArrowLeft') {
-        const other = t === '#tab-sim' ? '#tab-fit' : '#tab-sim';
-        selectTab(other); $(other).focus();
-      }
-    });
-  }
+  for (const t of ['#tab-sim', '#tab-fit']) $(t).addEventListener('click', () => selectTab(t));
+  $('.tabs').addEventListener('keydown', tabKeys);
   buildPlots();
   renderModeKeys();
   $('#unit-rpm').addEventListener('change', buildPlots);
@@ -876,7 +1239,7 @@ async function main() {
     state.defaults = await getJson(`${API}/defaults`);
     CYCLE_SAMPLE_S = state.defaults.sample_interval_speed_trace_s ?? CYCLE_SAMPLE_S;
   } catch (e) {
-    setStatus(`error: cannot load defaults: ${e.message}`, true);
+    setStatus(`error: cannot load the defaults. ${errorText(e)}`, true);
     return;
   }
   buildParamFields();
@@ -895,7 +1258,9 @@ async function main() {
     $('#custom-editor').hidden = sel !== 'custom';
     describeScenario();
     syncCycle();
+    applyLowOnly();
   });
+  $('#custom-modes').addEventListener('change', applyLowOnly);
   $('#cycle').addEventListener('change', () => {
     const name = $('#cycle').value;
     const sel = $('#scenario');
@@ -903,18 +1268,25 @@ async function main() {
     else if (!name && sel.value.startsWith('cycle_')) sel.value = plain;
     sel.dispatchEvent(new Event('change'));
   });
-  $('#driveline').addEventListener('change', showDrivelineParams);
+  $('#driveline').addEventListener('change', () => { showDrivelineParams(); applyLowOnly(); });
   await loadCycles();
   $('#add-step').addEventListener('click', () => {
     const sc = readCustom();
-    const last = sc.steps.at(-1)?.t_s ?? 0;
-    sc.steps.push({ t_s: Math.min(sc.t_end_s, last + 1), ramp_s: 0 });
+    const last = sc.steps.at(-1)?.t_s;
+    const end = typeof sc.t_end_s === 'number' ? sc.t_end_s : Infinity;
+    sc.steps.push({ t_s: typeof last === 'number' ? Math.min(end, last + 1) : 0, ramp_s: 0 });
     fillCustom(sc);
   });
   $('#reset-params').addEventListener('click', () => { buildParamFields(); clearErrors(); });
   $('#run-rest').addEventListener('click', runRest);
   $('#run-live').addEventListener('click', runLive);
   $('#sim-form').addEventListener('submit', (e) => { e.preventDefault(); runRest(); });
+  // Enter in a field runs (the form has no submit button, so the browser would not).
+  $('#sim-form').addEventListener('keydown', (e) => {
+    if (e.key !== 'Enter' || e.isComposing || !e.target.matches('input:not([type="checkbox"]):not([type="range"]):not([type="file"])')) return;
+    e.preventDefault();
+    if (!running) runRest();
+  });
   $('#live-stop').addEventListener('click', () => { sendLive({ type: 'stop' }); setStatus('live: stopping…'); });
   $('#live-pause').addEventListener('click', () => {
     state.paused = !state.paused;
@@ -923,11 +1295,15 @@ async function main() {
     if (state.paused) setStatus('live: paused');
   });
   for (const id of ['#live-engine', '#live-demand', '#live-brake', '#live-slip']) {
-    $(id).addEventListener('input', () => { updateSliderOutputs(); queueSet(...sliderValue(id)); });
-    $(id).addEventListener('change', () => { updateSliderOutputs(); queueSet(...sliderValue(id), true); });
+    $(id).addEventListener('input', () => { movedAt[id] = performance.now(); delete reported[id]; updateSliderOutputs(); queueSet(...sliderValue(id)); });
+    $(id).addEventListener('change', () => { movedAt[id] = performance.now(); delete reported[id]; updateSliderOutputs(); queueSet(...sliderValue(id), true); });
+    $(id).addEventListener('pointerdown', () => held.add(id));
   }
+  window.addEventListener('pointerup', () => held.clear());
+  window.addEventListener('pointercancel', () => held.clear());
   // "auto" hands the engine speed to the operating line; unticking sends the slider's speed again.
   $('#live-engine-auto').addEventListener('change', () => {
+    engineTouched = true;
     const auto = $('#live-engine-auto').checked;
     $('#live-engine').disabled = auto || !state.ws;
     updateSliderOutputs();
@@ -936,15 +1312,28 @@ async function main() {
   });
   $('#download-csv').addEventListener('click', () => state.result && download(`gncvt-${scenarioName()}.csv`, resultCsv(state.result.signals), 'text/csv'));
   $('#download-json').addEventListener('click', () => state.result && download(`gncvt-${scenarioName()}.json`, JSON.stringify(state.result, null, 1), 'application/json'));
+  // The summary shows speeds in the display unit.
+  $('#unit-kmh').addEventListener('change', () => {
+    if (state.shown && !running) {
+      renderSummary(state.shown.summary, state.shown.diagnostics);
+      if (state.shown.stale) { const h = document.createElement('p'); h.className = 'hint previous'; h.textContent = `Previous run: ${state.shown.label}.`; $('#summary').prepend(h); }
+    }
+  });
   busy(false);
+  applyLowOnly();
   setStatus('ready');
   initFit({ api: API, defaults: state.defaults });
-  initCompare({ api: API, buildRequest, showError, clearErrors, scenarioHasTrace });
-  $('#compare-use-stall').addEventListener('click', () => {
+  initCompare({
+    api: API, validRequest, showError, clearErrors, scenarioHasTrace, runName,
+    onBusy: (on) => busy(on, 'compare'),
+  });
+  const useStall = () => {
     if (!state.defaults.scenarios.stall_compare) return;
     $('#scenario').value = 'stall_compare';
     $('#scenario').dispatchEvent(new Event('change'));
-  });
+  };
+  $('#compare-use-stall').addEventListener('click', useStall);
+  $('#lowonly-note').addEventListener('click', (e) => { if (e.target.closest('button')) { useStall(); $('#scenario').focus(); } });
 }
 
 main();

@@ -3,7 +3,7 @@
 // stream, then its table, a plot of one figure over the varied parameters (lines, or a heat
 // map for two numeric parameters) and the CSV. Self-contained: it owns its tab and view and
 // only hides the others when its tab is chosen.
-import { ApiError, apiBase, getJson } from './api.js';
+import { ApiError, apiBase, errorText, getJson } from './api.js';
 import { COLORS, XYPlot } from './plots.js';
 
 const API = apiBase();
@@ -107,7 +107,7 @@ function setProgress(s) {
 function showError(e) {
   const box = $('#batch-errors');
   box.hidden = false;
-  box.textContent = e instanceof ApiError && e.field ? `${e.field}: ${e.message}` : e.message;
+  box.textContent = e instanceof ApiError && e.field ? `${e.field}: ${e.message}` : errorText(e);
 }
 
 async function runBatch() {

@@ -1,7 +1,7 @@
 // Driveline comparison: the simulation request (less parameters.driveline) run on both
 // drivelines by POST /comparisons?include_signals=true; the MODEL.md §13 figures side by side
 // and both runs overlaid on five plots.
-import { ApiError, postJson } from './api.js';
+import { ApiError, errorText, postJson } from './api.js';
 import { COLORS, TimePlot } from './plots.js';
 
 const $ = (sel) => document.querySelector(sel);
@@ -145,7 +145,7 @@ function columns(cmp) {
 }
 
 // ---------------------------------------------------------------- wiring
-export function initCompare({ api, buildRequest, showError, clearErrors, scenarioHasTrace }) {
+export function initCompare({ api, validRequest, showError, clearErrors, scenarioHasTrace, runName, onBusy }) {
   const state = { result: null, cols: null, trace: false, request: null };
   const plots = {};
   // The plots are made when the first comparison arrives (their box is hidden until then).
@@ -159,16 +159,27 @@ export function initCompare({ api, buildRequest, showError, clearErrors, scenari
   };
   const status = (text, bad = false) => { const el = $('#compare-status'); el.textContent = text; el.classList.toggle('bad', bad); };
 
+  // The caption over the table names the comparison it shows; stale greys table and plots.
+  const caption = (text, stale) => {
+    const c = $('#compare-caption');
+    c.hidden = false; c.textContent = text; c.classList.toggle('stale', stale);
+    for (const id of ['#compare-table', '#plot-compare']) $(id).classList.toggle('stale', stale);
+  };
+  const nameOf = (req) => `${typeof req.scenario === 'string' ? req.scenario : 'custom scenario'} on GN-CVT and TC-CVT, compare`;
+  let shown = null;
+
   async function run() {
     clearErrors();
-    const req = buildRequest();
+    const req = validRequest('The comparison');
+    if (!req) { status('error: the comparison was not sent: a field holds no valid number (see beside it).', true); return; }
     if (req.parameters?.driveline) {
       delete req.parameters.driveline;
       if (!Object.keys(req.parameters).length) delete req.parameters;
     }
     state.request = req;
-    $('#run-compare').disabled = true;
+    onBusy(true);
     status('comparing: running both drivelines…');
+    if (shown) caption(`Comparing ${nameOf(req)}… The table still shows the previous comparison: ${shown}.`, true);
     try {
       const cmp = await postJson(`${api}/comparisons?include_signals=true`, req);
       state.result = cmp;
@@ -186,12 +197,17 @@ export function initCompare({ api, buildRequest, showError, clearErrors, scenari
       const inv = KINDS.filter((d) => cmp[d.key].diagnostics?.invariants && !cmp[d.key].diagnostics.invariants.ok).map((d) => d.label);
       const sc = typeof req.scenario === 'string' ? req.scenario : 'custom scenario';
       status(`done: ${sc} on GN-CVT and TC-CVT, ${n} samples each to ${fmt(cmp.gn_cvt.signals.time_s.at(-1))} s${inv.length ? ` — invariants VIOLATED on ${inv.join(', ')}` : ''}`, inv.length > 0);
+      shown = nameOf(req);
+      caption(`Shown: ${shown}.`, false);
     } catch (e) {
-      const err = e instanceof ApiError ? e : { message: String(e) };
-      showError(err);
-      status(`error: ${err.field ? `${err.field} ` : ''}${err.message}`, true);
+      const err = e instanceof ApiError ? e : { message: errorText(e) };
+      onBusy(false);
+      // The message once (beside its field, or in the status line); here a pointer to it.
+      const short = showError(err, 'The comparison');
+      status(short, true);
+      if (shown) caption(`Previous comparison shown: ${shown}. The new one (${nameOf(req)}) ${e instanceof ApiError ? 'was refused' : 'could not be run'}.`, true);
     } finally {
-      $('#run-compare').disabled = false;
+      onBusy(false);
     }
   }
 

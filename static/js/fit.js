@@ -1,6 +1,6 @@
 // Fit view: bench data in, fit document out; traction curves, loss and efficiency, parameter
 // table, and the fitted variator run through paper_fig8 next to the default one.
-import { ApiError, getText, postCsv, postJson } from './api.js';
+import { ApiError, errorText, getText, postCsv, postJson } from './api.js';
 import { COLORS, TimePlot, XYPlot } from './plots.js';
 
 const $ = (sel) => document.querySelector(sel);
@@ -38,7 +38,7 @@ function showFitError(e) {
     const c = document.createElement('p'); c.className = 'hint'; c.textContent = `(${e.code})`; box.append(c);
   }
   box.hidden = false;
-  setFitStatus('The fit was refused: see the message.', true);
+  setFitStatus(e instanceof ApiError ? 'The fit was refused: see the message.' : 'The fit did not run: see the message.', true);
 }
 
 function setFitStatus(text, bad = false) {
@@ -235,7 +235,7 @@ export function initFit({ api }) {
     setFitStatus('Loading the default dataset…');
     try {
       useDataset(await getText(`${api}/datasets/bench-default`), 'default bench dataset');
-    } catch (e) { showFitError(e instanceof ApiError ? e : { message: String(e) }); }
+    } catch (e) { showFitError(e instanceof ApiError ? e : { message: errorText(e) }); }
   });
   $('#fit-upload').addEventListener('change', async (ev) => {
     const file = ev.target.files?.[0];
@@ -256,7 +256,7 @@ export function initFit({ api }) {
       setFitStatus(`done: fitted ${doc.operating_points.length} operating points of ${fit.name} (${model}).`);
       $('#fit-simulate').disabled = false;
     } catch (e) {
-      showFitError(e instanceof ApiError ? e : { message: String(e) });
+      showFitError(e instanceof ApiError ? e : { message: errorText(e) });
     } finally {
       $('#fit-run').disabled = false;
     }
@@ -274,7 +274,7 @@ export function initFit({ api }) {
       renderCompare(def, fitted);
       setFitStatus('done: paper_fig8 on the fitted variator, compared with the default run.');
     } catch (e) {
-      showFitError(e instanceof ApiError ? e : { message: String(e) });
+      showFitError(e instanceof ApiError ? e : { message: errorText(e) });
     } finally {
       $('#fit-simulate').disabled = false;
     }

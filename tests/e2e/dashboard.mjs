@@ -108,6 +108,76 @@ try {
   const missing = [];
   for (const id of testids) if ((await page.locator(`[data-testid="${id}"]`).count()) === 0) missing.push(id);
   check('every CONTRACT.md data-testid is present', missing.length === 0, missing.join(', '));
+  const defaults0 = await (await fetch(`${base}/api/v1/defaults`)).json();
+
+  // ------------------------------------------------------------ Low-only default scenario (paper_fig8): tc_cvt and Compare are off, said why
+  const lowOnlyAtLoad = await page.evaluate(() => ({
+    compareDisabled: document.querySelector('[data-testid="run-compare"]').disabled,
+    compareTitle: document.querySelector('[data-testid="run-compare"]').title,
+    tcDisabled: document.querySelector('[data-testid="driveline-select"] option[value="tc_cvt"]').disabled,
+    tcText: document.querySelector('[data-testid="driveline-select"] option[value="tc_cvt"]').textContent,
+  }));
+  const lowNote = await tid('lowonly-note').textContent();
+  check('paper_fig8 (low_only) at load: Compare and the tc_cvt option are disabled, with a visible reason',
+    lowOnlyAtLoad.compareDisabled && lowOnlyAtLoad.tcDisabled && /Low mode only/.test(lowOnlyAtLoad.compareTitle) && /Low mode only/.test(lowOnlyAtLoad.tcText)
+    && await tid('lowonly-note').isVisible() && lowNote.includes('paper_fig8') && lowNote.includes('Low mode only') && lowNote.includes('Compare'), JSON.stringify(lowOnlyAtLoad) + lowNote);
+
+  // ------------------------------------------------------------ keyboard and names (ARIA tabs, slider labels)
+  await tid('tab-sim').focus();
+  const tabWalk = [];
+  for (const key of ['ArrowRight', 'ArrowRight', 'ArrowRight', 'ArrowLeft', 'End', 'Home']) {
+    await page.keyboard.press(key);
+    tabWalk.push(await page.evaluate(() => {
+      const a = document.activeElement;
+      const panel = document.getElementById(a.getAttribute('aria-controls'));
+      return `${a.id}:${a.getAttribute('aria-selected')}:${panel && !panel.hidden}`;
+    }));
+  }
+  check('the arrow keys, Home and End reach and select every tab (Batch too)', tabWalk.join(' ') === 'tab-fit:true:true tab-batch:true:true tab-sim:true:true tab-batch:true:true tab-batch:true:true tab-sim:true:true', tabWalk.join(' '));
+  const sliderNames = await page.evaluate(() => ['live-engine', 'live-demand', 'live-brake', 'live-slip'].map((id) => {
+    const el = document.getElementById(id);
+    return el.labels.length === 1 ? el.labels[0].textContent.trim() : '';
+  }));
+  check('each live slider has a label of its own', sliderNames.every((n) => n.length > 3), sliderNames.join(' | '));
+
+  // ------------------------------------------------------------ typed numbers are checked here, never altered or dropped
+  let simPosts = 0;
+  const countPosts = (r) => { if (r.method() === 'POST' && /\/api\/v1\/(simulations|comparisons)/.test(r.url())) simPosts += 1; };
+  page.on('request', countPosts);
+  const badField = async (testid, text, runId, field, label) => {
+    await tid(testid).fill(text);
+    const before = simPosts;
+    await tid(runId).click();
+    await page.waitForTimeout(150);
+    const slot = await page.locator(`[data-error-for="${field}"]`).textContent();
+    const st = await tid('status').textContent();
+    const invalid = await tid(testid).getAttribute('aria-invalid');
+    const value = await tid(testid).inputValue();
+    return { ok: simPosts === before && invalid === 'true' && slot.includes(label) && slot.includes(text) && st.startsWith('error') && value === text, slot, st };
+  };
+  const comma = await badField('param-vehicle.wheel_radius_m', '0,31', 'run-rest', 'parameters.vehicle.wheel_radius_m', 'Wheel radius');
+  check('"0,31" in Wheel radius: not sent, marked invalid, a message names the field', comma.ok, `${comma.slot} | ${comma.st}`);
+  await tid('param-vehicle.wheel_radius_m').fill(String(defaults0.parameters.vehicle.wheel_radius_m));
+  const half = await badField('param-vehicle.mass_kg', '1e', 'run-rest', 'parameters.vehicle.mass_kg', 'Vehicle mass');
+  check('"1e" in Vehicle mass: not sent (no silent default), marked invalid, named', half.ok, `${half.slot} | ${half.st}`);
+  await tid('param-vehicle.mass_kg').fill('1500');
+  let sockets = 0;
+  const countWs = () => { sockets += 1; };
+  page.on('websocket', countWs);
+  const huge = await badField('pace', '1e400', 'run-live', 'pace', 'Pace');
+  const big = await badField('pace', '1e9', 'run-live', 'pace', 'Pace');
+  check('Pace 1e400 and 1e9 are both refused beside the field, no live run opened', huge.ok && big.ok && sockets === 0, `${huge.slot} | ${big.slot} | ${sockets}`);
+  page.off('websocket', countWs);
+  await tid('pace').fill('1');
+  await tid('run-rest').click();
+  await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.includes('done: REST'), null, { timeout: 10000 });
+  check('after the fix the field is no longer marked and the run goes', (await tid('param-vehicle.mass_kg').getAttribute('aria-invalid')) === null && simPosts === 1, String(simPosts));
+  // Enter in a field runs.
+  const postsBefore = simPosts;
+  await tid('param-vehicle.final_drive_ratio').press('Enter');
+  await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.includes('done: REST'), null, { timeout: 10000 });
+  check('Enter in a parameter field runs', simPosts === postsBefore + 1, String(simPosts - postsBefore));
+  page.off('request', countPosts);
 
   // ------------------------------------------------------------ validation message beside the field
   expect422 = true;
@@ -117,6 +187,12 @@ try {
   const massErr = await page.locator('[data-error-for="parameters.vehicle.mass_kg"]').textContent();
   check('server validation message shown beside the mass field', /> 0/.test(massErr), massErr);
   check('the field is marked invalid', (await tid('param-vehicle.mass_kg').getAttribute('aria-invalid')) === 'true');
+  const massOnce = await page.evaluate((m) => document.body.innerText.split(m).length - 1, massErr);
+  check('the refusal is shown once (beside the field), the driveline picker not marked', massOnce === 1
+    && (await tid('driveline-select').getAttribute('aria-invalid')) === null && await tid('sim-errors').isHidden(), String(massOnce));
+  const refusedCaption = await tid('run-caption').textContent();
+  check('a refused run leaves the previous result marked as the previous run', refusedCaption.startsWith('Previous run shown: paper_fig8')
+    && refusedCaption.includes('refused') && await page.locator('#sim-plots.stale').count() === 1, refusedCaption);
   await page.screenshot({ path: join(shots, '01-validation-1280.png'), fullPage: false });
   await tid('param-vehicle.mass_kg').fill('1500');
   expect422 = false;
@@ -135,6 +211,9 @@ try {
   await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.includes('done'), null, { timeout: 20000 });
   const status = await tid('status').textContent();
   check('live paper_fig8 run reaches done', status.includes('done') && !status.includes('stopped'), status);
+  const liveCaption = await tid('run-caption').textContent();
+  check('the caption names the run on screen (paper_fig8, GN-CVT, live)', /^Shown: paper_fig8 on the GN-CVT/.test(liveCaption) && liveCaption.includes('live run')
+    && await page.locator('#sim-plots.stale').count() === 0, liveCaption);
 
   const lengths = await debug(() => window.gncvtDebug.plots());
   const empty = [];
@@ -179,11 +258,39 @@ try {
 
   // ------------------------------------------------------------ live slider changes the demand
   await tid('pace').fill('4');
+  const liveSent = [];
+  const onLiveWs = (ws) => ws.on('framesent', (f) => liveSent.push(JSON.parse(String(f.payload))));
+  page.on('websocket', onLiveWs);
   await tid('run-live').click();
+  const atStart = await page.evaluate(() => ({
+    figures: document.querySelectorAll('[data-testid="summary"] .fig[data-key]').length,
+    locked: ['run-compare', 'run-rest', 'scenario-select', 'driveline-select', 'param-vehicle.mass_kg', 'cycle-select', 'pace']
+      .filter((id) => !document.querySelector(`[data-testid="${id}"]`).matches(':disabled')),
+  }));
+  check('a new live run clears the previous summary and locks Run, Compare and the inputs', atStart.figures === 0 && atStart.locked.length === 0, JSON.stringify(atStart));
+  // The brake slider has the focus from the start (brake on); the run releases the brake at 5 s.
+  await tid('live-brake').focus();
   await page.waitForFunction(() => (window.gncvtDebug.column('time_s')?.at(-1) ?? 0) > 6, null, { timeout: 15000 });
   const slider = tid('live-torque-demand');
   check('live sliders are enabled during a live run', await slider.isEnabled());
+  // paper_fig8 from 5 s: demand 400 N m, brake off, engine 4500 rpm; the sliders follow it.
+  const follow = await page.evaluate(() => Object.fromEntries(['live-engine', 'live-demand', 'live-brake'].map((id) => [id,
+    [+document.getElementById(id).value, document.getElementById(`${id}-out`).textContent]])));
+  check('the live sliders follow the run\'s setpoints (4500 rpm, 400 N m, brake 0.00)', follow['live-engine'][0] === 4500 && follow['live-engine'][1] === '4500 rpm'
+    && follow['live-demand'][0] === 400 && follow['live-demand'][1] === '400 N m' && follow['live-brake'][0] === 0 && follow['live-brake'][1] === '0.00', JSON.stringify(follow));
+  // ← on the focused brake slider, now at the run's 0: nothing to send (it was 1.00 when focused).
+  await page.keyboard.press('ArrowLeft');
+  await page.waitForTimeout(200);
+  check('following the run sends nothing, and ← on a focused slider at the run\'s brake 0 sends nothing either', liveSent.filter((m) => m.type === 'set').length === 0
+    && await page.evaluate(() => document.activeElement.id) === 'live-brake', JSON.stringify(liveSent.filter((m) => m.type === 'set')));
+  // A nudge starts from the run's present value: ↓ on the demand slider sends 390 N m.
   await slider.focus();
+  await page.keyboard.press('ArrowDown');
+  const reached0 = (nm) => page.waitForFunction((v) => (window.gncvtDebug.column('torque_out_demand_nm') || []).includes(v), nm, { timeout: 10000 })
+    .then(() => true, () => false);
+  check('↓ on the demand slider sends 390 N m (from the run\'s 400), nothing else', await reached0(390)
+    && liveSent.filter((m) => m.type === 'set').every((m) => Object.keys(m).join() === 'type,torque_out_demand_nm' && m.torque_out_demand_nm === 390),
+  JSON.stringify(liveSent.filter((m) => m.type === 'set')));
   await slider.fill('250');
   const reached = (nm) => page.waitForFunction((v) => (window.gncvtDebug.column('torque_out_demand_nm') || []).includes(v), nm, { timeout: 10000 })
     .then(() => true, () => false);
@@ -203,6 +310,11 @@ try {
   await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.includes('done'), null, { timeout: 10000 });
   const stopped = await tid('status').textContent();
   check('stop ends the live run early', stopped.includes('stopped'), stopped);
+  page.off('websocket', onLiveWs);
+  const userSets = liveSent.filter((m) => m.type === 'set').map((m) => m.torque_out_demand_nm);
+  check('every set sent was one the user chose (390, 250, 260 N m)', userSets.every((v) => [390, 250, 260].includes(v)) && liveSent.filter((m) => m.type === 'set').every((m) => Object.keys(m).length === 2),
+    JSON.stringify(liveSent.filter((m) => m.type === 'set')));
+  check('after the live run the inputs are unlocked', await tid('scenario-select').isEnabled() && await tid('run-rest').isEnabled() && await tid('param-vehicle.mass_kg').isEnabled());
   await page.screenshot({ path: join(shots, '03-live-slider-1280.png'), fullPage: true });
 
   // ------------------------------------------------------------ High mode: scenarios, mode band, fuel, new summary
@@ -240,6 +352,8 @@ try {
   const flShown = await shownSummary();
   const flDiff = sameSummary(Object.fromEntries(Object.keys(flRest.summary).map((k) => [k, flShown[k]])), flRest.summary, 1e-9);
   check('full_launch: the summary panel shows every REST figure', flDiff.length === 0, flDiff.join('; '));
+  const noCycleGroup = await page.evaluate(() => [...document.querySelectorAll('[data-testid="summary"] h3')].filter((e) => e.textContent === 'Drive cycle' && e.checkVisibility()).length);
+  check('a run without a speed trace hides the Drive cycle group', noCycleGroup === 0, String(noCycleGroup));
   const t100 = await figText('time_0_100_kmh_s');
   check('full_launch: shifts up = 1, down = 0, 0–100 km/h in 9–13 s', flShown.shifts_up === 1 && flShown.shifts_down === 0
     && flShown.time_0_100_kmh_s >= 9 && flShown.time_0_100_kmh_s <= 13 && / s$/.test(t100), `${flShown.shifts_up} ${flShown.shifts_down} ${t100}`);
@@ -309,6 +423,15 @@ try {
   });
   check('a cycle run draws the trace on the speed plot, equal to GET /cycles/{name}', traceCol.n === traceCol.t.length && traceCol.n > 100
     && Math.max(...traceCol.v) > 1 && traceOff.length === 31 && Math.max(...traceOff) < 1e-6, `${traceCol.n} ${Math.max(...traceOff)}`);
+  const cycleGroup = await page.evaluate(() => {
+    const h = [...document.querySelectorAll('[data-testid="summary"] h3')].find((e) => e.textContent === 'Drive cycle');
+    const err = document.querySelector('[data-testid="summary"] [data-key="trace_speed_error_rms_m_s"] dd')?.textContent ?? '';
+    const events = document.querySelector('[data-testid="summary"] [data-key="mode_events"]');
+    const det = document.querySelector('[data-testid="mode-events"]');
+    return { shown: Boolean(h && !h.hidden), err, n: events ? +events.dataset.value : -1, det: det ? det.tagName + det.open + det.querySelectorAll('li').length : 'none' };
+  });
+  check('a cycle run shows its Drive cycle group, the speed error in km/h, the mode events as a count (list folded)', cycleGroup.shown && /^[\d.e+-]+ km\/h \(/.test(cycleGroup.err)
+    && cycleGroup.n >= 0 && (cycleGroup.n === 0 ? cycleGroup.det === 'none' : cycleGroup.det === `DETAILSfalse${cycleGroup.n}`), JSON.stringify(cycleGroup));
   const cycleReq = await debug(() => window.gncvtDebug.lastRequest());
   check('a cycle is sampled every 0.1 s', cycleReq.sample_interval_s === 0.1, JSON.stringify(cycleReq));
   await page.screenshot({ path: join(shots, '10-cycle-1280.png'), fullPage: true });
@@ -329,6 +452,7 @@ try {
     await tid('scenario-select').inputValue() === 'paper_fig8' && +(await tid('param-sample_interval_s').inputValue()) === defaults.sample_interval_s);
 
   // ------------------------------------------------------------ driveline: the TC-CVT
+  await tid('scenario-select').selectOption('full_launch');
   await tid('driveline-select').selectOption('tc_cvt');
   check('TC-CVT: the key parameters show its clamping and lock-up, not the slip control',
     await tid('param-tc_cvt_control.safety_factor').isVisible() && await tid('param-torque_converter.lockup_capacity_nm').isVisible()
@@ -359,6 +483,22 @@ try {
   check('TC-CVT: the band shows converter, then lock-up (not the GN-CVT modes)', tcBand.join(',') === 'converter,lock-up'
     && tcKeys.join('|') === 'Lock-up band:|converter|lock-up' && tcRuns[1].t0 === lockedAt, `${tcBand} ${tcKeys} ${tcRuns[1]?.t0} ${lockedAt}`);
   await page.screenshot({ path: join(shots, '11-tc-cvt-1280.png'), fullPage: true });
+  // A refused run keeps the TC-CVT result (layout, caption) as the previous run.
+  const tcCaption = await tid('run-caption').textContent();
+  expect422 = true;
+  await tid('driveline-select').selectOption('gn_cvt');
+  await tid('param-vehicle.mass_kg').fill('-5');
+  await tid('run-rest').click();
+  await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.startsWith('error'), null, { timeout: 10000 });
+  expect422 = false;
+  const keptView = await debug(() => window.gncvtDebug.state.view);
+  const keptCaption = await tid('run-caption').textContent();
+  const keptSummary = await page.locator('[data-testid="summary"] .previous').textContent();
+  check('a refused GN-CVT run keeps the TC-CVT layout and marks the TC-CVT result as the previous run', tcCaption.startsWith('Shown: full_launch on the TC-CVT')
+    && keptView.tc === true && keptCaption.startsWith('Previous run shown: full_launch on the TC-CVT') && keptSummary.includes('TC-CVT')
+    && (await tid('driveline-select').getAttribute('aria-invalid')) === null, `${tcCaption} | ${keptCaption} | ${JSON.stringify(keptView)}`);
+  await tid('param-vehicle.mass_kg').fill('1500');
+  await tid('driveline-select').selectOption('tc_cvt');
   // A GN-CVT value left on its row is still sent on a TC-CVT run, and the run names it.
   await tid('driveline-select').selectOption('gn_cvt');
   await tid('param-controller.slip_gain_n').fill('500000');
@@ -373,23 +513,36 @@ try {
   await tid('param-controller.slip_gain_n').fill('');
   await tid('driveline-select').selectOption('tc_cvt');
 
-  // The TC-CVT refuses low_only (paper_fig8): the server's 422 message beside the controls.
-  expect422 = true;
-  await tid('scenario-select').selectOption('paper_fig8');
-  await tid('run-rest').click();
-  await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.startsWith('error'), null, { timeout: 10000 });
-  expect422 = false;
+  // The TC-CVT cannot run low_only (paper_fig8): picking it goes back to gn_cvt and says so;
+  // the service's refusal is never reached.
   const refusal = await restRunError({ scenario: 'paper_fig8', parameters: { driveline: { kind: 'tc_cvt' } } });
-  const besideScenario = await page.locator('[data-error-for="scenario"]').textContent();
-  const besideDriveline = await page.locator('[data-error-for="parameters.driveline.kind"]').textContent();
-  check('tc_cvt + paper_fig8: the 422 message (scenario.modes) is shown beside the scenario and driveline pickers',
-    refusal.field === 'scenario.modes' && besideScenario.includes(refusal.message) && besideScenario.includes('scenario.modes')
-    && besideDriveline.includes(refusal.message) && await page.locator('[data-error-for="scenario"]').isVisible()
-    && await page.locator('[data-error-for="parameters.driveline.kind"]').isVisible() && await tid('sim-errors').isVisible(), `${besideScenario} | ${besideDriveline}`);
-  await page.screenshot({ path: join(shots, '12-tc-refusal-1280.png'), fullPage: false });
+  await tid('scenario-select').selectOption('paper_fig8');
+  const backNote = await tid('lowonly-note').textContent();
+  check('tc_cvt + paper_fig8 (refused by the service) cannot be set up: the driveline goes back to gn_cvt, the note says why',
+    refusal?.field === 'scenario.modes' && await tid('driveline-select').inputValue() === 'gn_cvt' && backNote.includes('went back to gn_cvt')
+    && await tid('run-compare').isDisabled() && await page.locator('[data-testid="driveline-select"] option[value="tc_cvt"]').isDisabled(), backNote);
+  await tid('run-rest').click();
+  await waitStatus('done: REST', 'paper_fig8', 20000);
+  check('so the first Run on paper_fig8 works', (await debug(() => window.gncvtDebug.lastRequest())).parameters.driveline.kind === 'gn_cvt'
+    && await tid('sim-errors').isHidden());
+  await page.screenshot({ path: join(shots, '12-low-only-1280.png'), fullPage: false });
 
   // ------------------------------------------------------------ compare both drivelines on stall_compare
   await tid('scenario-select').selectOption('stall_compare');
+  check('stall_compare lifts the Low-only limits (Compare and tc_cvt on, no note)', await tid('run-compare').isEnabled()
+    && await page.locator('[data-testid="driveline-select"] option[value="tc_cvt"]').isEnabled() && await tid('lowonly-note').isHidden());
+  await tid('driveline-select').selectOption('tc_cvt');
+  // A refused comparison: its message once, beside the field; the driveline picker not marked.
+  expect422 = true;
+  await tid('param-vehicle.mass_kg').fill('-5');
+  await tid('run-compare').click();
+  await page.waitForFunction(() => /^(done|error)/.test(document.querySelector('[data-testid="compare-status"]').textContent), null, { timeout: 30000 });
+  expect422 = false;
+  const cmpErr = await page.locator('[data-error-for="parameters.vehicle.mass_kg"]').textContent();
+  const cmpOnce = await page.evaluate((m) => document.body.innerText.split(m).length - 1, cmpErr);
+  check('a refused comparison shows its message once and does not mark the driveline picker', cmpErr.length > 5 && cmpOnce === 1
+    && (await tid('driveline-select').getAttribute('aria-invalid')) === null && (await tid('compare-status').textContent()).startsWith('error'), `${cmpErr} ${cmpOnce}`);
+  await tid('param-vehicle.mass_kg').fill('1500');
   await tid('run-compare').click();
   await page.waitForFunction(() => /^(done|error)/.test(document.querySelector('[data-testid="compare-status"]').textContent), null, { timeout: 30000 });
   const cmpState = await tid('compare-status').textContent();
@@ -422,6 +575,8 @@ try {
   check('plot-compare draws both drivelines on 5 plots (speed, torque, engine speed, heat, fuel)', cmpEmpty.length === 0 && cmpInk.length === 5
     && cmpInk.every((n) => n > 500), `${cmpEmpty.join(' ')} ${cmpInk}`);
   check('no compare-unread note when both drivelines read everything sent', await tid('compare-unread').isHidden());
+  const cmpCaption = await tid('compare-caption').textContent();
+  check('the comparison caption names it (stall_compare, both drivelines, compare)', cmpCaption === 'Shown: stall_compare on GN-CVT and TC-CVT, compare.', cmpCaption);
   // The TC-CVT's own parameter in a comparison: the GN-CVT half says it does not read it.
   await tid('param-tc_cvt_control.safety_factor').fill('1.4');
   await tid('run-compare').click();
@@ -460,6 +615,17 @@ try {
   const autoStatus = await tid('status').textContent();
   check('custom scenario with an "auto" engine step and modes auto runs', autoStatus.includes('done') && autoReq.steps[1].engine_speed_setpoint_rad_s === 'auto',
     `${autoStatus} ${JSON.stringify(autoReq.steps[1])}`);
+  // A blank custom "Run to" is not set: omitted from the request (never sent as 0).
+  check('the blank custom "Run to" says it is not set', (await page.locator('#custom-t-end').getAttribute('placeholder')).includes('not set'));
+  await page.locator('#custom-t-end').fill('');
+  await tid('param-t_end_s').fill('6');
+  await tid('run-rest').click();
+  await page.waitForFunction(() => window.gncvtDebug.lastRequest()?.t_end_s === 6 && /done|error/.test(document.querySelector('[data-testid="status"]').textContent), null, { timeout: 10000 });
+  const blankReq = await debug(() => window.gncvtDebug.lastRequest());
+  check('a blank custom "Run to" is left out of the request; the run goes to the Key parameters\' 6 s', !('t_end_s' in blankReq.scenario)
+    && (await tid('status').textContent()).includes('done'), JSON.stringify(blankReq.scenario).slice(0, 120));
+  await tid('param-t_end_s').fill('');
+  await page.locator('#custom-t-end').fill('15');
   await tid('scenario-select').selectOption('paper_fig8');
 
   // ------------------------------------------------------------ narrow screen
