@@ -296,14 +296,21 @@ function readCustom(problems) {
 
 // ---------------------------------------------------------------- scenario picker
 // The named scenarios come from GET /defaults; these words only describe the ones we know.
+// Short words for the picker (its closed box is about 265 px wide: nothing cut off), longer
+// ones for the hint under it.
 const SCENARIO_WORDS = {
   paper_fig8: 'stall and launch (Fig. 8)',
   reverse_launch: '−400 N m demand',
   full_launch: 'upshift, 4500 rpm',
-  full_launch_auto: 'upshift, auto engine',
+  full_launch_auto: 'upshift, auto rpm',
   kickdown: 'power-cap demand',
-  launch_and_stop: 'up, then brake to rest',
-  stall_compare: 'stall, then launch (for Compare)',
+  launch_and_stop: 'launch, then stop',
+  stall_compare: 'for Compare',
+};
+const SCENARIO_HINTS = {
+  full_launch_auto: 'Launch with an upshift, engine speed on the operating line',
+  launch_and_stop: 'Launch to about 80 km/h, then brake to rest (an upshift and a downshift)',
+  stall_compare: 'Stall, then launch: made for Compare GN ⇄ TC',
 };
 const SCENARIO_ORDER = ['paper_fig8', 'reverse_launch', 'full_launch', 'full_launch_auto', 'kickdown', 'launch_and_stop'];
 let customEdited = false;
@@ -334,7 +341,8 @@ function describeScenario() {
   const points = [sc.initial || {}, ...(sc.steps || [])];
   const auto = points.some((p) => p.engine_speed_setpoint_rad_s === 'auto');
   const modes = sc.modes === 'low_only' ? 'Low mode only' : 'Low ⇄ High shifts';
-  hint.textContent = `${fmtNum(sc.t_end_s)} s, ${(sc.steps || []).length} steps, ${modes}${auto ? ', auto engine speed' : ''}.`;
+  const words = SCENARIO_HINTS[name] ? `${SCENARIO_HINTS[name]}: ` : '';
+  hint.textContent = `${words}${fmtNum(sc.t_end_s)} s, ${(sc.steps || []).length} steps, ${modes}${auto ? ', auto engine speed' : ''}.`;
 }
 
 // ---------------------------------------------------------------- Low-only scenarios
@@ -347,7 +355,7 @@ function lowOnlyScenario() {
   return state.defaults?.scenarios?.[sel]?.modes === 'low_only' ? sel : null;
 }
 
-const TC_TEXT = 'tc_cvt — torque converter + CVT (baseline)';
+const TC_TEXT = 'tc_cvt — torque converter + CVT';
 function applyLowOnly() {
   const name = lowOnlyScenario();
   const dl = $('#driveline');
@@ -357,7 +365,7 @@ function applyLowOnly() {
   tc.disabled = Boolean(name);
   tc.textContent = name ? `${TC_TEXT} — not for ${name === $('#scenario').value ? name : 'this scenario'}: Low mode only` : TC_TEXT;
   const why = name ? `${name} runs in Low mode only (modes: low_only), which the TC-CVT does not have` : '';
-  tc.title = name ? `${why}.` : '';
+  tc.title = name ? `${why}.` : 'The baseline: torque converter with lock-up, then the same CVT';
   dl.title = name ? `tc_cvt is off: ${why}.` : '';
   const cmp = $('#run-compare');
   cmp.title = name ? `Compare is off: ${why}. Pick stall_compare to compare the drivelines.` : 'Run this request on both drivelines';
@@ -395,7 +403,10 @@ async function loadCycles() {
   for (const c of state.cycles) {
     const o = document.createElement('option');
     o.value = c.name;
-    o.textContent = `${c.name} — ${fmtNum(c.duration_s)} s, ${fmtNum(c.distance_m / 1000)} km, max ${fmtNum(c.speed_max_m_s * KMH)} km/h`;
+    // Short enough for the picker's width (the 340 px column); the rest is in the hint below
+    // and in the option's title.
+    o.textContent = `${c.name} — ${fmtNum(+(c.duration_s / 60).toFixed(1))} min, ${fmtNum(c.distance_m / 1000)} km`;
+    o.title = `${c.name}: ${fmtNum(c.duration_s)} s, ${fmtNum(c.distance_m / 1000)} km, max ${fmtNum(c.speed_max_m_s * KMH)} km/h`;
     sel.append(o);
   }
   syncCycle();
@@ -412,7 +423,7 @@ function syncCycle() {
   if (!c) cycleCoarsened = false;
   previewCycle($('#cycle-preview'), API, c?.name, $('#unit-kmh').checked).catch((e) => { $('#cycle-hint').textContent = `cannot load the trace: ${e.message}`; });
   $('#cycle-hint').textContent = c
-    ? `${c.name}: ${fmtNum(c.duration_s)} s, ${fmtNum(c.distance_m / 1000)} km; the driver model follows the trace (drawn behind the vehicle speed)${cycleCoarsened ? `, sampled every ${CYCLE_SAMPLE_S} s` : ''}.`
+    ? `${c.name}: ${fmtNum(c.duration_s)} s, ${fmtNum(c.distance_m / 1000)} km, max ${fmtNum(c.speed_max_m_s * KMH)} km/h; the driver model follows the trace (drawn behind the vehicle speed)${cycleCoarsened ? `, sampled every ${CYCLE_SAMPLE_S} s` : ''}.`
     : '';
 }
 
@@ -563,6 +574,28 @@ function setStatus(text, bad = false, progress = false) {
   if (wait <= 0) { sr.textContent = text; announcedAt = now; } else announceTimer = setTimeout(() => { sr.textContent = $('#status').textContent; announcedAt = performance.now(); }, wait);
 }
 
+// The run bar's progress bar (role=progressbar): a live run's simulated time of its end
+// (aria-valuenow in %, the seconds in aria-valuetext); while a REST run or a comparison goes,
+// indeterminate (no aria-valuenow); hidden before the first run and after a REST run.
+function setProgress(mode, simulated, tEnd) {
+  const el = $('#run-progress');
+  el.classList.toggle('indeterminate', mode === 'busy');
+  el.classList.toggle('ended', mode === 'ended');
+  if (mode === 'hidden') { el.hidden = true; return; }
+  el.hidden = false;
+  if (mode === 'busy') {
+    el.removeAttribute('aria-valuenow');
+    el.setAttribute('aria-valuetext', 'running');
+    el.style.removeProperty('--p');
+    return;
+  }
+  const frac = tEnd > 0 && Number.isFinite(simulated) ? Math.min(1, Math.max(0, simulated / tEnd)) : 0;
+  const pct = Math.round(frac * 1000) / 10;
+  el.setAttribute('aria-valuenow', String(pct));
+  el.setAttribute('aria-valuetext', tEnd > 0 ? `${fmtNum(simulated)} of ${fmtNum(tEnd)} s simulated (${pct} %)${mode === 'ended' ? ', ended' : ''}` : 'starting');
+  el.style.setProperty('--p', `${pct}%`);
+}
+
 // ---------------------------------------------------------------- plots
 const speedK = () => ($('#unit-rpm').checked ? RPM : 1);
 // g/s to L/h with the fuel density of the run (a request may override it).
@@ -576,12 +609,14 @@ function plotSpecs() {
   const rpm = $('#unit-rpm').checked; const kmh = $('#unit-kmh').checked;
   return {
     speeds: {
-      title: 'Speeds', yLabel: rpm ? 'rpm' : 'rad/s', y2Label: kmh ? 'km/h' : 'm/s',
+      // The least spans shown: all-zero first frames of a live run get 0–100 rpm and
+      // 0–10 km/h, not uPlot's 0–100 of anything (likewise below).
+      title: 'Speeds', yLabel: rpm ? 'rpm' : 'rad/s', y2Label: kmh ? 'km/h' : 'm/s', yMinSpan: rpm ? 100 : 10, y2MinSpan: kmh ? 10 : 3,
       series: [
         { label: `engine ω_e [${rpm ? 'rpm' : 'rad/s'}]`, sig: 'engine_speed_rad_s', color: COLORS[0], k: speedK },
         { label: 'engine setpoint', sig: 'engine_speed_setpoint_rad_s', color: COLORS[0], dash: [6, 4], k: speedK },
         { label: 'turbine ω_t', sig: 'turbine_speed_rad_s', color: COLORS[4], dash: [3, 3], k: speedK, tc: true },
-        { label: 'output ω_out', sig: 'output_speed_rad_s', color: COLORS[1], k: speedK },
+        { label: `output ω_out [${rpm ? 'rpm' : 'rad/s'}]`, sig: 'output_speed_rad_s', color: COLORS[1], k: speedK },
         // The drive-cycle trace, drawn before (behind) the vehicle speed.
         { label: 'trace v_ref', sig: 'vehicle_speed_target_m_s', color: '#9aa5b1', width: 3.5, scale: 'y2', k: vehK, trace: true },
         { label: `vehicle v [${kmh ? 'km/h' : 'm/s'}]`, sig: 'vehicle_speed_m_s', color: COLORS[2], scale: 'y2', k: vehK },
@@ -589,16 +624,18 @@ function plotSpecs() {
       band: bandSpec(currentBand()),
     },
     slip: {
-      title: 'Slip', yLabel: 'slip [%]', y2Label: 'μ_eff',
+      // μ_eff on the right axis, drawn in its colour; the ± setpoints told apart by colour and
+      // dash (their legend swatches too: dashed and dotted).
+      title: 'Slip', yLabel: 'slip [%]', y2Label: 'μ_eff (right axis)', y2Color: COLORS[4], yMinSpan: 1, y2MinSpan: 0.05,
       series: [
         { label: 'slip [%]', sig: 'slip', color: COLORS[1], k: 100 },
         { label: 'setpoint [%]', sig: 'slip_setpoint', gn: true, color: COLORS[5], dash: [6, 4], k: 100 },
-        { label: '−setpoint [%]', sig: 'slip_setpoint', gn: true, color: COLORS[5], dash: [2, 4], k: -100 },
-        { label: 'μ_eff', sig: 'mu_eff', color: COLORS[4], scale: 'y2' },
+        { label: '−setpoint [%]', sig: 'slip_setpoint', gn: true, color: '#8a939d', dash: [2, 3], k: -100 },
+        { label: 'μ_eff [–, right axis]', sig: 'mu_eff', color: COLORS[4], scale: 'y2' },
       ],
     },
     torques: {
-      title: 'Torques', yLabel: 'N m',
+      title: 'Torques', yLabel: 'N m', yMinSpan: 10,
       series: [
         { label: 'T_out', sig: 'torque_out_nm', color: COLORS[0], width: 2 },
         { label: 'T_out demand', sig: 'torque_out_demand_nm', color: COLORS[0], dash: [6, 4] },
@@ -615,11 +652,11 @@ function plotSpecs() {
       ],
     },
     accel: {
-      title: 'Vehicle acceleration', yLabel: 'm/s²',
+      title: 'Vehicle acceleration', yLabel: 'm/s²', yMinSpan: 0.5,
       series: [{ label: 'a [m/s²]', sig: 'vehicle_accel_m_s2', color: COLORS[2] }],
     },
     ratio: {
-      title: 'Variator ratios', yLabel: '–',
+      title: 'Variator ratios', yLabel: '–', yMinSpan: 0.1,
       series: [
         { label: 'r_w (speed)', sig: 'ratio_speed', color: COLORS[0] },
         { label: 'r_G (geometric)', sig: 'ratio_geometric', color: COLORS[1], dash: [6, 4] },
@@ -627,7 +664,7 @@ function plotSpecs() {
       ],
     },
     powers: {
-      title: 'Powers', yLabel: 'kW',
+      title: 'Powers', yLabel: 'kW', yMinSpan: 1,
       series: [
         { label: 'P_engine [kW]', sig: 'power_engine_w', color: COLORS[3], k: 1e-3 },
         { label: 'P_primary (variator)', sig: 'power_primary_w', color: COLORS[1], k: 1e-3 },
@@ -637,7 +674,7 @@ function plotSpecs() {
       ],
     },
     fuel: {
-      title: 'Fuel rate', yLabel: 'g/s', y2Label: 'L/h', y2Axis: { k: lPerHPerGPerS },
+      title: 'Fuel rate', yLabel: 'g/s', y2Label: 'L/h', y2Axis: { k: lPerHPerGPerS }, yMinSpan: 0.1,
       series: [{
         label: 'fuel rate', sig: 'fuel_rate_g_s', color: COLORS[3], width: 2,
         value: (v) => (v == null ? '–' : `${fmtNum(v)} g/s · ${fmtNum(v * lPerHPerGPerS())} L/h`),
@@ -776,6 +813,7 @@ function summaryFigure(key, label, v) {
 
 function renderSummary(summary, diagnostics) {
   const box = $('#summary');
+  box.style.minHeight = '';
   box.textContent = '';
   const all = summary || {};
   const known = new Set();
@@ -838,7 +876,10 @@ let liveView = { tc: false, trace: false }; // the optional parts of the live ru
 
 // kind: 'rest', true or 'live', 'compare'.
 function busy(on, kind = 'rest') {
+  const was = running;
   running = on ? (kind === true ? 'live' : kind) : null;
+  if (on && running !== 'live') setProgress('busy');
+  else if (!on && was && was !== 'live') setProgress('hidden');
   refreshControls();
 }
 
@@ -884,6 +925,9 @@ function caption(text, stale = false) {
 // A new run starts: its summary is not there yet; the plots still show the last result, marked.
 function startShowing(req, kind) {
   const next = runName(req, kind);
+  // The panel keeps its height until the figures come, so the page does not shrink under
+  // the user (a scrolled page would jump up).
+  $('#summary').style.minHeight = `${$('#summary').offsetHeight}px`;
   $('#summary').innerHTML = `<p class="hint">Running ${next}: its figures appear when it finishes.</p>`;
   caption(state.shown ? `Running ${next}… The plots still show the previous run: ${state.shown.label}.` : `Running ${next}…`, true);
 }
@@ -895,6 +939,7 @@ function keepPrevious(req, kind, why = 'was refused') {
   if (!state.shown) {
     const earlier = state.cols?.time_s?.length > 0;
     caption(earlier ? `The plots show an earlier, unfinished run. The new run (${next}) ${why}.` : `No result: ${next} ${why}.`, earlier);
+    $('#summary').style.minHeight = '';
     $('#summary').innerHTML = '<p class="hint">Run a simulation to see its figures.</p>';
     return;
   }
@@ -1066,6 +1111,7 @@ function runLive() {
   state.pending = true;
   startShowing(req, 'live run');
   setStatus('live: connecting…');
+  setProgress('live', 0, tEndOf(req));
   let opened = false; let started = false; let finished = false;
   let cols = null; // this run's columns; on screen from its first frame
   const ws = new WebSocket(liveUrl());
@@ -1101,16 +1147,23 @@ function runLive() {
       scheduleDraw();
     } else if (m.type === 'progress') {
       if (!state.paused) setStatus(`live: ${fmtNum(m.simulated_s)} / ${fmtNum(m.t_end_s)} s`, false, true);
+      setProgress('live', m.simulated_s, m.t_end_s);
       if (started) state.tEnd = m.t_end_s;
     } else if (m.type === 'done') {
       finished = true;
-      state.result = { signals: cols || {}, summary: m.summary, diagnostics: m.diagnostics, scenario: m.scenario, request: req };
+      // The same document as the REST result (signals, summary, diagnostics, parameters,
+      // scenario), and the request it ran.
+      state.result = {
+        signals: cols || {}, summary: m.summary, diagnostics: m.diagnostics,
+        ...(resolvedParameters(req, m.diagnostics) ?? {}), scenario: m.scenario, request: req,
+      };
       state.cols = cols || {};
       drawNow();
       renderSummary(m.summary, m.diagnostics);
       state.runs += 1;
       const t = cols?.time_s?.at(-1) ?? 0;
       const stopped = state.tEnd != null && t < state.tEnd - 1e-9;
+      setProgress('ended', t, state.tEnd ?? t);
       const detail = `${cols?.time_s?.length ?? 0} samples to ${fmtNum(t)} s${stopped ? ' (stopped)' : ''}`;
       nowShowing(req, 'live run', m.summary, m.diagnostics, detail);
       busy(false);
@@ -1121,6 +1174,7 @@ function runLive() {
         finished = true;
         state.pending = false;
         busy(false);
+        setProgress('hidden');
         keepPrevious(req, 'live run');
         ws.close();
       }
@@ -1132,6 +1186,7 @@ function runLive() {
     state.pending = false;
     if (finished) return;
     busy(false);
+    if (!started) setProgress('hidden'); else setProgress('ended', cols?.time_s?.at(-1) ?? 0, state.tEnd);
     if (!opened) {
       keepPrevious(req, 'live run', 'did not start');
       setStatus('error: The server did not answer: is it running? (the live connection did not open)', true);
@@ -1141,11 +1196,32 @@ function runLive() {
     } else {
       const t = cols?.time_s?.at(-1) ?? 0;
       caption(`Shown: ${runName(req, 'live run')} — incomplete: the connection closed at ${fmtNum(t)} s.`, false);
+      $('#summary').style.minHeight = '';
       $('#summary').innerHTML = '<p class="hint">No figures: the live run did not finish.</p>';
       setStatus(`error: The connection to the server closed at ${fmtNum(t)} s, before the run finished: is the server still running?`, true);
     }
   });
   ws.addEventListener('error', () => { /* close follows */ });
+}
+
+// The live `done` message carries no parameter set; the service's REST result has the one that
+// ran: GET /defaults' parameters with the request's partial overrides laid over them (objects
+// merged member by member, anything else replaced: serde's #[serde(default)] sections), and
+// the solver's tolerances as the run resolved them, which the diagnostics carry (rtol, atol).
+// Returns {parameters} or null when that cannot be known.
+function mergeOver(base, over) {
+  if (over === undefined) return structuredClone(base);
+  if (!over || typeof over !== 'object' || Array.isArray(over) || !base || typeof base !== 'object' || Array.isArray(base)) return structuredClone(over);
+  const out = structuredClone(base);
+  for (const [k, v] of Object.entries(over)) out[k] = k in base ? mergeOver(base[k], v) : structuredClone(v);
+  return out;
+}
+function resolvedParameters(req, diagnostics) {
+  const defaults = state.defaults?.parameters;
+  if (!defaults || typeof diagnostics?.rtol !== 'number' || typeof diagnostics?.atol !== 'number') return null;
+  const parameters = mergeOver(defaults, req.parameters ?? {});
+  parameters.solver = { ...parameters.solver, rtol: diagnostics.rtol, atol: diagnostics.atol };
+  return { parameters };
 }
 
 function sendLive(msg) {
@@ -1284,6 +1360,11 @@ async function main() {
   // Enter in a field runs (the form has no submit button, so the browser would not).
   $('#sim-form').addEventListener('keydown', (e) => {
     if (e.key !== 'Enter' || e.isComposing || !e.target.matches('input:not([type="checkbox"]):not([type="range"]):not([type="file"])')) return;
+    e.preventDefault();
+    if (!running) runRest();
+  });
+  $('#pace').addEventListener('keydown', (e) => {
+    if (e.key !== 'Enter' || e.isComposing) return;
     e.preventDefault();
     if (!running) runRest();
   });

@@ -63,9 +63,15 @@ function fmt(v) {
 }
 
 // ---------------------------------------------------------------- table
+// A figure neither run has (both null) gets no row of dashes: the drive-cycle figures of a run
+// without a speed trace, a 0–100 km/h time neither reached. They are named under the table.
+const bothNull = (d) => d.gn_cvt == null && d.tc_cvt == null;
+
 function renderTable(differences) {
   const table = $('#compare-table');
   table.textContent = '';
+  const omitted = differences.filter(bothNull);
+  differences = differences.filter((d) => !bothNull(d));
   const head = table.createTHead().insertRow();
   for (const [text, cls] of [['Figure', 'l'], ['Unit', 'l'], ['GN-CVT', ''], ['TC-CVT', ''], ['TC − GN', '']]) {
     const th = document.createElement('th');
@@ -90,6 +96,15 @@ function renderTable(differences) {
     }
   }
   if (!differences.length) body.insertRow().insertCell().textContent = 'No figures.';
+  const note = $('#compare-omitted');
+  const trace = omitted.filter((d) => d.figure.startsWith('trace_'));
+  const other = omitted.filter((d) => !d.figure.startsWith('trace_'));
+  const parts = [];
+  if (other.length) parts.push(`${other.map((d) => wordsOf(d.figure)).join(', ')} — reached by neither run`);
+  if (trace.length) parts.push(`${trace.map((d) => wordsOf(d.figure)).join(', ')} — not a speed trace`);
+  note.hidden = parts.length === 0;
+  note.textContent = parts.length ? `Not shown, as neither driveline has a value: ${parts.join('; ')}.` : '';
+  note.dataset.figures = omitted.map((d) => d.figure).join(' ');
 }
 
 // ---------------------------------------------------------------- plots

@@ -5,6 +5,27 @@ export const COLORS = ['#1f5fbf', '#d1495b', '#2a9d8f', '#e9a23b', '#6a4c93', '#
 
 const fmt = (v) => (v == null || Number.isNaN(v) ? '–' : Math.abs(v) >= 1000 || Math.abs(v) < 0.01 && v !== 0 ? v.toPrecision(4) : (+v.toPrecision(4)).toString());
 
+// A "nice" step (1, 2 or 5 times a power of ten) near `raw`.
+function niceStep(raw) {
+  const p = 10 ** Math.floor(Math.log10(raw));
+  const m = raw / p;
+  return (m < 1.5 ? 1 : m < 3.5 ? 2 : m < 7.5 ? 5 : 10) * p;
+}
+const decimalsOf = (step) => Math.max(0, -Math.floor(Math.log10(step) + 1e-9));
+
+/**
+ * Tick positions (in the scale's unit) of an axis showing the scale times k: round values in
+ * the axis's own unit (0, 5, 10, 15 L/h), not relabelled ticks of the other unit (0, 9.66, 19.3).
+ */
+export function scaledSplits(min, max, k, count) {
+  if (!(k > 0) || !Number.isFinite(min) || !Number.isFinite(max) || max <= min) return [];
+  const lo = min * k; const hi = max * k;
+  const step = niceStep((hi - lo) / Math.max(1, count));
+  const out = [];
+  for (let v = Math.ceil(lo / step - 1e-9) * step; v <= hi + step * 1e-9; v += step) out.push(+v.toFixed(decimalsOf(step) + 2) / k);
+  return out;
+}
+
 function widthOf(el) {
   return Math.max(240, Math.floor(el.clientWidth - 10));
 }
@@ -76,7 +97,7 @@ export class TimePlot {
     const series = [{ label: 't [s]', value: (u, v) => fmt(v) }];
     for (const [i, d] of s.series.entries()) {
       series.push({
-        label: d.label, stroke: d.color || COLORS[i % COLORS.length], width: d.width || 1.5,
+        label: d.label, stroke: d.color || COLORS[i % COLORS.length], width: d.width || 1.5, _dash: d.dash,
         dash: d.dash, scale: d.scale || 'y', value: d.value ? (u, v) => d.value(v) : (u, v) => fmt(v), spanGaps: false, points: { show: false },
         show: d.show ?? true,
       });
@@ -87,21 +108,31 @@ export class TimePlot {
     ];
     const scales = {
       x: { time: false, range: (u, lo, hi) => [0, Math.max(this.tEnd ?? 0, hi ?? 1, 1e-6)] },
-      y: s.yRange ? { range: s.yRange } : { auto: true },
+      y: s.yRange ? { range: s.yRange } : { auto: true, range: (u, lo, hi) => this.range('y', lo, hi, s.yMinSpan) },
     };
     if (s.y2Axis) {
-      // A second unit of the same quantity: an axis on the y scale, its ticks relabelled.
+      // A second unit of the same quantity: an axis on the y scale whose ticks are round
+      // values of its own unit, placed where they fall on the first.
       const k = s.y2Axis.k;
+      let step = 1;
       axes.push({ scale: 'y', side: 1, label: s.y2Label, grid: { show: false }, size: 56, labelSize: 16,
-        values: (u, splits) => splits.map((v) => +(v * k()).toPrecision(3)) });
+        splits: (u, i, min, max, incr) => {
+          const splits = scaledSplits(min, max, k(), Math.round((max - min) / incr));
+          step = splits.length > 1 ? (splits[1] - splits[0]) * k() : 1;
+          return splits;
+        },
+        values: (u, splits) => splits.map((v) => (v * k()).toFixed(decimalsOf(step))) });
     } else if (s.series.some((d) => d.scale === 'y2')) {
-      axes.push({ scale: 'y2', side: 1, label: s.y2Label, grid: { show: false }, size: 56, labelSize: 16 });
-      scales.y2 = { auto: true };
+      // The right axis may take the colour of its series (y2Color), to show which it belongs to.
+      axes.push({ scale: 'y2', side: 1, label: s.y2Label, grid: { show: false }, size: 56, labelSize: 16,
+        ...(s.y2Color ? { stroke: s.y2Color } : {}) });
+      scales.y2 = { auto: true, range: (u, lo, hi) => this.range('y2', lo, hi, s.y2MinSpan) };
     }
     const opts = {
       title: s.title, width: widthOf(this.el), height: s.height || 230, series, axes, scales,
       cursor: { sync: { key: this.syncKey, setSeries: false }, drag: { x: true, y: false } },
-      legend: { live: true },
+      // Legend swatches drawn like their lines: dashed or dotted for a dashed series.
+      legend: { live: true, markers: { dash: (u, i) => { const d = u.series[i]._dash; return !d ? 'solid' : d[0] <= 3 ? 'dotted' : 'dashed'; } } },
       plugins: s.band ? [bandPlugin(s.band, () => this.cols)] : [],
     };
     for (const child of [...this.el.children]) if (child.tagName !== 'FIGCAPTION') child.remove();
@@ -135,7 +166,31 @@ export class TimePlot {
     this.u.setData(this.data());
   }
 
-  respec(spec) { this.spec = spec; this.u?.destroy(); this.build(); }
+  respec(spec) { this.spec = spec; this.lastRange = {}; this.u?.destroy(); this.build(); }
+
+  /**
+   * The range of a y scale over [lo, hi], the data's extremes: uPlot's padded range, but never
+   * narrower than minSpan (the spec's, default 1 unit). Data all at one value (the first
+   * frames of a live run: everything 0) keep the plot's last range when it holds that value,
+   * or get minSpan around it (from 0 up for a value at 0), instead of uPlot's 0–100.
+   */
+  range(key, lo, hi, minSpan = 1) {
+    this.lastRange ??= {};
+    if (lo == null || hi == null || !Number.isFinite(lo) || !Number.isFinite(hi)) return this.lastRange[key] ?? [0, minSpan];
+    if (hi - lo >= minSpan * 1e-3) {
+      let [a, b] = uPlot.rangeNum(lo, hi, 0.1, true);
+      if (b - a < minSpan) {
+        const c = (lo + hi) / 2;
+        [a, b] = lo >= 0 && c - minSpan / 2 < 0 ? [0, minSpan] : hi <= 0 && c + minSpan / 2 > 0 ? [-minSpan, 0] : [c - minSpan / 2, c + minSpan / 2];
+      }
+      return (this.lastRange[key] = [a, b]);
+    }
+    const last = this.lastRange[key];
+    if (last && lo >= last[0] && hi <= last[1]) return last;
+    const v = (lo + hi) / 2;
+    const half = Math.max(minSpan, Math.abs(v) * 0.2) / 2;
+    return v === 0 ? [0, minSpan] : v > 0 && v - half < 0 ? [0, v + half] : v < 0 && v + half > 0 ? [v - half, 0] : [v - half, v + half];
+  }
 
   /** Points drawn per series (for tests). */
   lengths() {

@@ -55,6 +55,18 @@ page.on('websocket', (ws) => { const u = new URL(ws.url()); if (u.host !== baseU
 await context.route((url) => url.host !== baseUrl.host && !['blob:', 'data:'].includes(url.protocol), (route) => route.abort());
 
 const tid = (id) => page.getByTestId(id);
+// Whether each element (by data-testid) lies wholly inside the viewport, and on top there
+// (not under another element): [{id, ok, box}].
+const inView = (ids) => page.evaluate((list) => list.map((id) => {
+  const el = document.querySelector(`[data-testid="${id}"]`);
+  if (!el) return { id, ok: false, box: 'missing' };
+  const r = el.getBoundingClientRect();
+  const onTop = el.contains(document.elementFromPoint(r.left + r.width / 2, r.top + r.height / 2));
+  const ok = r.width > 0 && r.top >= 0 && r.left >= 0 && r.bottom <= innerHeight && r.right <= innerWidth && onTop;
+  return { id, ok, box: [r.top, r.bottom, r.left, r.right].map(Math.round) };
+}), ids);
+const allIn = (rows) => rows.every((r) => r.ok);
+const RUN_BAR = ['run-rest', 'run-live', 'live-pause', 'live-stop', 'run-compare', 'pace', 'status'];
 const debug = (expr) => page.evaluate(expr);
 
 async function restRunError(request) {
@@ -121,6 +133,43 @@ try {
   check('paper_fig8 (low_only) at load: Compare and the tc_cvt option are disabled, with a visible reason',
     lowOnlyAtLoad.compareDisabled && lowOnlyAtLoad.tcDisabled && /Low mode only/.test(lowOnlyAtLoad.compareTitle) && /Low mode only/.test(lowOnlyAtLoad.tcText)
     && await tid('lowonly-note').isVisible() && lowNote.includes('paper_fig8') && lowNote.includes('Low mode only') && lowNote.includes('Compare'), JSON.stringify(lowOnlyAtLoad) + lowNote);
+
+  // ------------------------------------------------------------ the run bar stays in view (audit #5)
+  await page.setViewportSize({ width: 1280, height: 800 });
+  await page.waitForTimeout(200);
+  const barTop = await inView(RUN_BAR);
+  await page.evaluate(() => window.scrollTo(0, document.documentElement.scrollHeight));
+  await page.waitForTimeout(200);
+  const barBottom = await inView(RUN_BAR);
+  const scrolled = await page.evaluate(() => scrollY);
+  check('1280×800: Run, Live, Pause, Stop, Compare, Pace and the status are in view at load and scrolled to the bottom', allIn(barTop) && allIn(barBottom) && scrolled > 300,
+    JSON.stringify([barTop.filter((r) => !r.ok), barBottom.filter((r) => !r.ok), scrolled]));
+  await page.setViewportSize({ width: 390, height: 844 });
+  await page.evaluate(() => window.scrollTo(0, 0));
+  await page.waitForTimeout(200);
+  const narrowTop = await inView(RUN_BAR);
+  await page.evaluate(() => window.scrollTo(0, 1500));
+  await page.waitForTimeout(200);
+  const narrowMid = await inView(RUN_BAR);
+  const narrowBar = await tid('run-bar').evaluate((e) => e.getBoundingClientRect().height);
+  check('390×844: the run bar is in view at the top and 1500 px down, and stays compact (≤ 130 px)', allIn(narrowTop) && allIn(narrowMid) && narrowBar <= 130,
+    JSON.stringify([narrowTop.filter((r) => !r.ok), narrowMid.filter((r) => !r.ok), narrowBar]));
+  await page.setViewportSize({ width: 1280, height: 900 });
+  await page.evaluate(() => window.scrollTo(0, 0));
+  // The pickers' options fit their closed box (340 px column): no text cut off (audit #8).
+  const cutOff = await page.evaluate(() => {
+    const ctx = document.createElement('canvas').getContext('2d');
+    return ['scenario-select', 'cycle-select', 'driveline-select'].flatMap((id) => {
+      const sel = document.querySelector(`[data-testid="${id}"]`);
+      const cs = getComputedStyle(sel);
+      ctx.font = `${cs.fontWeight} ${cs.fontSize} ${cs.fontFamily}`;
+      // The arrow takes about 20 px of the box.
+      const room = sel.clientWidth - parseFloat(cs.paddingLeft) - parseFloat(cs.paddingRight) - 20;
+      return [...sel.options].filter((o) => !o.disabled).map((o) => [id, o.text, Math.round(ctx.measureText(o.text).width), Math.round(room)]).filter(([, , w, r]) => w > r);
+    });
+  });
+  const cycleOpts = await tid('cycle-select').locator('option').count();
+  check('the scenario, cycle and driveline pickers show every option\'s text whole', cutOff.length === 0 && cycleOpts === 6, JSON.stringify(cutOff));
 
   // ------------------------------------------------------------ keyboard and names (ARIA tabs, slider labels)
   await tid('tab-sim').focus();
@@ -200,7 +249,26 @@ try {
   // ------------------------------------------------------------ live run of paper_fig8 to done
   await tid('scenario-select').selectOption('paper_fig8');
   await tid('pace').fill('15');
+  // At 1280×800, scrolled to the bottom (the sliders' end): pressing Live keeps the run bar and
+  // its progress bar in view (audit #5).
+  await page.setViewportSize({ width: 1280, height: 800 });
+  await page.evaluate(() => window.scrollTo(0, document.documentElement.scrollHeight));
+  await page.waitForTimeout(150);
+  const yBefore = await page.evaluate(() => scrollY);
   await tid('run-live').click();
+  const midProgress = await page.waitForFunction(() => {
+    const p = document.querySelector('[data-testid="run-progress"]');
+    const v = p && !p.hidden ? Number(p.getAttribute('aria-valuenow')) : NaN;
+    return v > 0 && v < 100 && !document.querySelector('[data-testid="status"]').textContent.includes('done')
+      ? { v, role: p.getAttribute('role'), text: p.getAttribute('aria-valuetext'), max: p.getAttribute('aria-valuemax') } : null;
+  }, null, { timeout: 10000, polling: 20 }).then((h) => h.jsonValue(), () => null);
+  const liveView = await inView(['run-progress', 'status', 'live-stop', 'live-pause']);
+  const yAfter = await page.evaluate(() => scrollY);
+  check('Live: a progress bar (role=progressbar, aria-valuenow in %) moves while the run goes, in view with Stop and the status',
+    midProgress?.role === 'progressbar' && midProgress.max === '100' && / of 15 s/.test(midProgress.text) && allIn(liveView) && Math.abs(yAfter - yBefore) < 100,
+    JSON.stringify([midProgress, liveView.filter((r) => !r.ok), yBefore, yAfter]));
+  // The first frames (all at rest, brake on): the acceleration axis is no 0–100 m/s².
+  const earlyAccel = await debug(() => { const sc = window.gncvtDebug.uplot('accel').scales.y; return [sc.min, sc.max]; });
   // It draws while the frames arrive.
   await page.waitForFunction(() => {
     const n = window.gncvtDebug.column('time_s')?.length ?? 0;
@@ -211,6 +279,10 @@ try {
   await page.waitForFunction(() => document.querySelector('[data-testid="status"]').textContent.includes('done'), null, { timeout: 20000 });
   const status = await tid('status').textContent();
   check('live paper_fig8 run reaches done', status.includes('done') && !status.includes('stopped'), status);
+  const endProgress = await tid('run-progress').getAttribute('aria-valuenow');
+  check('the progress bar ends at 100 %, and the first frames did not stretch the acceleration axis to 0–100', endProgress === '100' && earlyAccel[1] < 20,
+    `${endProgress} ${earlyAccel}`);
+  await page.setViewportSize({ width: 1280, height: 900 });
   const liveCaption = await tid('run-caption').textContent();
   check('the caption names the run on screen (paper_fig8, GN-CVT, live)', /^Shown: paper_fig8 on the GN-CVT/.test(liveCaption) && liveCaption.includes('live run')
     && await page.locator('#sim-plots.stale').count() === 0, liveCaption);
@@ -239,6 +311,16 @@ try {
   const liveT = await debug(() => window.gncvtDebug.column('time_s'));
   check('live samples equal the REST time grid', liveT.length === rest.signals.time_s.length && liveT.every((t, i) => t === rest.signals.time_s[i]));
   await page.screenshot({ path: join(shots, '02-live-done-1280.png'), fullPage: true });
+
+  // ------------------------------------------------------------ JSON download of a live run: the REST document's parameters (audit #10)
+  const canon = (v) => JSON.stringify(v, (k, x) => (x && typeof x === 'object' && !Array.isArray(x) ? Object.fromEntries(Object.keys(x).sort().map((q) => [q, x[q]])) : x));
+  const liveJson = async () => {
+    const [dj] = await Promise.all([page.waitForEvent('download'), tid('download-json').click()]);
+    return JSON.parse(readFileSync(await dj.path(), 'utf8'));
+  };
+  const liveDoc = await liveJson();
+  check('the live JSON has the REST result\'s members, its parameters equal to the REST result\'s', ['signals', 'summary', 'diagnostics', 'parameters', 'scenario'].every((k) => k in liveDoc)
+    && canon(liveDoc.parameters) === canon(rest.parameters), Object.keys(liveDoc).join());
 
   // ------------------------------------------------------------ CSV download
   const [dl] = await Promise.all([page.waitForEvent('download'), tid('download-csv').click()]);
@@ -348,6 +430,24 @@ try {
   const [fuelInk] = await inkOf(['fuel']);
   const fuelAxes = await debug(() => window.gncvtDebug.uplot('fuel').axes.map((a) => a.label).filter(Boolean));
   check('plot-fuel has ink and both units on its axes (g/s, L/h)', fuelInk > 500 && fuelAxes.includes('g/s') && fuelAxes.includes('L/h'), `${fuelInk} ${fuelAxes}`);
+  // Audit #11: the L/h axis has round, even ticks of its own; ω_out has a unit; the ± slip
+  // setpoints have swatches that differ.
+  const lph = await debug(() => { const u = window.gncvtDebug.uplot('fuel'); const a = u.axes.find((x) => x.label === 'L/h'); return a._values; });
+  const lphNum = lph.map(Number);
+  const lphStep = lphNum[1] - lphNum[0];
+  const niceStep = lphStep > 0 && [1, 2, 5].some((m) => Math.abs(lphStep / 10 ** Math.floor(Math.log10(lphStep)) - m) < 1e-6);
+  check('the fuel plot\'s L/h axis has even, round ticks (0, 10, 20, … style)', lph.length >= 3 && niceStep
+    && lphNum.every((v, i) => i === 0 || Math.abs(v - lphNum[i - 1] - lphStep) < 1e-9 * Math.max(1, lphStep)) && lphNum.every((v) => Math.abs(v / lphStep - Math.round(v / lphStep)) < 1e-6), lph.join(', '));
+  const legend = await page.evaluate(() => {
+    const entries = (plot) => Object.fromEntries([...document.querySelectorAll(`[data-testid="plot-${plot}"] .u-legend .u-series`)].map((tr) => {
+      const m = tr.querySelector('.u-marker');
+      return [tr.querySelector('.u-label')?.textContent ?? '', m ? `${m.style.borderStyle} ${m.style.borderColor}` : ''];
+    }));
+    return { speeds: Object.keys(entries('speeds')), slip: entries('slip') };
+  });
+  check('the speed legend gives ω_out its unit, and the slip setpoint and −setpoint swatches differ', legend.speeds.includes('output ω_out [rpm]')
+    && legend.slip['setpoint [%]'] && legend.slip['−setpoint [%]'] && legend.slip['setpoint [%]'] !== legend.slip['−setpoint [%]']
+    && /dashed|dotted/.test(legend.slip['−setpoint [%]']), JSON.stringify(legend));
   const flRest = await restRun({ scenario: 'full_launch' });
   const flShown = await shownSummary();
   const flDiff = sameSummary(Object.fromEntries(Object.keys(flRest.summary).map((k) => [k, flShown[k]])), flRest.summary, 1e-9);
@@ -443,6 +543,10 @@ try {
   await tid('run-live').click();
   await waitStatus('done: live', 'cycle_wltc_low3', 20000);
   page.off('websocket', onProgress);
+  const cycleDoc = await liveJson();
+  const cycleRest = await restRun(cycleReq);
+  check('a live cycle run\'s JSON carries the parameters that ran (the speed trace\'s solver tolerances), as REST', canon(cycleDoc.parameters) === canon(cycleRest.parameters),
+    `${JSON.stringify(cycleDoc.parameters?.solver)} vs ${JSON.stringify(cycleRest.parameters.solver)}`);
   const liveTrace = await debug(() => ({ n: window.gncvtDebug.plots().speeds['trace v_ref'], v: window.gncvtDebug.column('vehicle_speed_target_m_s') }));
   check('a live cycle run streams to done with progress and draws the trace', liveTrace.n === traceCol.n && progress.length > 0
     && progress.at(-1).t_end_s === 30 && liveTrace.v.every((v, i) => v === traceCol.v[i]), `${liveTrace.n} ${progress.length}`);
@@ -552,13 +656,22 @@ try {
     figure: tr.dataset.figure, unit: tr.cells[1]?.textContent, text: [...tr.cells].map((c) => c.textContent),
     ...Object.fromEntries([...tr.querySelectorAll('td[data-key]')].map((td) => [td.dataset.key, td.dataset.value === '' ? null : +td.dataset.value])),
   })));
-  const rowsOff = (cmpRest.differences || []).filter((d, i) => {
+  const cmpHas = (cmpRest.differences || []).filter((d) => d.gn_cvt != null || d.tc_cvt != null);
+  const cmpNone = (cmpRest.differences || []).filter((d) => d.gn_cvt == null && d.tc_cvt == null);
+  const rowsOff = cmpHas.filter((d, i) => {
     const r = cmpTable[i];
     return !r || r.figure !== d.figure || ['gn_cvt', 'tc_cvt', 'difference'].some((k) => (d[k] == null ? r[k] !== null : Math.abs(r[k] - d[k]) > 1e-9 * Math.max(1, Math.abs(d[k]))));
   });
   check('run-compare on stall_compare fills compare-table (≥ 10 rows, the server\'s figures, no driveline in the request)',
-    cmpState.startsWith('done') && cmpTable.length >= 10 && cmpTable.length === cmpRest.differences.length && rowsOff.length === 0 && !cmpReq.parameters?.driveline,
+    cmpState.startsWith('done') && cmpTable.length >= 10 && cmpTable.length === cmpHas.length && rowsOff.length === 0 && !cmpReq.parameters?.driveline,
     `${cmpState} ${cmpTable.length} ${rowsOff.map((d) => d.figure)}`);
+  const emptyRows = cmpTable.filter((r) => r.gn_cvt == null && r.tc_cvt == null);
+  const omitted = await tid('compare-omitted').textContent();
+  const omittedFigs = (await tid('compare-omitted').getAttribute('data-figures')).split(' ').filter(Boolean);
+  check('compare-table has no all-empty rows; the drive-cycle figures of this non-cycle scenario are named below it as "not a speed trace"',
+    emptyRows.length === 0 && cmpNone.some((d) => d.figure.startsWith('trace_')) && omittedFigs.join() === cmpNone.map((d) => d.figure).join()
+    && await tid('compare-omitted').isVisible() && omitted.includes('not a speed trace') && !cmpTable.some((r) => r.figure.startsWith('trace_')),
+  `${JSON.stringify(emptyRows.map((r) => r.figure))} | ${omitted}`);
   const unitOf = (f) => cmpTable.find((r) => r.figure === f);
   const rpmRow = unitOf('stall_engine_speed_rad_s'); const heatRow = unitOf('stall_heat_power_w'); const tRow = unitOf('time_to_90pct_torque_s');
   check('compare-table units: rad/s as rpm, W as kW, s', rpmRow?.unit === 'rpm' && heatRow?.unit === 'kW' && tRow?.unit === 's'
