@@ -608,7 +608,9 @@ pub struct ModeShiftParams {
     pub shift_back_accel_m_s2: f64,
     /// In a shift's overlap both clutches tie the engine to the car: under a driving demand
     /// the engine's command is held at least where the output carries this share of the
-    /// demand, so the output dips to it and no lower (0 only keeps it from reversing).
+    /// demand, so the output dips to it and no lower (0, the default, keeps it from
+    /// reversing; more shortens a launch's dip but keeps the engine pulling through a long
+    /// overlap: README, "no engine run-up in the overlap").
     pub overlap_torque_share: f64,
 }
 
@@ -618,7 +620,7 @@ impl Default for ModeShiftParams {
             handover_s: 0.20,
             hold_off_s: 1.0,
             shift_back_accel_m_s2: 1.0,
-            overlap_torque_share: 0.5,
+            overlap_torque_share: 0.0,
         }
     }
 }

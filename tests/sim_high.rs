@@ -114,21 +114,25 @@ fn full_launch_shifts_once_synchronously_and_reaches_100_kmh() {
             );
         }
     }
-    // The output torque dips through the shift but stays forward, in the overlap at least
-    // at `mode_shift.overlap_torque_share` (0.5) of the 400 N m demand: the dip was 76 %
-    // before the overlap's engine floor, MODEL.md §11's prototype dips 36 %.
+    // The output torque dips through the shift but stays forward; with
+    // `mode_shift.overlap_torque_share` at 0.5 the overlap keeps at least half the 400 N m
+    // demand (the dip 76 % at the default 0, 49 % at 0.5; MODEL.md §11's prototype 36 %).
     let t_up = events(&r, "upshift started")[0];
     let t_out = col(&r, Signal::TorqueOut);
     let mode = col(&r, Signal::Mode);
-    let overlap_min = window(&r, t_up - 0.5, t_up + 2.0)
-        .into_iter()
-        .filter(|&i| mode[i] == 1.0)
-        .map(|i| t_out[i])
-        .fold(f64::INFINITY, f64::min);
-    assert!(
-        (0.45 * 400.0..400.0).contains(&overlap_min),
-        "{overlap_min} N m in the overlap"
-    );
+    let overlap_min = |r: &SimulationResult| {
+        let (t_out, mode) = (col(r, Signal::TorqueOut), col(r, Signal::Mode));
+        window(r, t_up - 0.5, t_up + 2.0)
+            .into_iter()
+            .filter(|&i| mode[i] == 1.0)
+            .map(|i| t_out[i])
+            .fold(f64::INFINITY, f64::min)
+    };
+    let half = run_json(json!({"scenario": "full_launch",
+                               "parameters": {"mode_shift": {"overlap_torque_share": 0.5}}}));
+    let (at_zero, at_half) = (overlap_min(&r), overlap_min(&half));
+    assert!((0.0..0.45 * 400.0).contains(&at_zero), "{at_zero} N m in the overlap");
+    assert!((0.45 * 400.0..400.0).contains(&at_half), "{at_half} N m in the overlap");
     for i in window(&r, t_up - 0.5, t_up + 2.0) {
         assert!(
             t_out[i] > 0.0,

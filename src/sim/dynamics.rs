@@ -360,6 +360,10 @@ struct Instant<'a> {
 
 /// The demand as the controller uses it: the driver's, capped to the engine's power when
 /// the engine speed is automatic, and the engine speed setpoint in force.
+/// The overlap's engine floor fades out over this top share of the engine's speed range
+/// (below `engine.speed_max_rad_s`), where the speed controller must hold the engine back.
+const OVERLAP_FLOOR_TOP_BAND: f64 = 0.05;
+
 #[derive(Debug, Clone, Copy)]
 struct Demand {
     torque_out_nm: f64,
@@ -677,13 +681,14 @@ impl Model {
         // WLTC; with 0.3 s clutches 2.6 s of the cycle and -67 N m). Under a driving demand
         // (faded in over the zero-demand threshold) the command is now held at least at the
         // engine torque with which the output carries `mode_shift.overlap_torque_share` of
-        // the demand: the output dips to that share and does not reverse (MODEL.md §11).
-        // The setpoint and the feedforward stay: moving them (BENCHMARKS.md, "The overlap's
-        // engine control, tried") made C1 chatter at its release with slower clutches. At
-        // share 0 (the floor at zero output) and 0.5 (the default) C1's slip reverses less
-        // often than without the floor (UDDS with 0.3 s clutches 516 -> 0), at 1 more
-        // (UDDS 2 -> 44 with the default clutches); `full_launch`'s dip is 75 % without the
-        // floor, 49 % at 0.5 and 16 % at 1 (MODEL.md §11's prototype 36 %).
+        // the demand (0 by default: the output dips to zero and does not reverse, MODEL.md
+        // §11). The setpoint and the feedforward stay: moving them (BENCHMARKS.md, "The
+        // overlap's engine control, tried") made C1 chatter at its release with slower
+        // clutches. A share above 0 shortens a launch's dip (`full_launch` 76 % at 0, 49 % at
+        // 0.5) but holds the engine pulling through a long overlap (0.5 s clutches: the
+        // engine to 714 rad/s in `stall_compare`, clutch heat up to 14 times) and makes a
+        // tip-out inside the overlap chatter; it fades out over the top 5 % of the engine's
+        // speed range, where the engine must be held back whatever the car does.
         let (t_min, t_max) = if drive == DriveState::Overlap && sp.modes == Modes::Auto {
             let r_f = self.gear.chain_ratio;
             let j_out = self.inertia_out_kg_m2;
@@ -691,7 +696,11 @@ impl Model {
             let t_d = demand.torque_out_nm.max(0.0);
             let t_floor =
                 t_eng + (self.clutches.overlap_torque_share * t_d - shafts.out_nm) / per_engine_nm;
-            let w = (t_d / self.slip_controller.zero_demand_threshold_nm).clamp(0.0, 1.0);
+            let below_top = ((e.speed_max_rad_s - w_in)
+                / (OVERLAP_FLOOR_TOP_BAND * e.speed_max_rad_s))
+                .clamp(0.0, 1.0);
+            let w =
+                (t_d / self.slip_controller.zero_demand_threshold_nm).clamp(0.0, 1.0) * below_top;
             let floor = (t_min + w * (t_floor - t_min)).min(limits_nm.1);
             (t_min.max(floor), t_max.max(floor))
         } else {
