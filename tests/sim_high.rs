@@ -131,8 +131,14 @@ fn full_launch_shifts_once_synchronously_and_reaches_100_kmh() {
     let half = run_json(json!({"scenario": "full_launch",
                                "parameters": {"mode_shift": {"overlap_torque_share": 0.5}}}));
     let (at_zero, at_half) = (overlap_min(&r), overlap_min(&half));
-    assert!((0.0..0.45 * 400.0).contains(&at_zero), "{at_zero} N m in the overlap");
-    assert!((0.45 * 400.0..400.0).contains(&at_half), "{at_half} N m in the overlap");
+    assert!(
+        (0.0..0.45 * 400.0).contains(&at_zero),
+        "{at_zero} N m in the overlap"
+    );
+    assert!(
+        (0.45 * 400.0..400.0).contains(&at_half),
+        "{at_half} N m in the overlap"
+    );
     for i in window(&r, t_up - 0.5, t_up + 2.0) {
         assert!(
             t_out[i] > 0.0,
