@@ -358,12 +358,12 @@ struct Instant<'a> {
     driver_integral: Option<IntegralRate>,
 }
 
-/// The demand as the controller uses it: the driver's, capped to the engine's power when
-/// the engine speed is automatic, and the engine speed setpoint in force.
 /// The overlap's engine floor fades out over this top share of the engine's speed range
 /// (below `engine.speed_max_rad_s`), where the speed controller must hold the engine back.
 const OVERLAP_FLOOR_TOP_BAND: f64 = 0.05;
 
+/// The demand as the controller uses it: the driver's, capped to the engine's power when
+/// the engine speed is automatic, and the engine speed setpoint in force.
 #[derive(Debug, Clone, Copy)]
 struct Demand {
     torque_out_nm: f64,

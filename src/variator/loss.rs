@@ -41,7 +41,7 @@ impl LossError {
             ),
             LossError::RatioNotPositive => (
                 "ratio_geometric[0]".into(),
-                "must be > 0: a geometric ratio is a ratio of pulley radii".into(),
+                super::RATIO_AXIS_NOT_POSITIVE.into(),
             ),
             LossError::ForceNegative => (
                 "force_sec_n[0]".into(),

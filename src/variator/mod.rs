@@ -7,6 +7,11 @@ pub mod shift;
 pub mod traction;
 
 use crate::error::{Fields, Range, ValidationError};
+
+/// What is wrong where a traction or torque-loss table's ratio axis starts at or below zero
+/// (the axis increases, so its first point bounds it).
+pub(crate) const RATIO_AXIS_NOT_POSITIVE: &str =
+    "must be > 0: a geometric ratio is a ratio of pulley radii";
 use crate::params::VariatorParams;
 use geometry::{BeltGeometry, GeometryError, RadiusMap};
 use hydraulics::PulleyCylinder;

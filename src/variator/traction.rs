@@ -149,7 +149,7 @@ impl TractionError {
             ),
             TractionError::RatioNotPositive => (
                 "ratio_geometric[0]".into(),
-                "must be > 0: a geometric ratio is a ratio of pulley radii".into(),
+                super::RATIO_AXIS_NOT_POSITIVE.into(),
             ),
             TractionError::NoTraction { row } => (
                 format!("mu_eff[{row}]"),
