@@ -269,7 +269,7 @@ function readCell(input, problems) {
     if (/^(off|false|no)$/i.test(raw)) return false;
   }
   if (input.dataset.key === 'engine_speed_setpoint_rad_s' && /^auto$/i.test(raw)) return 'auto';
-  if (!problems) { const n = Number(raw); return NUMBER_RE.test(raw) && Number.isFinite(n) ? n : raw; }
+  if (!problems) return asTyped(raw);
   const extra = input.dataset.key === 'brake' ? ' (on, off or a level 0–1)' : input.dataset.key === 'engine_speed_setpoint_rad_s' ? ' (rad/s or auto)' : '';
   const v = checkNumber(input, problems, extra);
   return v === null ? undefined : v;
@@ -279,7 +279,7 @@ function readCustom(problems) {
   const tEnd = $('#custom-t-end');
   const rawEnd = tEnd.value.trim();
   // Blank "Run to" is not set: omitted (the request's own t_end_s, or a trace's end, applies).
-  const end = problems ? checkNumber(tEnd, problems) : (rawEnd === '' ? null : (Number.isFinite(Number(rawEnd)) && NUMBER_RE.test(rawEnd) ? Number(rawEnd) : rawEnd));
+  const end = problems ? checkNumber(tEnd, problems) : (rawEnd === '' ? null : asTyped(rawEnd));
   const sc = { name: 'custom', ...(end == null ? {} : { t_end_s: end }), modes: $('#custom-modes').value, initial: {}, steps: [] };
   for (const tr of $('#steps-body').children) {
     const row = tr.dataset.row;
@@ -430,6 +430,12 @@ function syncCycle() {
 // ---------------------------------------------------------------- request
 // A plain decimal number as typed ("1500", "-0.02", ".5", "2e-3"); no comma, no unit.
 const NUMBER_RE = /^[+-]?(\d+\.?\d*|\.\d+)(e[+-]?\d+)?$/i;
+
+// Unchecked text kept as typed while a table is edited: its number if it is one, else the text.
+function asTyped(raw) {
+  const n = Number(raw);
+  return NUMBER_RE.test(raw) && Number.isFinite(n) ? n : raw;
+}
 
 /** Thrown by buildRequest when a field holds no valid number: nothing is sent. */
 class InvalidInput extends Error {
