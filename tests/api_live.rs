@@ -103,6 +103,35 @@ async fn a_coarse_grid_streams_too() {
 }
 
 #[tokio::test]
+async fn done_carries_the_parameter_set_that_ran_as_a_rest_result_does() {
+    // Partial overrides, a driveline and a speed trace's own tolerances: the set that ran is
+    // the REST result's, every section the request left out at its default.
+    let s = Server::start(Config::default()).await;
+    let request = json!({
+        "scenario": {"speed_trace": {"time_s": [0.0, 5.0, 8.0], "speed_m_s": [0.0, 4.0, 4.0]}},
+        "sample_interval_s": 0.5,
+        "parameters": {"driveline": {"kind": "tc_cvt"}, "vehicle": {"mass_kg": 1700.0},
+                       "solver": {"atol": 1e-7}},
+    });
+    let mut ws = s.live().await;
+    ws.send(json!({"type": "start", "request": request, "pace": null}))
+        .await;
+    let (_, _, done) = tokio::time::timeout(Duration::from_secs(20), collect(&mut ws))
+        .await
+        .expect("the run finishes");
+    let rest = rest_run(request);
+    assert_eq!(
+        done["parameters"],
+        serde_json::to_value(&rest.parameters).unwrap()
+    );
+    assert_eq!(done["parameters"]["vehicle"]["mass_kg"], 1700.0);
+    assert_eq!(done["parameters"]["solver"]["rtol"], 1e-4);
+    assert_eq!(done["parameters"]["solver"]["atol"], 1e-7);
+    assert_eq!(done["parameters"]["driveline"]["kind"], "tc_cvt");
+    assert!(done["parameters"]["engine"]["inertia_kg_m2"].is_number());
+}
+
+#[tokio::test]
 async fn set_changes_the_trajectory_and_is_recorded() {
     let s = Server::start(Config::default()).await;
     let mut ws = s.live().await;

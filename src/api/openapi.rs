@@ -437,8 +437,10 @@ fn live_route() -> (Value, Schemas, Schemas) {
                     "summary": {"$ref": "#/components/schemas/Summary"},
                     "diagnostics": {"$ref": "#/components/schemas/Diagnostics"},
                     "scenario": {"$ref": "#/components/schemas/CustomScenario"},
+                    "parameters": {"$ref": "#/components/schemas/Parameters",
+                        "description": "The fully resolved parameter set that ran (as a REST result's)"},
                 }),
-                &["summary", "diagnostics", "scenario"],
+                &["summary", "diagnostics", "scenario", "parameters"],
             ),
             (
                 "error",

@@ -14,10 +14,11 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 
 use super::integrate::{Simulation, samples_through};
-use super::report::{Diagnostics, Summary, report};
+use super::report::{Diagnostics, Summary, ran_parameters, report};
 use super::request::SimulationRequest;
 use super::signals::Signals;
 use crate::error::{SimulationError, ValidationError};
+use crate::params::Parameters;
 use crate::scenario::{Channel, CustomScenario, SetpointStep, SetpointValues};
 
 /// What a client asks of a running live run.
@@ -45,11 +46,13 @@ pub enum LiveEvent {
         simulated_s: f64,
         t_end_s: f64,
     },
-    /// The end: `scenario` is the scenario that ran, live changes included.
+    /// The end: `scenario` is the scenario that ran, live changes included, and
+    /// `parameters` the fully resolved set that ran (as a REST result's).
     Done {
         summary: Box<Summary>,
         diagnostics: Box<Diagnostics>,
         scenario: CustomScenario,
+        parameters: Box<Parameters>,
     },
     /// A change that could not be applied (the run goes on).
     #[serde(skip)]
@@ -74,6 +77,7 @@ const PACED_TICK: Duration = Duration::from_millis(20);
 pub struct LiveRun {
     sim: Simulation,
     scenario: CustomScenario,
+    parameters: Parameters,
     pace: Option<f64>,
     cancelled: Arc<AtomicBool>,
 }
@@ -109,6 +113,7 @@ impl LiveRun {
         let mut sim = req.start()?;
         sim.keep_restarts();
         Ok(Self {
+            parameters: ran_parameters(req, &sim),
             sim,
             scenario,
             pace,
@@ -232,6 +237,7 @@ impl LiveRun {
                 summary: Box::new(summary),
                 diagnostics: Box::new(diagnostics),
                 scenario: self.scenario.clone(),
+                parameters: Box::new(self.parameters.clone()),
             },
         );
     }

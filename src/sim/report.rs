@@ -194,18 +194,24 @@ pub fn simulate_cancellable(
     }
     sim.advance_to(f64::INFINITY)?;
     let (summary, diagnostics) = report(&sim, started);
-    let solver = sim.model().solver.as_params();
+    let parameters = ran_parameters(req, &sim);
     Ok(SimulationResult {
         signals: sim.into_signals(),
         summary,
         diagnostics,
-        // The set that ran: with the tolerances the run kind gave unset ones.
-        parameters: Parameters {
-            solver,
-            ..req.parameters.clone()
-        },
+        parameters,
         scenario,
     })
+}
+
+/// The parameter set that ran `req` as `sim`: the request's, every section it left out at
+/// its default, with the tolerances the run kind gave unset ones. A REST result and a live
+/// run's `done` carry it.
+pub fn ran_parameters(req: &SimulationRequest, sim: &Simulation) -> Parameters {
+    Parameters {
+        solver: sim.model().solver.as_params(),
+        ..req.parameters.clone()
+    }
 }
 
 /// Summary and diagnostics of a finished (or stopped) run.

@@ -1161,7 +1161,7 @@ function runLive() {
       // scenario), and the request it ran.
       state.result = {
         signals: cols || {}, summary: m.summary, diagnostics: m.diagnostics,
-        ...(resolvedParameters(req, m.diagnostics) ?? {}), scenario: m.scenario, request: req,
+        parameters: m.parameters, scenario: m.scenario, request: req,
       };
       state.cols = cols || {};
       drawNow();
@@ -1208,26 +1208,6 @@ function runLive() {
     }
   });
   ws.addEventListener('error', () => { /* close follows */ });
-}
-
-// The live `done` message carries no parameter set; the service's REST result has the one that
-// ran: GET /defaults' parameters with the request's partial overrides laid over them (objects
-// merged member by member, anything else replaced: serde's #[serde(default)] sections), and
-// the solver's tolerances as the run resolved them, which the diagnostics carry (rtol, atol).
-// Returns {parameters} or null when that cannot be known.
-function mergeOver(base, over) {
-  if (over === undefined) return structuredClone(base);
-  if (!over || typeof over !== 'object' || Array.isArray(over) || !base || typeof base !== 'object' || Array.isArray(base)) return structuredClone(over);
-  const out = structuredClone(base);
-  for (const [k, v] of Object.entries(over)) out[k] = k in base ? mergeOver(base[k], v) : structuredClone(v);
-  return out;
-}
-function resolvedParameters(req, diagnostics) {
-  const defaults = state.defaults?.parameters;
-  if (!defaults || typeof diagnostics?.rtol !== 'number' || typeof diagnostics?.atol !== 'number') return null;
-  const parameters = mergeOver(defaults, req.parameters ?? {});
-  parameters.solver = { ...parameters.solver, rtol: diagnostics.rtol, atol: diagnostics.atol };
-  return { parameters };
 }
 
 function sendLive(msg) {
