@@ -57,10 +57,8 @@ pub async fn post(
         ))
     })?;
     super::accept::negotiate(&headers, &["application/json"])?;
-    let (req, value): (SimulationRequest, _) =
-        request::json_body(&headers, &body?, "SimulationRequest")?;
-    let req =
-        comparison_request(&value, req.sent_as(value.clone())).map_err(ApiError::Validation)?;
+    let (req, value) = request::simulation_body(&headers, &body?)?;
+    let req = comparison_request(&value, req).map_err(ApiError::Validation)?;
     // Both drivelines at once when a second core is free (the time of the longer run
     // instead of the sum), one after the other when not.
     let result: Comparison = compute_wide(&state, 2, move |flag, cores| {

@@ -156,6 +156,17 @@ pub fn json_text<'a>(headers: &HeaderMap, body: &'a [u8]) -> Result<&'a str, Api
     }
 }
 
+/// A simulation request's JSON body ([`json_body`]), remembering the JSON it came as, as
+/// [`simulation_request`] does; the JSON comes back too.
+pub fn simulation_body(
+    headers: &HeaderMap,
+    body: &[u8],
+) -> Result<(crate::sim::SimulationRequest, Value), ApiError> {
+    let (req, value): (crate::sim::SimulationRequest, Value) =
+        json_body(headers, body, "SimulationRequest")?;
+    Ok((req.sent_as(value.clone()), value))
+}
+
 /// A JSON body: 415 when it is not declared JSON, then as [`from_value`].
 pub fn json_body<T: DeserializeOwned>(
     headers: &HeaderMap,

@@ -112,9 +112,7 @@ pub async fn post(
     body: Result<Bytes, BytesRejection>,
 ) -> Result<Response, ApiError> {
     let format = accept::negotiate(&headers, &["application/json", "text/csv"])?;
-    let (req, value): (SimulationRequest, _) =
-        request::json_body(&headers, &body?, "SimulationRequest")?;
-    let req = req.sent_as(value);
+    let (req, _) = request::simulation_body(&headers, &body?)?;
     let result = compute(&state, move |flag| simulate_cancellable(&req, Some(flag))).await??;
     // The run is done and the core free; the answer streams out as the client takes it.
     let (headers, body) = if format == "text/csv" {
