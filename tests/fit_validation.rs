@@ -468,3 +468,143 @@ fn the_cli_exits_1_for_a_failed_fit_and_2_for_bad_input() {
     assert_eq!(code, Some(2), "{stderr}");
     assert!(stderr.contains("csv column torque_pri_nm"), "{stderr}");
 }
+
+/// `rows` as the same sweep with the secondary driving: slip `-s` for `s` (the speed ratio
+/// mirrored about `r_G`), the torques reversed about the loss (Eq. 9 with the same `T_loss`).
+fn secondary_driving(rows: &[BenchRow]) -> Vec<BenchRow> {
+    rows.iter()
+        .map(|r| {
+            let no_slip = r.ratio_geometric * r.omega_pri_rad_s;
+            let loss = r.torque_pri_nm - r.ratio_geometric * r.torque_sec_nm;
+            BenchRow {
+                omega_sec_rad_s: 2.0 * no_slip - r.omega_sec_rad_s,
+                torque_sec_nm: -r.torque_sec_nm,
+                torque_pri_nm: -r.ratio_geometric * r.torque_sec_nm + loss,
+                ..*r
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn a_sweep_at_negative_slip_gives_the_table_its_whole_curve() {
+    // The families are odd in the slip and the simulator reads its table at |s|: a sweep
+    // with the secondary driving measures the same curve. Its table used to end at the
+    // largest positive slip (none: the fit failed) or, mixed with a few positive samples,
+    // hold the curve's value there, 20-59 % below the fitted mu_max.
+    let driving = fit_rows(&small(), ModelChoice::Tanh).unwrap();
+    let rows = secondary_driving(&small());
+    let coasting = fit_rows(&rows, ModelChoice::Tanh).unwrap();
+    // Mixed: the first quarter of every sweep (its smallest slips) at positive slip.
+    let mixed: Vec<BenchRow> = small()
+        .chunks(48)
+        .zip(rows.chunks(48))
+        .flat_map(|(pos, neg)| {
+            let k = pos.len() / 4;
+            pos[..k]
+                .iter()
+                .chain(&neg[k..])
+                .copied()
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let mixed = fit_rows(&mixed, ModelChoice::Tanh).unwrap();
+    let table_top = |d: &gncvt::fit::FitDocument| -> Vec<f64> {
+        d.tables
+            .mu_eff
+            .mu_eff
+            .iter()
+            .map(|row| *row.last().unwrap())
+            .collect()
+    };
+    for doc in [&coasting, &mixed] {
+        let (a, b) = (&doc.tables.mu_eff.slip, &driving.tables.mu_eff.slip);
+        assert_eq!(a.len(), b.len());
+        assert!(
+            (a.last().unwrap() - b.last().unwrap()).abs() < 1e-4,
+            "{a:?}"
+        );
+        for (a, b) in table_top(doc).iter().zip(table_top(&driving)) {
+            assert!((a / b - 1.0).abs() < 0.01, "{a} against {b}");
+        }
+        for p in &doc.operating_points {
+            let s_max = p.curve.slip.last().unwrap();
+            assert!(
+                *s_max > 0.05 && p.curve.slip[0] >= 0.0,
+                "{:?}",
+                p.curve.slip
+            );
+            assert!(p.chosen.mu_max > 0.085 && p.chosen.mu_max < 0.11);
+        }
+    }
+}
+
+#[test]
+fn a_ratio_label_the_measurements_contradict_is_named() {
+    // The labels of Low and OD swapped: the speeds and torques say 2.3 where the label says
+    // 0.4 (and the label sets Eq. 12's radius: the rows came out at half and twice mu).
+    let rows: Vec<BenchRow> = small()
+        .into_iter()
+        .map(|r| BenchRow {
+            ratio_geometric: if r.ratio_geometric == 0.4 { 2.3 } else { 0.4 },
+            ..r
+        })
+        .collect();
+    let e = rows_err(&rows);
+    assert_err(
+        &e,
+        "operating_points[r_G=0.4, F_sec=5000, w_pri=150].ratio_geometric",
+        &["no-slip speed ratio w_sec/w_pri of 2.30", "inverse"],
+    );
+    // Within the band (labels 5 % off the measurement, inside the ratio range) it fits.
+    let rows: Vec<BenchRow> = small()
+        .into_iter()
+        .map(|r| BenchRow {
+            ratio_geometric: if r.ratio_geometric == 0.4 {
+                0.42
+            } else {
+                2.3 / 1.05
+            },
+            ..r
+        })
+        .collect();
+    fit_rows(&rows, ModelChoice::Tanh).unwrap();
+}
+
+#[test]
+fn channels_in_other_units_are_named_with_the_unit() {
+    let scaled = |f: fn(BenchRow) -> BenchRow| small().into_iter().map(f).collect::<Vec<_>>();
+    // Torques in kN m: mu_eff 1000x too small.
+    let e = rows_err(&scaled(|r| BenchRow {
+        torque_pri_nm: r.torque_pri_nm / 1e3,
+        torque_sec_nm: r.torque_sec_nm / 1e3,
+        ..r
+    }));
+    assert_err(
+        &e,
+        "operating_points[r_G=0.4, F_sec=5000, w_pri=150]",
+        &["N m", "0.01-1"],
+    );
+    // Forces in kN: refused at the cell, before they round into one point at 0 N.
+    let e = rows_err(&scaled(|r| BenchRow {
+        force_sec_n: r.force_sec_n / 1e3,
+        ..r
+    }));
+    assert_err(&e, "measurements[0].force_sec_n", &["200", "kN"]);
+    // The primary speed in krpm (two sweeps would merge at 0 rad/s) or in rpm.
+    for factor in [
+        60.0 / (2.0 * std::f64::consts::PI) / 1e3,
+        60.0 / (2.0 * std::f64::consts::PI),
+    ] {
+        let rows: Vec<BenchRow> = small()
+            .into_iter()
+            .map(|r| BenchRow {
+                omega_pri_rad_s: r.omega_pri_rad_s * factor * 2.0,
+                omega_sec_rad_s: r.omega_sec_rad_s * factor * 2.0,
+                ..r
+            })
+            .collect();
+        let e = rows_err(&rows);
+        assert_err(&e, "measurements[0].omega_pri_rad_s", &["rpm", "10, 2000"]);
+    }
+}

@@ -244,6 +244,28 @@ fn refine(doc: &mut Value) {
         }
     }
     schemas["FitRequest"]["properties"]["measurements"]["minItems"] = json!(1);
+    schemas["FitRequest"]["properties"]["measurements"]["maxItems"] =
+        json!(crate::fit::input::MAX_ROWS);
+    // The bench row's cell checks (`fit::input::check_rows`), from their constants.
+    {
+        use crate::fit::input::{FORCE_BIN_N, FORCE_SEC_N, OMEGA_BIN_RAD_S, OMEGA_PRI_RAD_S};
+        let p = &mut schemas["BenchRow"]["properties"];
+        for (field, range, what) in [
+            ("force_sec_n", FORCE_SEC_N, "Secondary clamping force (N)"),
+            ("omega_pri_rad_s", OMEGA_PRI_RAD_S, "Primary speed (rad/s)"),
+        ] {
+            let bounds = range.schema();
+            p[field]["minimum"] = bounds["minimum"].clone();
+            p[field]["maximum"] = bounds["maximum"].clone();
+            p[field]["description"] = json!(format!(
+                "{what}, within [{}, {}]; operating points are grouped by ratio, force to {FORCE_BIN_N} N and primary speed to {OMEGA_BIN_RAD_S} rad/s",
+                range.min, range.max
+            ));
+        }
+        for field in ["ratio_geometric", "omega_sec_rad_s"] {
+            p[field]["exclusiveMinimum"] = json!(0.0);
+        }
+    }
     // utoipa says `int64` for a u64, whose largest values a client may send.
     let seed = &mut schemas["SensorParams"]["properties"]["seed"];
     seed["format"] = json!("uint64");

@@ -76,8 +76,8 @@ pub struct Samples {
 /// browser draws these instead of re-implementing the model families).
 #[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
 pub struct Curve {
-    /// The measured slip range (from the smallest non-negative slip), quadratically spaced:
-    /// dense at small slip, where the curves bend.
+    /// The measured range of the slip's magnitude, quadratically spaced: dense at small
+    /// slip, where the curves bend.
     pub slip: Vec<f64>,
     /// The fitted `mu_eff(s)`.
     pub mu_eff: Vec<f64>,
@@ -112,9 +112,13 @@ pub struct OperatingPointFit {
 }
 
 impl OperatingPointFit {
-    /// Largest measured slip.
+    /// Largest measured slip magnitude. The fitted families are odd in the slip and the
+    /// simulator reads its table at `|s|`, so samples of either sign (the primary or the
+    /// secondary driving) measure the same curve: a sweep at negative slip alone used to
+    /// give a table that ended at its largest positive slip (0.006 for one run to -6 %) and
+    /// held that value beyond, 20-59 % below the fitted `mu_max`.
     pub fn slip_max(&self) -> f64 {
-        self.samples.slip.iter().cloned().fold(0.0, f64::max)
+        self.samples.slip.iter().fold(0.0f64, |m, s| m.max(s.abs()))
     }
 }
 

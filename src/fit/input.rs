@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use serde::{Deserialize, Serialize};
 
 use super::FitError;
-use crate::error::ValidationError;
+use crate::error::{Range, ValidationError};
 
 /// One steady-state bench sample.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, utoipa::ToSchema)]
@@ -41,6 +41,13 @@ pub const MIN_POINTS: usize = 12;
 /// Grouping resolution of the clamping force and of the primary speed (CONTRACT.md).
 pub const FORCE_BIN_N: f64 = 100.0;
 pub const OMEGA_BIN_RAD_S: f64 = 5.0;
+/// The clamping force and primary speed a row may have. At least two grouping bins: below,
+/// rows of different settings round into one operating point (forces of 5, 8 and 12, in kN,
+/// all became one point at "0 N"; primary speeds in krpm merged two sweeps at "0 rad/s"),
+/// and no variator bench clamps below 200 N or spins its primary below 10 rad/s (95 rpm).
+/// At most 200 kN and 2000 rad/s (19 000 rpm), several times any automotive variator's.
+pub const FORCE_SEC_N: Range = Range::new(2.0 * FORCE_BIN_N, 200_000.0);
+pub const OMEGA_PRI_RAD_S: Range = Range::new(2.0 * OMEGA_BIN_RAD_S, 2_000.0);
 
 impl BenchRow {
     fn values(&self) -> [f64; 6] {
@@ -275,6 +282,23 @@ pub(crate) fn check_rows(rows: &[BenchRow], origin: Origin) -> Result<(), Valida
                 return Err(ValidationError::new(
                     origin.cell(i, name),
                     format!("must be positive, got {v}"),
+                ));
+            }
+            let bounded = match k {
+                1 => Some((OMEGA_PRI_RAD_S, "rad/s (a speed in krpm, rev/s or rpm?)")),
+                5 => Some((FORCE_SEC_N, "N (a force in kN?)")),
+                _ => None,
+            };
+            if let Some((range, unit)) = bounded
+                && !range.contains(v)
+            {
+                return Err(ValidationError::new(
+                    origin.cell(i, name),
+                    format!(
+                        "must be within [{}, {}] {unit}, got {v}: operating points are grouped \
+                         to {} N and {} rad/s",
+                        range.min, range.max, FORCE_BIN_N, OMEGA_BIN_RAD_S
+                    ),
                 ));
             }
         }

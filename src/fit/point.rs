@@ -13,7 +13,7 @@ use super::input::PointRows;
 use super::lsq::{CurveFit, CurveFitError, fit_curve, fit_curve_cancellable};
 use super::maximise::maximise_log;
 use super::models::{Family, Line, NoSlipJoint};
-use crate::error::ValidationError;
+use crate::error::{Range, ValidationError};
 use crate::params::VariatorParams;
 use crate::variator::geometry::BeltGeometry;
 use crate::variator::traction::{mu_eff_from_torque, torque_sec_nm};
@@ -23,6 +23,16 @@ pub const MIN_MICRO_SLIP: usize = 4;
 /// Fewest samples in saturation (slip at least 1.5 × where `mu` first reaches 90 % of its
 /// top): they pin `mu_max`. A sweep that ends while the curve still rises has none.
 pub const MIN_SATURATION: usize = 4;
+/// The top of `mu_eff` (Eq. 12) a belt or chain variator can show: push belts and chains run
+/// near 0.09-0.12, and a top outside this range is a torque or force channel in another unit
+/// (torques in kN m gave 0.0001), not a variator.
+pub const MU_TOP: Range = Range::new(0.01, 1.0);
+/// How far the measured no-slip speed ratio `r_w0` and the Eq. 9 torque ratio `r_T` may lie
+/// from the operating point's `ratio_geometric` label, as a factor either way (MODEL.md §7
+/// expects both close to `r_G`; the shipped bench has them within 0.2 %). The label sets the
+/// secondary radius of Eq. 12: labels swapped between Low and OD halved and doubled the
+/// table's rows, unnoticed.
+pub const RATIO_LABEL_FACTOR: f64 = 1.15;
 const MICRO_FRACTION: f64 = 0.5;
 const KNEE_FRACTION: f64 = 0.9;
 const SATURATION_SLIP_FACTOR: f64 = 1.5;
@@ -132,10 +142,22 @@ impl PreparedPoint {
         let mut top: Vec<f64> = mu_eff.iter().map(|m| m.abs()).collect();
         top.sort_by(|a, b| b.total_cmp(a));
         let mu_top = top[1]; // median of the three largest: one outlier cannot set the scale
+        if !MU_TOP.contains(mu_top) {
+            return Err(ValidationError::new(
+                field,
+                format!(
+                    "reaches |mu_eff| {mu_top:.3e} (Eq. 12 from torque_sec_nm and force_sec_n), outside the \
+                     {}-{} a belt's traction can have: are the torques in N m and the clamping force in N?",
+                    MU_TOP.min, MU_TOP.max
+                ),
+            )
+            .into());
+        }
         let (r_w0_start, slope_start_per_slip) =
             micro_slip_start(&field, &ratio_speed, &mu_eff, mu_top)?;
         check_saturation(&field, &ratio_speed, &mu_eff, mu_top, r_w0_start)?;
         let torque_line = TorqueLine::fit(&key, &field)?;
+        check_ratio_label(&key, &field, r_w0_start, torque_line.r_torque)?;
         Ok(Self {
             key,
             radius_sec_m,
@@ -249,8 +271,10 @@ impl PreparedPoint {
     }
 
     fn curve(&self, chosen: &FamilyFit, samples: &Samples, bench: &BenchVariator) -> Curve {
-        let s_max = samples.slip.iter().copied().fold(0.0, f64::max);
-        let s_min = samples.slip.iter().copied().fold(s_max, f64::min).max(0.0);
+        // Over |s| (the families are odd in the slip): a sweep at negative slip, the
+        // secondary driving, is drawn on the positive side as the simulator's table holds it.
+        let s_max = samples.slip.iter().fold(0.0f64, |m, s| m.max(s.abs()));
+        let s_min = samples.slip.iter().fold(s_max, |m: f64, s| m.min(s.abs()));
         let slip: Vec<f64> = (0..CURVE_POINTS)
             .map(|k| s_min + (s_max - s_min) * (k as f64 / (CURVE_POINTS - 1) as f64).powi(2))
             .collect();
@@ -273,7 +297,7 @@ impl PreparedPoint {
         let r_w0 = fit.params[0];
         let slips = self.ratio_speed.iter().map(|r| 1.0 - r / r_w0);
         let (s_lo, s_hi) = slips.fold((f64::INFINITY, 0.0f64), |(lo, hi), s| {
-            (lo.min(s.max(1e-6)), hi.max(s))
+            (lo.min(s.abs().max(1e-6)), hi.max(s.abs()))
         });
         let eta = |s: f64| self.efficiency_at(s, family.value(s, theta), r_w0, bench);
         let (slip_eta_max, eta_max) = maximise_log(eta, s_lo, s_hi.max(s_lo));
@@ -321,6 +345,31 @@ fn radius_sec_m(key: &PointRows, field: &str, bench: &BenchVariator) -> Result<f
             )
         })?;
     Ok(radius_sec_m)
+}
+
+/// Refuses a `ratio_geometric` label that the measurements contradict (see
+/// [`RATIO_LABEL_FACTOR`]): the speeds' no-slip ratio and the torques' ratio both tell the
+/// ratio the sheaves were blocked at.
+fn check_ratio_label(
+    key: &PointRows,
+    field: &str,
+    r_w0: f64,
+    r_torque: f64,
+) -> Result<(), ValidationError> {
+    let r_g = key.ratio_geometric;
+    let off = |r: f64| !(r / r_g <= RATIO_LABEL_FACTOR && r_g / r <= RATIO_LABEL_FACTOR);
+    if off(r_w0) || off(r_torque) {
+        return Err(ValidationError::new(
+            format!("{field}.ratio_geometric"),
+            format!(
+                "is {r_g}, but the measurements give a no-slip speed ratio w_sec/w_pri of {r_w0:.4} and \
+                 a torque ratio T_pri/T_sec (Eq. 9) of {r_torque:.4}, more than a factor \
+                 {RATIO_LABEL_FACTOR} from it: the label sets the secondary radius of mu_eff (Eq. 12); \
+                 is it the ratio these rows were measured at, as w_sec/w_pri (not its inverse)?"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Starting `(r_w0, dmu/ds)` from the micro-slip samples, which are nearly linear:
