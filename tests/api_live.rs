@@ -103,7 +103,7 @@ async fn a_coarse_grid_streams_too() {
 }
 
 #[tokio::test]
-async fn done_carries_the_parameter_set_that_ran_as_a_rest_result_does() {
+async fn done_carries_the_parameter_set_and_the_end_that_ran_as_a_rest_result_does() {
     // Partial overrides, a driveline and a speed trace's own tolerances: the set that ran is
     // the REST result's, every section the request left out at its default.
     let s = Server::start(Config::default()).await;
@@ -129,6 +129,12 @@ async fn done_carries_the_parameter_set_that_ran_as_a_rest_result_does() {
     assert_eq!(done["parameters"]["solver"]["atol"], 1e-7);
     assert_eq!(done["parameters"]["driveline"]["kind"], "tc_cvt");
     assert!(done["parameters"]["engine"]["inertia_kg_m2"].is_number());
+    // The scenario that ran too, with the trace's own end (it read 0 s, the request's).
+    assert_eq!(
+        done["scenario"],
+        serde_json::to_value(&rest.scenario).unwrap()
+    );
+    assert_eq!(done["scenario"]["t_end_s"], 8.0);
 }
 
 #[tokio::test]

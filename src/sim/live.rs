@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 use serde::Serialize;
 
 use super::integrate::{Simulation, samples_through};
-use super::report::{Diagnostics, Summary, ran_parameters, report};
+use super::report::{Diagnostics, Summary, ran_parameters, ran_scenario, report};
 use super::request::SimulationRequest;
 use super::signals::Signals;
 use crate::error::{SimulationError, ValidationError};
@@ -109,8 +109,8 @@ impl LiveRun {
                 ),
             ));
         }
-        let scenario = req.resolved_scenario()?;
         let mut sim = req.start()?;
+        let scenario = ran_scenario(req, &sim)?;
         sim.keep_restarts();
         Ok(Self {
             parameters: ran_parameters(req, &sim),

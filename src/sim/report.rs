@@ -185,10 +185,8 @@ pub fn simulate_cancellable(
     cancel: Option<Arc<AtomicBool>>,
 ) -> Result<SimulationResult, SimulationError> {
     let started = Instant::now();
-    let mut scenario = req.resolved_scenario()?;
     let mut sim = req.start()?;
-    // The end that ran (a speed trace's own when the request left it out).
-    scenario.t_end_s = sim.t_end_s();
+    let scenario = ran_scenario(req, &sim)?;
     if let Some(flag) = cancel {
         sim.set_cancel_flag(flag);
     }
@@ -202,6 +200,18 @@ pub fn simulate_cancellable(
         parameters,
         scenario,
     })
+}
+
+/// The scenario `req` runs as `sim`, with the end that runs (a speed trace's own when the
+/// request left it out, where the request's reads 0). A REST result and a live run's `done`
+/// carry it (the live one with its changes added as steps).
+pub fn ran_scenario(
+    req: &SimulationRequest,
+    sim: &Simulation,
+) -> Result<CustomScenario, crate::error::ValidationError> {
+    let mut scenario = req.resolved_scenario()?;
+    scenario.t_end_s = sim.t_end_s();
+    Ok(scenario)
 }
 
 /// The parameter set that ran `req` as `sim`: the request's, every section it left out at
