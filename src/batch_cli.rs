@@ -125,7 +125,9 @@ pub fn run(args: BatchArgs) -> Result<(), Failure> {
     let path = args.request.unwrap_or_default();
     let plan = BatchRequest::from_json(&read_source(&path)?)?.plan()?;
     for p in &plan.parameters_without_effect {
-        eprintln!("note: {p} (in base) has no effect on the driveline of any run of this batch");
+        eprintln!(
+            "note: {p} (in base) has no effect on any run of this batch: their drivelines do not read it or their scenarios do not use it"
+        );
     }
     if args.threads > MAX_THREADS {
         return Err(Failure::BadInput(format!(

@@ -320,9 +320,11 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 req.parameters.driveline.kind = kind;
             }
             let result = gncvt::sim::simulate(&req)?;
+            // Why: the driveline does not read it, or the scenario does not use it (no speed
+            // trace, Low alone, no slip noise, a fuel-rate map): README, "Drivelines".
             for path in &result.diagnostics.parameters_without_effect {
                 eprintln!(
-                    "note: {path} has no effect on the {} driveline (diagnostics.parameters_without_effect)",
+                    "note: {path} has no effect on this {} run: its driveline does not read it or its scenario does not use it (diagnostics.parameters_without_effect)",
                     req.parameters.driveline.kind.name()
                 );
             }

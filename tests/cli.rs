@@ -266,7 +266,7 @@ fn a_parameter_the_driveline_does_not_read_is_named() {
         serde_json::json!(["parameters.controller.slip_gain_n"])
     );
     assert!(
-        stderr(&o).contains("parameters.controller.slip_gain_n has no effect on the tc_cvt"),
+        stderr(&o).contains("parameters.controller.slip_gain_n has no effect on this tc_cvt run"),
         "{}",
         stderr(&o)
     );
