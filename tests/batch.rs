@@ -373,14 +373,41 @@ async fn delete_cancels_a_running_batch_within_100_ms_of_cpu() {
         assert!(Instant::now() < until, "{st}");
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
+    let events = client
+        .get(url(&format!("{loc}/events")))
+        .header("accept", "text/event-stream")
+        .send()
+        .await
+        .unwrap();
+    assert_eq!(events.status(), 200);
     let pid = server.child.id();
     let cpu0 = cpu_s(pid);
     let r = client.delete(url(&loc)).send().await.unwrap();
     assert_eq!(r.status(), 200);
     let status: Value = r.json().await.unwrap();
     assert_eq!(status["state"], "cancelled", "{status}");
-    assert!(status["runs_done"].as_u64().unwrap() < 400);
+    let done = status["runs_done"].as_u64().unwrap();
+    assert!(done < 400);
     assert!(status["table"].is_null());
+    // The stream's last event is the cancelled job's: the runs the cancel stopped are not
+    // counted (they were: a batch deleted at 28 of 60 ended its stream at 60 of 60). Runs
+    // that ended as the cancel came may still count, one per thread at most.
+    let text = tokio::time::timeout(Duration::from_secs(10), events.text())
+        .await
+        .expect("the stream ends")
+        .unwrap();
+    let end = text
+        .split("event: end")
+        .nth(1)
+        .and_then(|rest| rest.lines().find_map(|l| l.strip_prefix("data: ")))
+        .expect("an end event");
+    let end: Value = serde_json::from_str(end).unwrap();
+    assert_eq!(end["state"], "cancelled", "{end}");
+    let end_done = end["runs_done"].as_u64().unwrap();
+    assert!(
+        end_done >= done && end_done <= done + 2,
+        "{end_done} against {done}"
+    );
     assert_eq!(client.get(url(&loc)).send().await.unwrap().status(), 404);
     // Two busy cores would burn 0.6 CPU s in these 300 ms.
     tokio::time::sleep(Duration::from_millis(300)).await;

@@ -52,6 +52,13 @@ pub struct Row {
     pub figures: Result<Vec<Option<f64>>, RowError>,
 }
 
+impl Row {
+    /// Whether the batch's cancel stopped this run (or it never started).
+    pub fn cancelled(&self) -> bool {
+        matches!(&self.figures, Err(e) if e.code == "cancelled")
+    }
+}
+
 /// A pool for batch runs with `threads` threads (0: one per core). In the `background`
 /// (the server's pool) its threads run at a lower priority on Linux (nice 10), so the
 /// service's own requests and live runs go first while a batch fills the cores; the
@@ -105,7 +112,11 @@ pub fn run_rows<E>(
                 .par_iter()
                 .map(|&r| {
                     let row = run_one(plan, r, cancel);
-                    done.fetch_add(1, Ordering::Relaxed);
+                    // A run the cancel stopped (or never started) is not done: counted, a
+                    // batch deleted at 28 of 60 runs ended its event stream at 60 of 60.
+                    if !row.cancelled() {
+                        done.fetch_add(1, Ordering::Relaxed);
+                    }
                     row
                 })
                 .collect()
