@@ -90,6 +90,37 @@ impl TryFrom<&Parameters> for Model {
             .map_err(|e| e.under("parameters.operating_line"))?;
         let speed_controller = part("engine", &p.engine)?;
         let vehicle: Vehicle = part("vehicle", &p.vehicle)?;
+        let converter: TorqueConverter = part("torque_converter", &p.torque_converter)?;
+        // The TC-CVT's idle governor holds the engine at its idle: a lock-up that releases
+        // only below idle never releases on a coast-down, and the governor drives the car
+        // against the driver's brake through it (idle 105 rad/s on UDDS: 7.97 L/100 km
+        // against 7.17 at 100, the brake taking 3.17 MJ against 2.31).
+        let (release, idle) = (
+            converter.lockup_release_engine_speed_rad_s,
+            engine.idle_speed_rad_s,
+        );
+        if p.driveline.kind == DrivelineKind::TcCvt
+            && converter.lockup_capacity_nm > 0.0
+            && release <= idle
+        {
+            let why = "the idle governor holds the engine at idle, so the lock-up would never \
+                       release on a coast-down and the engine would push the car against the brake";
+            return Err(ValidationError::new(
+                "parameters.torque_converter.lockup_release_engine_speed_rad_s",
+                format!(
+                    "must be above the engine's idle (parameters.engine.idle_speed_rad_s = {idle}): \
+                     {why}; raise it (and lockup_engine_speed_min_rad_s above it)"
+                ),
+            )
+            .or_at(
+                "parameters.engine.idle_speed_rad_s",
+                format!(
+                    "must be below the TC-CVT's lock-up release engine speed \
+                     (parameters.torque_converter.lockup_release_engine_speed_rad_s = {release}): \
+                     {why}; raise that (and lockup_engine_speed_min_rad_s above it) with the idle"
+                ),
+            ));
+        }
         Ok(Self {
             gear,
             variator,
@@ -107,7 +138,7 @@ impl TryFrom<&Parameters> for Model {
             fuel: part("fuel", &p.fuel)?,
             driver: part("driver", &p.driver)?,
             driveline: p.driveline.kind,
-            converter: part("torque_converter", &p.torque_converter)?,
+            converter,
             tc_control: part("tc_cvt_control", &p.tc_cvt_control)?,
         })
     }

@@ -241,7 +241,8 @@ pub struct TorqueConverterParams {
     pub lockup_engine_speed_min_rad_s: f64,
     /// ...and the lock-up releases when the engine falls below this (a locked converter
     /// would otherwise drag the engine below idle on a deceleration, with the idle governor
-    /// driving the car against the driver's brake).
+    /// driving the car against the driver's brake). Above the engine's idle, or the TC-CVT
+    /// run is refused.
     pub lockup_release_engine_speed_rad_s: f64,
 }
 

@@ -1002,3 +1002,49 @@ fn a_lock_up_smaller_than_the_engines_torque_slips_instead_of_chattering() {
         );
     }
 }
+
+#[test]
+fn an_idle_at_or_above_the_lock_up_release_is_refused_naming_the_field_sent() {
+    // The idle governor holds the engine at idle: a lock-up releasing only below it stayed
+    // closed on every coast-down, and the governor drove the car against the brake (UDDS at
+    // 105 rad/s idle: 7.97 L/100 km against 7.17 at 100, the brake's energy +37 %).
+    let run = |params: serde_json::Value| {
+        let body = json!({"scenario": "cycle_udds", "parameters": params}).to_string();
+        simulate(&SimulationRequest::from_json(&body).unwrap())
+    };
+    let e = run(json!({"driveline": {"kind": "tc_cvt"}, "engine": {"idle_speed_rad_s": 100.0}}))
+        .unwrap_err();
+    let gncvt::error::SimulationError::Invalid(e) = e else {
+        panic!("{e}")
+    };
+    assert_eq!(e.field, "parameters.engine.idle_speed_rad_s", "{e}");
+    assert!(
+        e.message
+            .contains("lockup_release_engine_speed_rad_s = 94.2"),
+        "{e}"
+    );
+    let e = run(json!({"driveline": {"kind": "tc_cvt"},
+                       "torque_converter": {"lockup_release_engine_speed_rad_s": 80.0}}))
+    .unwrap_err();
+    let gncvt::error::SimulationError::Invalid(e) = e else {
+        panic!("{e}")
+    };
+    assert_eq!(
+        e.field, "parameters.torque_converter.lockup_release_engine_speed_rad_s",
+        "{e}"
+    );
+    // Raised with the idle it runs, and so do the GN-CVT (which has no converter) and a
+    // converter without lock-up.
+    for params in [
+        json!({"driveline": {"kind": "tc_cvt"}, "engine": {"idle_speed_rad_s": 100.0},
+               "torque_converter": {"lockup_release_engine_speed_rad_s": 110.0,
+                                    "lockup_engine_speed_min_rad_s": 120.0}}),
+        json!({"engine": {"idle_speed_rad_s": 100.0}}),
+        json!({"driveline": {"kind": "tc_cvt"}, "engine": {"idle_speed_rad_s": 100.0},
+               "torque_converter": {"lockup_capacity_nm": 0.0}}),
+    ] {
+        let body = json!({"scenario": "full_launch_auto", "t_end_s": 3.0, "parameters": params})
+            .to_string();
+        simulate(&SimulationRequest::from_json(&body).unwrap()).unwrap();
+    }
+}
