@@ -51,6 +51,16 @@ export async function getText(path) {
   return handle(await send(path));
 }
 
+/** A CSV answer as text (Accept: text/csv); a non-2xx answer throws its ApiError. */
+export async function getCsv(path) {
+  return handle(await send(path, { headers: { Accept: 'text/csv' } }));
+}
+
+/** DELETE; the JSON answer, a non-2xx answer throws its ApiError. */
+export async function deleteJson(path) {
+  return handle(await send(path, { method: 'DELETE', headers: { Accept: 'application/json' } }));
+}
+
 export async function postJson(path, body) {
   return handle(await send(path, {
     method: 'POST', headers: { 'Content-Type': 'application/json', Accept: 'application/json' }, body: JSON.stringify(body),

@@ -202,11 +202,12 @@ export class TimePlot {
 /**
  * A plot of several (x, y) sets on one x axis, each drawn as points or as a line.
  * sets: [{label, x: [...], y: [...], color, points: bool, dash?}]
+ * categories: labels of a categorical x axis (x is then the index 0, 1, … into it).
  */
 export class XYPlot {
-  constructor(el, { title, xLabel, yLabel, height, legend }) {
+  constructor(el, { title, xLabel, yLabel, height, legend, categories }) {
     this.el = el; this.title = title; this.xLabel = xLabel; this.yLabel = yLabel; this.height = height || 240;
-    this.legend = legend ?? true; this.sets = [];
+    this.legend = legend ?? true; this.sets = []; this.categories = categories || null;
   }
 
   set(sets) {
@@ -216,18 +217,21 @@ export class XYPlot {
       return [idx.map((i) => s.x[i]), idx.map((i) => s.y[i])];
     });
     const data = tables.length ? uPlot.join(tables) : [[]];
-    const series = [{ label: this.xLabel, value: (u, v) => fmt(v) }];
+    const cats = this.categories;
+    const series = [{ label: this.xLabel, value: cats ? (u, v) => (v == null ? '–' : cats[v] ?? '–') : (u, v) => fmt(v) }];
     for (const s of sets) {
       series.push(s.points
-        ? { label: s.label, stroke: s.color, fill: s.color, width: 0, paths: () => null, points: { show: true, size: 4, stroke: s.color, fill: s.color }, value: (u, v) => fmt(v) }
+        ? { label: s.label, stroke: s.color, fill: s.color, width: 0, paths: () => null, points: { show: true, size: s.size || 4, stroke: s.color, fill: s.color }, value: (u, v) => fmt(v) }
         : { label: s.label, stroke: s.color, width: 1.5, dash: s.dash, spanGaps: true, points: { show: false }, value: (u, v) => fmt(v) });
     }
     this.u?.destroy();
     this.el.textContent = '';
     this.u = new uPlot({
       title: this.title, width: widthOf(this.el), height: this.height, series,
-      axes: [{ label: this.xLabel, size: 34, labelSize: 16 }, { label: this.yLabel, size: 56, labelSize: 16 }],
-      scales: { x: { time: false } }, legend: { show: this.legend, live: this.legend },
+      axes: [cats
+        ? { label: this.xLabel, size: 34, labelSize: 16, splits: () => cats.map((_, i) => i), values: (u, splits) => splits.map((i) => cats[i] ?? '') }
+        : { label: this.xLabel, size: 34, labelSize: 16 }, { label: this.yLabel, size: 56, labelSize: 16 }],
+      scales: { x: cats ? { time: false, range: () => [-0.5, cats.length - 0.5] } : { time: false } }, legend: { show: this.legend, live: this.legend },
       cursor: { drag: { x: true, y: false } },
     }, data, this.el);
     this.u.root.setAttribute('aria-label', this.title);

@@ -37,14 +37,17 @@ const page = context.pages()[0] || await context.newPage();
 // Chromium logs every 4xx response as a console error; only the deliberate bad inputs below
 // may cause one, and only a 422 naming the API.
 let expect422 = false;
+// While set, requests to the batch jobs may fail (the "server gone" check aborts them).
+let expectBatchDown = false;
 page.on('console', (m) => {
   if (m.type() !== 'error') return;
   const api = (m.location()?.url || '').startsWith(`${base}/api/v1/`);
   if (expect422 && api && m.text().includes('status of 422')) return;
+  if (expectBatchDown && m.text().includes('net::ERR_')) return;
   problems.push(`console error: ${m.text()} at ${m.location()?.url}`);
 });
 page.on('pageerror', (e) => problems.push(`page error: ${e.message}`));
-page.on('requestfailed', (r) => { if (!r.url().startsWith('blob:')) problems.push(`request failed: ${r.url()} ${r.failure()?.errorText}`); });
+page.on('requestfailed', (r) => { if (!r.url().startsWith('blob:') && !(expectBatchDown && r.url().startsWith(`${base}/api/v1/batches/`))) problems.push(`request failed: ${r.url()} ${r.failure()?.errorText}`); });
 page.on('request', (r) => {
   const u = new URL(r.url());
   if (['blob:', 'data:'].includes(u.protocol)) return;
@@ -819,8 +822,99 @@ try {
   const [batchCsv] = await Promise.all([page.waitForEvent('download'), tid('batch-download').click()]);
   const csvText = readFileSync(await batchCsv.path(), 'utf8');
   check('batch CSV downloaded with every run', csvText.trim().split('\n').length === 7 && csvText.startsWith('run,'), csvText.slice(0, 120));
-  expect422 = true;
+  check('the batch CSV has the server\'s columns', csvText.split('\n')[0] === ['run', ...batchSent.varied ?? Object.keys(batchSent.vary), ...batchSent.outputs, 'error_code', 'error_field', 'error_message'].join(','),
+    csvText.split('\n')[0]);
+  // The finished job is deleted once its table and CSV are fetched (the server holds 16).
+  const doneLoc = await debug(() => window.gncvtBatchDebug.state.location);
+  check('a finished batch job is deleted on the server once fetched', doneLoc && (await fetch(`${base}${doneLoc}`)).status === 404, doneLoc);
+
+  // A blank number field is "required" beside it, and nothing is sent (never 0).
+  const batchPosts = [];
+  page.on('request', (r) => { if (r.method() === 'POST' && r.url().endsWith('/api/v1/batches')) batchPosts.push(r.url()); });
+  await tid('batch-n-1').fill('');
+  await tid('batch-from-2').fill('');
+  await tid('run-batch').click();
+  await page.waitForTimeout(300);
+  const blankMsgs = [await tid('batch-n-1-error').textContent(), await tid('batch-from-2-error').textContent()];
+  check('blank batch count and from fields: "required" beside each, no request sent', blankMsgs.every((m) => m === 'required') && batchPosts.length === 0
+    && !(await tid('batch-errors').isHidden()), JSON.stringify([blankMsgs, batchPosts.length]));
+  await tid('batch-n-1').fill('3');
+  await tid('batch-from-2').fill('1200');
+  check('the marks go once the fields are filled', (await tid('batch-n-1-error').textContent()) === '' && (await tid('batch-from-2-error').textContent()) === '');
+
+  // Edits in the JSON box survive form changes and are what Run sends; categorical parameter 1.
   await page.locator('[data-testid="batch-editor"] details summary').click();
+  const edited = JSON.stringify({ base: { scenario: 'paper_fig8', t_end_s: 3 }, vary: { scenario: ['paper_fig8', 'stall_compare'] }, outputs: ['max_abs_slip', 'stall_torque_out_nm'] }, null, 1);
+  await tid('batch-json').fill(edited);
+  await tid('batch-n-2').fill('4');
+  await tid('batch-scenario').selectOption('stall_compare');
+  const jsonKept = await tid('batch-json').inputValue();
+  const jsonNote = await tid('batch-json-note').textContent();
+  check('an edited batch JSON is not overwritten by form changes, and a note says so', jsonKept === edited && await tid('batch-json-note').isVisible() && jsonNote.includes('form changed'), jsonNote);
+  await tid('run-batch').click();
+  await page.waitForFunction(() => /^done: 2 \/ 2 runs/.test(document.querySelector('#batch-progress-text').textContent)
+    && !document.querySelector('[data-testid="batch-download"]').disabled, null, { timeout: 30000 });
+  const catTable = await debug(() => window.gncvtBatchDebug.state.table.varied);
+  check('Run sends the edited JSON (it varies scenario)', catTable.join() === 'scenario', catTable.join());
+  await tid('batch-heat').check();
+  const catPlot = await debug(() => window.gncvtBatchDebug.state.plot.lengths());
+  const [catInk] = await inkOf(['batch']);
+  const heatNote = await tid('batch-plot-note').textContent();
+  check('text parameter 1 (scenario): one point per value, drawn; the heat map toggle says why it cannot draw',
+    Object.values(catPlot).length === 1 && Object.values(catPlot)[0] === 2 && catInk > 100 && await tid('batch-plot-note').isVisible() && heatNote.includes('scenario') && heatNote.includes('not numeric'),
+    `${JSON.stringify(catPlot)} ${catInk} ${heatNote}`);
+  await tid('batch-heat').uncheck();
+  await page.screenshot({ path: join(shots, '11-batch-categorical-1280.png'), fullPage: true });
+  await tid('batch-json-regen').click();
+  const regen = JSON.parse(await tid('batch-json').inputValue());
+  check('"Replace it with the form\'s request" regenerates the JSON from the form', await tid('batch-json-note').isHidden() && regen.base.scenario === 'stall_compare'
+    && Object.values(regen.vary).map((v) => v.linspace[2]).join() === '3,4', JSON.stringify(regen));
+
+  // Cancel mid-batch: the DELETE's runs_done on the line, no error, the old table marked, no download.
+  await tid('batch-scenario').selectOption('cycle_udds');
+  await tid('batch-t-end').fill('');
+  await tid('batch-path-1').fill('parameters.vehicle.mass_kg');
+  await tid('batch-from-1').fill('1000'); await tid('batch-to-1').fill('2000'); await tid('batch-n-1').fill('40');
+  await tid('batch-path-2').fill('');
+  const deleteAnswer = new Promise((ok) => {
+    const on = async (r) => { if (r.request().method() === 'DELETE' && r.url().includes('/api/v1/batches/')) { page.off('response', on); ok(await r.json()); } };
+    page.on('response', on);
+  });
+  await tid('run-batch').click();
+  await page.waitForFunction(() => /^running: [1-9]\d* \/ 40 runs/.test(document.querySelector('#batch-progress-text').textContent), null, { timeout: 30000 });
+  const whileRunning = await page.evaluate(() => [document.querySelector('[data-testid="batch-download"]').disabled, document.querySelector('#batch-table-note').textContent,
+    document.querySelector('#batch-table-wrap').classList.contains('stale')]);
+  check('while a batch runs, Download CSV is off and the old table is marked as the previous batch\'s', whileRunning[0] && whileRunning[1].includes('previous batch') && whileRunning[2], JSON.stringify(whileRunning));
+  await tid('batch-cancel').click();
+  const deleted = await deleteAnswer;
+  await page.waitForFunction(() => !document.querySelector('[data-testid="run-batch"]').disabled, null, { timeout: 30000 });
+  await page.waitForTimeout(300);
+  const afterCancel = await page.evaluate(() => ({ text: document.querySelector('#batch-progress-text').textContent, bar: document.querySelector('#batch-progress-bar').value,
+    errors: document.querySelector('[data-testid="batch-errors"]').hidden, download: document.querySelector('[data-testid="batch-download"]').disabled }));
+  check('Cancel mid-batch: "cancelled: N / 40" with N from the DELETE answer, no error, no download',
+    afterCancel.text.startsWith(`cancelled: ${deleted.runs_done} / 40 runs`) && deleted.runs_done < 40 && afterCancel.bar === deleted.runs_done && afterCancel.errors && afterCancel.download,
+    `${JSON.stringify(afterCancel)} ${deleted.runs_done}`);
+
+  // The server gone mid-batch (its event stream and the job cut off): the line says lost.
+  expectBatchDown = true;
+  await page.route('**/api/v1/batches/*', (route) => (route.request().method() === 'GET' ? route.abort('connectionrefused') : route.continue()));
+  await page.route('**/api/v1/batches/*/events', (route) => route.abort('connectionreset'));
+  const lostLoc = new Promise((ok) => {
+    const on = (r) => { if (r.request().method() === 'POST' && r.url().endsWith('/api/v1/batches')) { page.off('response', on); ok(r.headers().location); } };
+    page.on('response', on);
+  });
+  await tid('run-batch').click();
+  const lostAt = await lostLoc;
+  await page.waitForFunction(() => !document.querySelector('[data-testid="run-batch"]').disabled, null, { timeout: 30000 });
+  const lostText = await page.locator('#batch-progress-text').textContent();
+  check('a batch whose server stops answering is said to be lost, not still running', lostText.startsWith('lost:') && lostText.includes('unknown') && !lostText.includes('left')
+    && !(await tid('batch-errors').isHidden()), lostText);
+  await page.unroute('**/api/v1/batches/*/events');
+  await page.unroute('**/api/v1/batches/*');
+  expectBatchDown = false;
+  if (lostAt) await fetch(`${base}${lostAt}`, { method: 'DELETE' });
+  expect422 = true;
+  await page.locator('[data-testid="batch-editor"] details').evaluate((d) => { d.open = true; });
   await tid('batch-json').fill('{"vary": {"parameters.vehicle.mass": [1500]}}');
   await tid('run-batch').click();
   await page.waitForFunction(() => !document.querySelector('[data-testid="batch-errors"]').hidden, null, { timeout: 10000 });
