@@ -5,7 +5,9 @@ import { COLORS, TimePlot, XYPlot } from './plots.js';
 
 const $ = (sel) => document.querySelector(sel);
 
-const fit = { csv: null, name: null, doc: null, compare: null, plots: {} };
+// shown: the dataset name of the fit on screen (null before any); doc: the fit of the data
+// loaded now, null until one succeeds (Simulate needs it); compareOf: the fit the comparison is of.
+const fit = { csv: null, name: null, doc: null, compare: null, plots: {}, shown: null, compareOf: null };
 
 window.gncvtDebug = window.gncvtDebug || {};
 window.gncvtDebug.fit = fit;
@@ -46,13 +48,49 @@ function setFitStatus(text, bad = false) {
   $('#fit-status').classList.toggle('bad', bad);
 }
 
+// ---------------------------------------------------------------- stale results
+// The results on screen belong to an earlier fit (other data loaded, or this data's fit was
+// refused): greyed, said so above them, and Simulate off until a fit of the loaded data succeeds.
+function markStale(why) {
+  fit.doc = null;
+  $('#fit-simulate').disabled = true;
+  if (!fit.shown) return;
+  const note = $('#fit-results-note');
+  note.textContent = `The results below are of the earlier fit of ${fit.shown}; ${why}`;
+  note.hidden = false;
+  for (const el of document.querySelectorAll('#view-fit .results > section')) setStale(el, true);
+}
+
+function markFresh() {
+  $('#fit-results-note').hidden = true;
+  const oldCompare = !!fit.compareOf && fit.compareOf !== fit.doc;
+  for (const el of document.querySelectorAll('#view-fit .results > section')) setStale(el, el.id === 'fit-compare-panel' && oldCompare);
+  $('#fit-compare-note').hidden = !oldCompare;
+}
+
+// Greys a results section's content (its notes stay legible).
+function setStale(section, on) {
+  section.classList.toggle('is-stale', on);
+  for (const c of section.children) if (!c.classList.contains('note')) c.classList.toggle('stale', on);
+}
+
 // ---------------------------------------------------------------- data in
 function useDataset(text, name) {
+  const lines = text.split(/\r?\n/).filter((l) => l.trim());
+  const rows = Math.max(0, lines.length - 1);
+  $('#fit-errors').hidden = true;
+  markStale(`${name} is loaded${rows ? '; press Fit to fit it.' : ', with nothing to fit.'}`);
+  if (!rows) {
+    // Nothing the fitter could use: said, and Fit stays off (it would only be refused).
+    fit.csv = null; fit.name = null;
+    $('#fit-dataset').textContent = lines.length ? `${name}: a header and no data rows.` : `${name}: empty file, no rows.`;
+    $('#fit-run').disabled = true;
+    setFitStatus(`No rows in ${name}: load a bench CSV with data rows.`, true);
+    return;
+  }
   fit.csv = text; fit.name = name;
-  const rows = text.trim().split(/\r?\n/).length - 1;
   $('#fit-dataset').textContent = `${name}: ${rows} rows.`;
   $('#fit-run').disabled = false;
-  $('#fit-errors').hidden = true;
   setFitStatus('Data loaded; press Fit.');
 }
 
@@ -140,7 +178,22 @@ function renderTraction(doc) {
     p.set(sets);
     fit.plots[`traction_${r}`] = p;
   }
-  $('#traction-legend').textContent = `Points: measured; lines: fitted model. Colour = clamp force F_sec (${forces.map((f, i) => `${['blue', 'red', 'green', 'amber', 'purple'][i] || '#' + i} ${f / 1000} kN`).join(', ')}); line dash = primary speed (${omegas.join(', ')} rad/s).`;
+  colourKey($('#traction-legend'), 'Points: measured; lines: fitted model. Colour = clamp force F_sec:',
+    forces.map((f, i) => [COLORS[i % COLORS.length], `${f / 1000} kN`]), `; line dash = primary speed (${omegas.join(', ')} rad/s).`);
+}
+
+// A key of colour swatches: "intro [■ label] [■ label] … tail".
+function colourKey(box, intro, items, tail = '') {
+  box.textContent = intro;
+  for (const [color, label] of items) {
+    const k = document.createElement('span');
+    k.className = 'key';
+    const sw = document.createElement('span');
+    sw.className = 'swatch'; sw.style.background = color;
+    k.append(sw, label);
+    box.append(' ', k);
+  }
+  if (tail) box.append(tail);
 }
 
 function renderLossEfficiency(doc) {
@@ -175,29 +228,46 @@ function renderLossEfficiency(doc) {
   fit.plots.loss.set(lossSets);
   fit.plots.eff.set([...effSets, ...optSets]);
   $('#plot-efficiency').dataset.legend = ratios.map((r, i) => `${r}:${COLORS[i]}`).join(' ');
+  // Colour here is the ratio, not the clamp force of the traction plots above: keyed.
+  colourKey($('#loss-legend'), 'Colour = geometric ratio r_G (not clamp force as above):',
+    ratios.map((r, i) => [COLORS[i % COLORS.length], `r_G ${r}`]),
+    '; points: measured; lines: fitted per operating point (torque loss: T_loss, Eq. 9; efficiency: η curve); black points: each operating point\'s optimum η_max.');
 }
 
 // ---------------------------------------------------------------- fitted simulation
 const CMP_KEYS = ['stall_torque_out_nm', 'stall_slip_abs', 'stall_power_variator_w', 'stall_power_engine_w', 'launch_accel_mean_m_s2',
   'time_0_30_kmh_s', 'max_abs_slip', 'min_ratio_geometric', 'final_vehicle_speed_m_s', 'energy_engine_j', 'energy_loss_slip_j', 'energy_loss_torque_j'];
 
+// A change in per cent to two decimals; one that rounds to zero is 0.00 %, not -0.00 %.
+function percent(v) {
+  const t = v.toFixed(2);
+  return `${Number(t) === 0 ? '0.00' : t} %`;
+}
+
+// The SI unit of a summary figure, from its name's suffix (the values are shown in SI).
+function siUnit(name) {
+  const units = [['_l_per_100km', 'L/100 km'], ['_rad_s', 'rad/s'], ['_m_s2', 'm/s²'], ['_m_s', 'm/s'], ['_nm', 'N m'], ['_w', 'W'],
+    ['_j', 'J'], ['_g', 'g'], ['_m', 'm'], ['_s', 's'], ['_n', 'N']];
+  return units.find(([suffix]) => name.endsWith(suffix))?.[1] ?? '–';
+}
+
 function renderCompare(def, fitted) {
   const box = $('#fit-compare');
   box.textContent = '';
   const t = document.createElement('table');
   t.className = 'data';
-  t.innerHTML = '<thead><tr><th class="l" scope="col">figure</th><th scope="col">default variator</th><th scope="col">fitted variator</th><th scope="col">change</th></tr></thead>';
+  t.innerHTML = '<thead><tr><th class="l" scope="col">figure</th><th class="l" scope="col">unit</th><th scope="col">default variator</th><th scope="col">fitted variator</th><th scope="col">change</th></tr></thead>';
   const tb = t.createTBody();
   const keys = CMP_KEYS.filter((k) => k in def.summary).concat(Object.keys(def.summary).filter((k) => !CMP_KEYS.includes(k)));
   for (const k of keys) {
     const a = def.summary[k]; const b = fitted.summary[k];
     const tr = tb.insertRow();
     tr.dataset.key = k;
-    const rel = typeof a === 'number' && typeof b === 'number' && a !== 0 ? `${((b - a) / Math.abs(a) * 100).toFixed(2)} %` : '–';
-    [k, num(a, 5), num(b, 5), rel].forEach((c, j) => { const td = tr.insertCell(); td.textContent = String(c); if (j === 0) td.className = 'l'; });
+    const rel = typeof a === 'number' && typeof b === 'number' && a !== 0 ? percent((b - a) / Math.abs(a) * 100) : '–';
+    [k, siUnit(k), num(a, 5), num(b, 5), rel].forEach((c, j) => { const td = tr.insertCell(); td.textContent = String(c); if (j < 2) td.className = 'l'; });
   }
   const extra = tb.insertRow();
-  ['energy residual', num(def.diagnostics.energy_residual_rel, 3), num(fitted.diagnostics.energy_residual_rel, 3), ''].forEach((c, j) => { const td = extra.insertCell(); td.textContent = c; if (j === 0) td.className = 'l'; });
+  ['energy residual', '–', num(def.diagnostics.energy_residual_rel, 3), num(fitted.diagnostics.energy_residual_rel, 3), ''].forEach((c, j) => { const td = extra.insertCell(); td.textContent = c; if (j < 2) td.className = 'l'; });
   box.append(t);
 
   const merged = {
@@ -239,6 +309,8 @@ export function initFit({ api }) {
   });
   $('#fit-upload').addEventListener('change', async (ev) => {
     const file = ev.target.files?.[0];
+    // Emptied once read, so choosing the same file again (after the default dataset) reads it again.
+    ev.target.value = '';
     if (file) useDataset(await file.text(), file.name);
   });
   $('#fit-run').addEventListener('click', async () => {
@@ -253,30 +325,36 @@ export function initFit({ api }) {
       renderTable(doc);
       renderTraction(doc);
       renderLossEfficiency(doc);
+      fit.shown = fit.name;
+      markFresh();
       setFitStatus(`done: fitted ${doc.operating_points.length} operating points of ${fit.name} (${model}).`);
       $('#fit-simulate').disabled = false;
     } catch (e) {
       showFitError(e instanceof ApiError ? e : { message: errorText(e) });
+      markStale(`the fit of ${fit.name} ${e instanceof ApiError ? 'was refused' : 'did not run'}.`);
     } finally {
-      $('#fit-run').disabled = false;
+      $('#fit-run').disabled = !fit.csv;
     }
   });
   $('#fit-simulate').addEventListener('click', async () => {
     if (!fit.doc) return;
+    const doc = fit.doc;
     $('#fit-simulate').disabled = true;
     setFitStatus('Simulating paper_fig8 on the default and the fitted variator…');
     try {
       const [def, fitted] = await Promise.all([
         postJson(`${api}/simulations`, { scenario: 'paper_fig8' }),
-        postJson(`${api}/simulations`, { scenario: 'paper_fig8', parameters: { variator: fit.doc.variator } }),
+        postJson(`${api}/simulations`, { scenario: 'paper_fig8', parameters: { variator: doc.variator } }),
       ]);
       fit.compare = { default: def.summary, fitted: fitted.summary };
       renderCompare(def, fitted);
+      fit.compareOf = doc;
+      markFresh();
       setFitStatus('done: paper_fig8 on the fitted variator, compared with the default run.');
     } catch (e) {
       showFitError(e instanceof ApiError ? e : { message: errorText(e) });
     } finally {
-      $('#fit-simulate').disabled = false;
+      $('#fit-simulate').disabled = !fit.doc;
     }
   });
 }

@@ -750,6 +750,10 @@ try {
   const overflow = await page.evaluate(() => document.documentElement.scrollWidth - window.innerWidth);
   check('no horizontal page overflow at 400 px', overflow <= 1, String(overflow));
   await page.screenshot({ path: join(shots, '04-sim-400.png'), fullPage: true });
+  await page.setViewportSize({ width: 390, height: 844 });
+  await page.waitForTimeout(300);
+  const cmpFit = await page.evaluate(() => { const w = document.querySelector('[data-testid="compare-table"]').parentElement; return [w.scrollWidth, w.clientWidth]; });
+  check('390×844: the comparison table (TC − GN too) fits its box, nothing cut off at the right', cmpFit[0] <= cmpFit[1] + 1, JSON.stringify(cmpFit));
   await page.setViewportSize({ width: 1280, height: 900 });
 
   // ------------------------------------------------------------ fit
@@ -779,6 +783,17 @@ try {
   const cmpRows = await page.locator('[data-testid="fit-compare"] tbody tr').count();
   check('comparison table shown', cmpRows > 5, String(cmpRows));
   await page.screenshot({ path: join(shots, '06-fit-simulate-1280.png'), fullPage: true });
+  const lossKey = await tid('loss-legend').evaluate((e) => ({ text: e.textContent, swatches: [...e.querySelectorAll('.swatch')].map((w) => w.style.background) }));
+  const tractionKey = await page.locator('#traction-legend .swatch').count();
+  check('the loss and efficiency plots have a colour key by r_G (one swatch per ratio), the traction plots one by clamp force',
+    lossKey.swatches.length === 3 && new Set(lossKey.swatches).size === 3 && lossKey.text.includes('r_G') && lossKey.text.includes('clamp force') && tractionKey === 3, JSON.stringify(lossKey));
+  const fitCmp = await page.locator('[data-testid="fit-compare"] table').evaluate((t) => ({
+    head: [...t.tHead.rows[0].cells].map((c) => c.textContent),
+    torque: [...(t.querySelector('tr[data-key="stall_torque_out_nm"]')?.cells || [])].map((c) => c.textContent),
+    negZero: [...t.querySelectorAll('td')].filter((c) => c.textContent.trim() === '-0.00 %').length,
+  }));
+  check('default vs fitted variator table: a unit column (N m for the stall torque), no "-0.00 %"',
+    fitCmp.head[1] === 'unit' && fitCmp.torque[1] === 'N m' && fitCmp.negZero === 0, JSON.stringify(fitCmp));
 
   // ------------------------------------------------------------ fitter validation in plain words
   expect422 = true;
@@ -789,12 +804,39 @@ try {
   const fitErr = await tid('fit-errors').textContent();
   expect422 = false;
   check('fitter refusal shown in plain words', fitErr.startsWith('The CSV columns') && fitErr.includes('missing'), fitErr);
+  const staleFit = await page.evaluate(() => ({
+    note: document.querySelector('[data-testid="fit-results-note"]').hidden ? null : document.querySelector('[data-testid="fit-results-note"]').textContent,
+    simulate: document.querySelector('[data-testid="fit-simulate"]').disabled,
+    greyed: document.querySelector('[data-testid="plot-traction"]').classList.contains('stale') && document.querySelector('[data-testid="fit-table"]').closest('.stale') != null,
+  }));
+  check('after new data and a refused fit, the old results are marked as the earlier fit\'s and Simulate is off',
+    staleFit.note?.includes('earlier fit of default bench dataset') && staleFit.note.includes('bad.csv') && staleFit.simulate && staleFit.greyed, JSON.stringify(staleFit));
+  check('the file input is emptied once read (choosing the same file again reads it again)', (await tid('fit-upload').inputValue()) === '');
+  await page.setInputFiles('[data-testid="fit-upload"]', { name: 'empty.csv', mimeType: 'text/csv', buffer: Buffer.alloc(0) });
+  await page.waitForFunction(() => document.querySelector('[data-testid="fit-dataset"]').textContent.includes('empty.csv'));
+  const emptyFile = await page.evaluate(() => [document.querySelector('[data-testid="fit-dataset"]').textContent, document.querySelector('[data-testid="fit-status"]').textContent,
+    document.querySelector('[data-testid="fit-run"]').disabled]);
+  check('a 0-byte CSV says it has no rows and Fit stays off', emptyFile[0].includes('no rows') && emptyFile[1].includes('No rows') && emptyFile[2], JSON.stringify(emptyFile));
+  await tid('fit-use-default').click();
+  await page.waitForFunction(() => !document.querySelector('[data-testid="fit-run"]').disabled);
+  check('loading data after a fit leaves Simulate off until the data is fitted', await tid('fit-simulate').isDisabled());
+  await tid('fit-run').click();
+  await page.waitForFunction(() => document.querySelector('[data-testid="fit-status"]').textContent.includes('done'), null, { timeout: 20000 });
+  const refit = await page.evaluate(() => ({ note: document.querySelector('[data-testid="fit-results-note"]').hidden,
+    simulate: document.querySelector('[data-testid="fit-simulate"]').disabled, cmpNote: !document.querySelector('[data-testid="fit-compare-note"]').hidden,
+    tableGrey: document.querySelector('[data-testid="fit-table"]').closest('.stale') != null }));
+  check('a new fit clears the marks; the comparison (of the earlier fit) says so until simulated again',
+    refit.note && !refit.simulate && refit.cmpNote && !refit.tableGrey, JSON.stringify(refit));
 
   await page.setViewportSize({ width: 400, height: 900 });
   await page.waitForTimeout(300);
   const overflowFit = await page.evaluate(() => document.documentElement.scrollWidth - window.innerWidth);
   check('no horizontal page overflow at 400 px (fit view)', overflowFit <= 1, String(overflowFit));
   await page.screenshot({ path: join(shots, '07-fit-400.png'), fullPage: true });
+  await page.setViewportSize({ width: 390, height: 844 });
+  await page.waitForTimeout(300);
+  const fitCmpFit = await page.evaluate(() => { const w = document.querySelector('[data-testid="fit-compare"]'); return [w.scrollWidth, w.clientWidth]; });
+  check('390×844: the default vs fitted variator table fits its box', fitCmpFit[0] <= fitCmpFit[1] + 1, JSON.stringify(fitCmpFit));
 
   // ------------------------------------------------------------ batch view (issue 11)
   await page.setViewportSize({ width: 1280, height: 900 });
