@@ -537,3 +537,40 @@ fn a_reverse_on_the_operating_line_gets_its_demand() {
     );
     assert!(r.diagnostics.invariants.ok);
 }
+
+#[test]
+fn a_launch_that_ends_before_its_upshift_counts_its_heat_to_the_lift_off() {
+    // A 1750 kg car lifts off at 8 s before its upshift: its launch phase ends there. It ran
+    // on through the braking to rest (43.6 kJ, 7.8 kJ of it braking, against 31.2 kJ for the
+    // 1500 kg car that upshifted at 7 s).
+    let r = run_json(
+        json!({"scenario": "launch_and_stop", "sample_interval_s": 0.002,
+                            "parameters": {"vehicle": {"mass_kg": 1750.0}}}),
+    );
+    let upshifts: Vec<f64> = r
+        .diagnostics
+        .mode_events
+        .iter()
+        .filter(|e| e.event == ModeEventKind::UpshiftStarted)
+        .map(|e| e.time_s)
+        .collect();
+    assert!(upshifts.iter().all(|&t| t > 8.0), "{upshifts:?}");
+    let heat = r.summary.launch_heat_j.unwrap();
+    let (t, slip, loss) = (
+        col(&r, Signal::Time),
+        col(&r, Signal::PowerLossSlip),
+        col(&r, Signal::PowerLossTorque),
+    );
+    let integral = |t1: f64| -> f64 {
+        (1..t.len())
+            .filter(|&i| t[i] > 1.0 && t[i] <= t1)
+            .map(|i| 0.5 * (slip[i] + loss[i] + slip[i - 1] + loss[i - 1]) * (t[i] - t[i - 1]))
+            .sum()
+    };
+    let (to_lift_off, to_end) = (integral(8.0), integral(22.0));
+    assert!(to_end > to_lift_off + 5e3, "{to_end} against {to_lift_off}");
+    assert!(
+        (heat / to_lift_off - 1.0).abs() < 0.02,
+        "{heat} J against {to_lift_off} J from the release to the lift-off"
+    );
+}

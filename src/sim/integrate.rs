@@ -152,6 +152,7 @@ impl Simulation {
         let noise = model.sensor.noise(schedule.t_end_s);
         let (x, mode) = model.initial_state(&schedule.at(0.0));
         let n_samples = samples_in_run(schedule.t_end_s, sample_interval_s);
+        let scripted = schedule.trace().is_none();
         let thresholds = Thresholds {
             macro_slip: model.variator.macro_slip_threshold,
             trace_off_m_s: model.driver.trace_off_speed_m_s,
@@ -169,7 +170,7 @@ impl Simulation {
             signals: Signals::with_capacity(n_samples),
             stats: Stats::default(),
             events: Vec::new(),
-            observed: Observed::new(thresholds),
+            observed: Observed::new(thresholds, scripted),
             cancel: None,
             restarts: None,
             parameters_without_effect: Vec::new(),

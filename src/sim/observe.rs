@@ -158,6 +158,8 @@ impl ForceIntegrals {
 pub struct Observed {
     /// When the output-torque demand first became non-zero, and its sign then.
     pub first_demand: Option<(f64, f64)>,
+    /// The run follows setpoints (a scripted launch), not a speed trace.
+    scripted: bool,
     /// When the vehicle first left standstill after it (or 0 when it starts moving).
     pub launch_s: Option<f64>,
     pub time_to_90pct_torque_s: Option<f64>,
@@ -201,8 +203,10 @@ pub struct Thresholds {
 }
 
 impl Observed {
-    pub fn new(thresholds: Thresholds) -> Self {
+    /// `scripted`: the run follows setpoints, not a speed trace.
+    pub fn new(thresholds: Thresholds, scripted: bool) -> Self {
         Self {
+            scripted,
             first_demand: None,
             launch_s: None,
             time_to_90pct_torque_s: None,
@@ -327,6 +331,18 @@ impl Observed {
         );
         if self.launch_s.is_some() && !self.launch_phase_over {
             self.launch_heat_j += trapezoid(a, b, t1 - t0, launch_device_heat_w);
+            // A scripted launch that ends before its upshift or lock-up (its demand lifted,
+            // the brake on): its phase ends with the demand in the launch's direction.
+            // Without this the window ran on through the stop (`launch_and_stop` at 1750 kg:
+            // 43.6 kJ with 7.8 kJ of braking, against 31.2 kJ at 1500 kg, which upshifted).
+            // On a speed trace the driver's demand dips to zero within a launch (the PI
+            // against a creeping car), so a trace's launch phase ends at the shift alone.
+            if let Some((_, sign)) = self.first_demand
+                && self.scripted
+                && b.sample.torque_out_demand_nm * sign <= 0.0
+            {
+                self.launch_phase_over = true;
+            }
         }
         if let Some(tl) = self.launch_s {
             for (k, &kmh) in LAUNCH_SPEEDS_KMH.iter().enumerate() {

@@ -86,7 +86,8 @@ pub struct Summary {
     pub stall_engine_speed_rad_s: Option<f64>,
     pub stall_heat_power_w: Option<f64>,
     /// Heat of the launch device from the first launch to the end of the launch phase:
-    /// GN-CVT the first upshift, TC-CVT the lock-up locking (or the run's end).
+    /// GN-CVT the first upshift, TC-CVT the lock-up locking, before either (scripted runs)
+    /// the end of the demand in the launch's direction, or the run's end.
     pub launch_heat_j: Option<f64>,
     /// TC-CVT: engagements of the lock-up that locked (a clutch that sticks again while its
     /// capacity decays after a release is not a new lock-up).
