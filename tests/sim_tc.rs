@@ -1048,3 +1048,42 @@ fn an_idle_at_or_above_the_lock_up_release_is_refused_naming_the_field_sent() {
         simulate(&SimulationRequest::from_json(&body).unwrap()).unwrap();
     }
 }
+
+#[test]
+fn the_launch_heat_to_50_kmh_is_the_driveline_heat_over_one_window_for_both() {
+    // `launch_heat_j` ends at each driveline's own shift (the GN-CVT's upshift near 70 km/h,
+    // the TC-CVT's lock-up near 21 km/h on `stall_compare`); the 0-50 km/h figure is the
+    // same heat from the launch to 50 km/h on both: the integral of the loss signals.
+    for kind in ["gn_cvt", "tc_cvt"] {
+        let body = json!({"scenario": "stall_compare", "sample_interval_s": 0.002,
+                          "parameters": {"driveline": {"kind": kind}}})
+        .to_string();
+        let r = simulate(&SimulationRequest::from_json(&body).unwrap()).unwrap();
+        let s = &r.summary;
+        let col = |sig| r.signals.column(sig);
+        let (t, v) = (col(Signal::Time), col(Signal::VehicleSpeed));
+        let heat_w: Vec<f64> = (0..t.len())
+            .map(|i| {
+                col(Signal::PowerLossSlip)[i]
+                    + col(Signal::PowerLossTorque)[i]
+                    + col(Signal::PowerLossClutch)[i]
+                    + col(Signal::PowerLossConverter)[i]
+            })
+            .collect();
+        let launch = (0..t.len()).find(|&i| t[i] > 4.0 && v[i] > 0.0).unwrap() - 1;
+        let t50 = t[launch] + s.time_0_50_kmh_s.unwrap();
+        let integral: f64 = (launch + 1..t.len())
+            .filter(|&i| t[i] <= t50)
+            .map(|i| 0.5 * (heat_w[i] + heat_w[i - 1]) * (t[i] - t[i - 1]))
+            .sum();
+        let figure = s.launch_heat_0_50_kmh_j.unwrap();
+        assert!(
+            (figure / integral - 1.0).abs() < 0.01,
+            "{kind}: {figure} J against {integral} J"
+        );
+        assert!(
+            figure > 1e3 && figure < s.energy_engine_j,
+            "{kind}: {figure}"
+        );
+    }
+}

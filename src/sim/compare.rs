@@ -55,6 +55,7 @@ pub const COMPARED: &[(&str, Figure)] = &[
     ("time_0_50_kmh_s", |s| s.time_0_50_kmh_s),
     ("time_0_100_kmh_s", |s| s.time_0_100_kmh_s),
     ("launch_heat_j", |s| s.launch_heat_j),
+    ("launch_heat_0_50_kmh_j", |s| s.launch_heat_0_50_kmh_j),
     ("fuel_g", |s| Some(s.fuel_g)),
     ("fuel_l_per_100km", |s| s.fuel_l_per_100km),
     ("distance_m", |s| Some(s.distance_m)),

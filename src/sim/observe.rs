@@ -187,6 +187,8 @@ pub struct Observed {
     /// Heat of the launch device from the first launch to the end of the launch phase
     /// (GN-CVT: the first upshift; TC-CVT: the lock-up locking), and whether it ended.
     pub launch_heat_j: f64,
+    /// The same heat from the launch to 50 km/h, while that speed is not reached.
+    pub launch_heat_to_50_kmh_j: f64,
     pub launch_phase_over: bool,
     pub thresholds: Thresholds,
 }
@@ -226,6 +228,7 @@ impl Observed {
             trace_error_max_m_s: 0.0,
             trace_time_off_s: 0.0,
             launch_heat_j: 0.0,
+            launch_heat_to_50_kmh_j: 0.0,
             launch_phase_over: false,
             thresholds,
         }
@@ -345,6 +348,20 @@ impl Observed {
             }
         }
         if let Some(tl) = self.launch_s {
+            // Up to 50 km/h (the step's part before the crossing, on the dense output).
+            if self.time_to_speed_s[1].is_none() {
+                let kmh = LAUNCH_SPEEDS_KMH[1];
+                self.launch_heat_to_50_kmh_j += if speed_kmh(b) < kmh {
+                    trapezoid(a, b, t1 - t0, launch_device_heat_w)
+                } else if speed_kmh(a) >= kmh {
+                    0.0
+                } else {
+                    let tc = locate(t0, t1, |p| speed_kmh(p) - kmh, probe);
+                    let at =
+                        probe(tc).map_or(launch_device_heat_w(b), |p| launch_device_heat_w(&p));
+                    0.5 * (launch_device_heat_w(a) + at) * (tc - t0)
+                };
+            }
             for (k, &kmh) in LAUNCH_SPEEDS_KMH.iter().enumerate() {
                 if self.time_to_speed_s[k].is_none() && speed_kmh(b) >= kmh {
                     let tc = if speed_kmh(a) >= kmh {

@@ -89,6 +89,12 @@ pub struct Summary {
     /// GN-CVT the first upshift, TC-CVT the lock-up locking, before either (scripted runs)
     /// the end of the demand in the launch's direction, or the run's end.
     pub launch_heat_j: Option<f64>,
+    /// Heat of the driveline (variator slip and torque loss, clutches, converter) from the
+    /// first launch to 50 km/h: the launch heat over one window for both drivelines
+    /// (`launch_heat_j` ends at each one's own shift, the GN-CVT's upshift near 70 km/h on
+    /// `stall_compare` and the TC-CVT's lock-up near 21 km/h). `null` for a run that does
+    /// not launch or reach 50 km/h, and on a speed trace.
+    pub launch_heat_0_50_kmh_j: Option<f64>,
     /// TC-CVT: engagements of the lock-up that locked (a clutch that sticks again while its
     /// capacity decays after a release is not a new lock-up).
     pub lockups: usize,
@@ -503,6 +509,7 @@ pub fn summarize(sim: &Simulation) -> Summary {
         stall_engine_speed_rad_s: st.mean(st.engine_speed_rad_s_s),
         stall_heat_power_w: st.mean(st.heat_j),
         launch_heat_j: o.launch_s.map(|_| o.launch_heat_j),
+        launch_heat_0_50_kmh_j: scripted(o.time_to_speed_s[1].map(|_| o.launch_heat_to_50_kmh_j)),
         lockups: lockups(sim.events()),
         force_pulley_max_n: o.force_pulley_max_n,
         force_clamp_ref_mean_n: o.forces.mean(o.forces.clamp_ref_n_s),

@@ -786,7 +786,8 @@ const SUMMARY_GROUPS = [
     time_0_30_kmh_s: '0–30 km/h', time_0_50_kmh_s: '0–50 km/h', launch_accel_mean_m_s2: 'mean launch acceleration',
     peak_accel_m_s2: 'peak acceleration', time_to_90pct_torque_s: 'time to 90 % torque', stall_torque_out_nm: 'stall output torque',
     stall_slip_abs: 'stall |slip|', stall_power_engine_w: 'stall engine power', stall_power_variator_w: 'stall variator power',
-    stall_engine_speed_rad_s: 'stall engine speed', stall_heat_power_w: 'stall heat power', launch_heat_j: 'launch heat',
+    stall_engine_speed_rad_s: 'stall engine speed', stall_heat_power_w: 'stall heat power', launch_heat_j: 'launch heat (to the shift)',
+    launch_heat_0_50_kmh_j: 'launch heat to 50 km/h',
   }],
   ['Variator', {
     peak_power_engine_w: 'peak engine power', peak_power_variator_w: 'peak variator power', max_abs_slip: 'max |slip|',
