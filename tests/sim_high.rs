@@ -574,3 +574,17 @@ fn a_launch_that_ends_before_its_upshift_counts_its_heat_to_the_lift_off() {
         "{heat} J against {to_lift_off} J from the release to the lift-off"
     );
 }
+
+#[test]
+fn a_car_a_grade_rolls_back_is_not_timed_as_a_launch() {
+    // `paper_fig8` on a 0.5 rad grade rolls backwards to -10 m/s under its forward demand:
+    // its |speed| passed 30 km/h and read as a 0-30 km/h time of 8.17 s. The launch figures
+    // count speed in the launch's direction; a reverse launch still counts backwards.
+    let r = run_json(json!({"scenario": "paper_fig8", "sample_interval_s": 0.1,
+                            "parameters": {"vehicle": {"grade_rad": 0.5}}}));
+    let v = col(&r, Signal::VehicleSpeed);
+    assert!(v.iter().cloned().fold(f64::INFINITY, f64::min) < -30.0 / 3.6);
+    assert_eq!(r.summary.time_0_30_kmh_s, None);
+    let r = run("reverse_launch");
+    assert!(r.summary.time_0_30_kmh_s.is_some_and(|t| t > 0.0));
+}

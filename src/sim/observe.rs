@@ -249,8 +249,11 @@ fn locate(t0: f64, t1: f64, f: impl Fn(&Point) -> f64, probe: &mut Probe) -> f64
     roots::find_root_brent(t0, t1, &mut g, &mut conv).unwrap_or(t1)
 }
 
-fn speed_kmh(p: &Point) -> f64 {
-    p.sample.vehicle_speed_m_s.abs() * 3.6
+/// The vehicle's speed in km/h in the direction `sign` (the launch's: its first demand's).
+/// A car that a grade rolls backwards under a forward demand is not launching: its
+/// |speed| read 30 km/h at 8.17 s on `paper_fig8` at grade 0.5 rad.
+fn speed_kmh(p: &Point, sign: f64) -> f64 {
+    p.sample.vehicle_speed_m_s * sign * 3.6
 }
 
 impl Observed {
@@ -348,6 +351,8 @@ impl Observed {
             }
         }
         if let Some(tl) = self.launch_s {
+            let sign = self.first_demand.map_or(1.0, |(_, sign)| sign);
+            let speed_kmh = |p: &Point| speed_kmh(p, sign);
             // Up to 50 km/h (the step's part before the crossing, on the dense output).
             if self.time_to_speed_s[1].is_none() {
                 let kmh = LAUNCH_SPEEDS_KMH[1];
