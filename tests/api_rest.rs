@@ -398,14 +398,22 @@ async fn negotiated_answers_vary_on_accept_csv_is_a_download_and_406_everywhere(
         .await;
     assert_eq!(run.status(), 200);
 
-    // Every route answers 406 to a type it cannot produce.
-    for (path, accept) in [
-        ("/api/v1/health", "text/csv"),
-        ("/api/v1/defaults", "text/csv"),
-        ("/api/v1/datasets/bench-default", "application/json"),
-        ("/openapi.json", "text/html"),
-        ("/api/v1/cycles", "text/csv"),
-        ("/api/v1/cycles/udds", "text/html"),
+    // Every route answers 406 to a type it cannot produce, naming the ones it can.
+    for (path, accept, offered) in [
+        ("/api/v1/health", "text/csv", "produces application/json"),
+        ("/api/v1/defaults", "text/csv", "produces application/json"),
+        (
+            "/api/v1/datasets/bench-default",
+            "application/json",
+            "produces text/csv",
+        ),
+        ("/openapi.json", "text/html", "produces application/json"),
+        ("/api/v1/cycles", "text/csv", "produces application/json"),
+        (
+            "/api/v1/cycles/udds",
+            "text/html",
+            "application/json or text/csv",
+        ),
     ] {
         let r = s
             .request(reqwest::Method::GET, path)
@@ -414,6 +422,9 @@ async fn negotiated_answers_vary_on_accept_csv_is_a_download_and_406_everywhere(
             .await
             .unwrap();
         assert_eq!(r.status(), 406, "{path} with Accept: {accept}");
+        let body: Value = r.json().await.unwrap();
+        let message = body["error"]["message"].as_str().unwrap();
+        assert!(message.contains(offered), "{path}: {message}");
     }
     let r = s
         .post_simulation_with(&req, &[("accept", "application/xml")])

@@ -55,7 +55,10 @@ pub fn negotiate(headers: &HeaderMap, offered: &[&'static str]) -> Result<&'stat
 }
 
 fn offered_list(offered: &[&'static str]) -> &'static str {
-    if offered.contains(&"text/csv") {
+    if offered == ["text/csv"] {
+        // `GET /api/v1/datasets/bench-default` (its 406 named JSON, which it never sends).
+        "text/csv"
+    } else if offered.contains(&"text/csv") {
         "application/json or text/csv"
     } else if offered.contains(&"text/event-stream") {
         "text/event-stream"

@@ -138,9 +138,14 @@ fn refine(doc: &mut Value) {
             Batches::MAX_BYTES_DEFAULT
         ));
     }
-    // Each server-sent event: its name and a `BatchStatus` as JSON text.
-    doc["paths"]["/api/v1/batches/{id}/events"]["get"]["responses"]["200"]["content"]["text/event-stream"]
-        ["schema"] = json!({
+    // The body is the stream's text (a generated client reads it as a string: declared as an
+    // object, openapi-python-client's `batch_events` called `from_dict` on the text and
+    // failed); each event's name and `BatchStatus` JSON are described in `x-events`.
+    let stream = &mut doc["paths"]["/api/v1/batches/{id}/events"]["get"]["responses"]["200"]["content"]
+        ["text/event-stream"];
+    stream["schema"] = json!({"type": "string",
+        "description": "Server-sent events: `event: progress` or `event: end`, then `data: ` and a `BatchStatus` as JSON, a blank line between events (`x-events`)"});
+    stream["x-events"] = json!({
         "type": "object", "required": ["event", "data"],
         "properties": {"event": {"type": "string", "enum": ["progress", "end"]},
             "data": {"type": "string", "contentMediaType": "application/json",

@@ -423,8 +423,10 @@ impl utoipa::PartialSchema for BatchRequest {
                 "vary": {"type": "object", "maxProperties": Self::MAX_PATHS,
                     "description": "Request paths (`parameters.vehicle.mass_kg`, `scenario`, `parameters.driveline`, `scenario.steps[1].t_s`) and their values; a path is set in `base` (missing objects on the way are made). In a grid the first path varies slowest.",
                     "additionalProperties": {"$ref": "#/components/schemas/VaryValues"}},
-                "combine": {"type": "string", "enum": ["grid", "zip"], "default": "grid",
-                    "description": "`grid`: every combination, row-major in the order of `vary`; `zip`: the i-th value of every path together (all lists as long)"},
+                // The `Combine` component (an inline enum made openapi-python-client write
+                // three identical enum classes for this one field).
+                "combine": {"$ref": "#/components/schemas/Combine",
+                    "description": "`grid` (the default): every combination, row-major in the order of `vary`; `zip`: the i-th value of every path together (all lists as long)"},
                 "outputs": {"type": "array", "items": {"type": "string", "enum": *SUMMARY_NAMES},
                     "description": "Summary figures in the table (default: all)"},
             },

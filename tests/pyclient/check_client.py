@@ -88,7 +88,30 @@ def main(base_url: str) -> None:
     point = from_json.operating_points[0]
     assert point.n > 0 and point.families, point
     assert from_json.variator.traction.mu_eff == from_csv.variator.traction.mu_eff
-    print("ok: defaults, simulation, null fields, 422, CSV fit, JSON fit")
+    # A batch through the generated client, its event stream read as the text it is
+    # (declared as an object, the generated `batch_events` called from_dict on the text).
+    from gncvt_client.api.batch import batch_events, create_batch, delete_batch
+    from gncvt_client.models import BatchRequest
+
+    body = BatchRequest.from_dict({"base": {"scenario": "paper_fig8", "t_end_s": 1.0},
+                                   "vary": {"parameters.vehicle.mass_kg": [1400.0, 1600.0]},
+                                   "outputs": ["distance_m"]})
+    created = create_batch.sync_detailed(client=client, body=body)
+    assert created.status_code == 202, created
+    job = created.headers["location"].rsplit("/", 1)[1]
+    stream = batch_events.sync(client=client, id=job)
+    assert isinstance(stream, str) and "event: end" in stream, stream
+    assert delete_batch.sync_detailed(client=client, id=job).status_code == 200
+    # A cycle's points: CSV is the route's default answer, so a client that wants the JSON
+    # model asks for it (an `Accept` header is not an OpenAPI parameter a generator offers).
+    from gncvt_client.api.simulation import get_cycle
+    from gncvt_client.models import SpeedTraceSpec
+
+    json_client = Client(base_url=base_url, timeout=60.0, raise_on_unexpected_status=True,
+                         headers={"Accept": "application/json"})
+    trace = get_cycle.sync(client=json_client, name="udds")
+    assert isinstance(trace, SpeedTraceSpec) and len(trace.time_s) == len(trace.speed_m_s) > 1000
+    print("ok: defaults, simulation, null fields, 422, CSV fit, JSON fit, batch events, cycle")
 
 
 if __name__ == "__main__":
