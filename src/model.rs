@@ -93,8 +93,9 @@ impl TryFrom<&Parameters> for Model {
         let converter: TorqueConverter = part("torque_converter", &p.torque_converter)?;
         // The TC-CVT's idle governor holds the engine at its idle: a lock-up that releases
         // only below idle never releases on a coast-down, and the governor drives the car
-        // against the driver's brake through it (idle 105 rad/s on UDDS: 7.97 L/100 km
-        // against 7.17 at 100, the brake taking 3.17 MJ against 2.31).
+        // against the driver's brake through it (UDDS: 6.89 L/100 km at a 94 rad/s idle,
+        // below the 94.25 release; 7.17 at 100 and 7.97 at 105, the brake taking 3.17 MJ
+        // against 2.20).
         let (release, idle) = (
             converter.lockup_release_engine_speed_rad_s,
             engine.idle_speed_rad_s,

@@ -1006,8 +1006,8 @@ fn a_lock_up_smaller_than_the_engines_torque_slips_instead_of_chattering() {
 #[test]
 fn an_idle_at_or_above_the_lock_up_release_is_refused_naming_the_field_sent() {
     // The idle governor holds the engine at idle: a lock-up releasing only below it stayed
-    // closed on every coast-down, and the governor drove the car against the brake (UDDS at
-    // 105 rad/s idle: 7.97 L/100 km against 7.17 at 100, the brake's energy +37 %).
+    // closed on every coast-down, and the governor drove the car against the brake (UDDS:
+    // 6.89 L/100 km at a 94 rad/s idle, below the release; 7.17 at 100, 7.97 at 105).
     let run = |params: serde_json::Value| {
         let body = json!({"scenario": "cycle_udds", "parameters": params}).to_string();
         simulate(&SimulationRequest::from_json(&body).unwrap())
