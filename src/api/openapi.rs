@@ -138,18 +138,20 @@ fn refine(doc: &mut Value) {
             Batches::MAX_BYTES_DEFAULT
         ));
     }
-    // The body is the stream's text (a generated client reads it as a string: declared as an
-    // object, openapi-python-client's `batch_events` called `from_dict` on the text and
-    // failed); each event's name and `BatchStatus` JSON are described in `x-events`.
-    let stream = &mut doc["paths"]["/api/v1/batches/{id}/events"]["get"]["responses"]["200"]["content"]
-        ["text/event-stream"];
-    stream["schema"] = json!({"type": "string",
-        "description": "Server-sent events: `event: progress` or `event: end`, then `data: ` and a `BatchStatus` as JSON, a blank line between events (`x-events`)"});
-    stream["x-events"] = json!({
+    // Read two ways: an SSE-aware tool (schemathesis) checks each event against the schema,
+    // a generated client parses the whole body with it. So: an event (its name and a
+    // `BatchStatus` as JSON text), or the stream's text. Declared as the event alone,
+    // openapi-python-client's `batch_events` called `from_dict` on the text and failed; as
+    // text alone, schemathesis found each event "not of type string".
+    let event = json!({
         "type": "object", "required": ["event", "data"],
         "properties": {"event": {"type": "string", "enum": ["progress", "end"]},
             "data": {"type": "string", "contentMediaType": "application/json",
                 "contentSchema": {"$ref": "#/components/schemas/BatchStatus"}}}});
+    doc["paths"]["/api/v1/batches/{id}/events"]["get"]["responses"]["200"]["content"]["text/event-stream"]
+        ["schema"] = json!({
+        "description": "Server-sent events: `event: progress` or `event: end`, then `data: ` and a `BatchStatus` as JSON, a blank line between events. Each event is the object; the body as a whole is its text",
+        "anyOf": [event, {"type": "string"}]});
     let schemas = &mut doc["components"]["schemas"];
     for (name, schema) in live_client.into_iter().chain(live_server) {
         schemas[name] = schema;
