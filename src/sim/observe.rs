@@ -18,6 +18,8 @@ pub const STALL_SETTLE_S: f64 = 0.5;
 pub const STALL_WINDOW_S: f64 = 0.5;
 /// Launch speeds whose times are reported (km/h).
 pub const LAUNCH_SPEEDS_KMH: [f64; 3] = [30.0, 50.0, 100.0];
+/// The index of 50 km/h in [`LAUNCH_SPEEDS_KMH`] (the launch heat's window ends there).
+pub const TO_50_KMH: usize = 1;
 /// Window of the mean launch acceleration.
 pub const LAUNCH_WINDOW_S: f64 = 2.0;
 /// Below this speed magnitude (m/s) the vehicle has no direction of motion for the peak
@@ -353,20 +355,8 @@ impl Observed {
         if let Some(tl) = self.launch_s {
             let sign = self.first_demand.map_or(1.0, |(_, sign)| sign);
             let speed_kmh = |p: &Point| speed_kmh(p, sign);
-            // Up to 50 km/h (the step's part before the crossing, on the dense output).
-            if self.time_to_speed_s[1].is_none() {
-                let kmh = LAUNCH_SPEEDS_KMH[1];
-                self.launch_heat_to_50_kmh_j += if speed_kmh(b) < kmh {
-                    trapezoid(a, b, t1 - t0, launch_device_heat_w)
-                } else if speed_kmh(a) >= kmh {
-                    0.0
-                } else {
-                    let tc = locate(t0, t1, |p| speed_kmh(p) - kmh, probe);
-                    let at =
-                        probe(tc).map_or(launch_device_heat_w(b), |p| launch_device_heat_w(&p));
-                    0.5 * (launch_device_heat_w(a) + at) * (tc - t0)
-                };
-            }
+            let below_50 = self.time_to_speed_s[TO_50_KMH].is_none();
+            let mut crossed_50_s = None;
             for (k, &kmh) in LAUNCH_SPEEDS_KMH.iter().enumerate() {
                 if self.time_to_speed_s[k].is_none() && speed_kmh(b) >= kmh {
                     let tc = if speed_kmh(a) >= kmh {
@@ -375,7 +365,21 @@ impl Observed {
                         locate(t0, t1, |p| speed_kmh(p) - kmh, probe)
                     };
                     self.time_to_speed_s[k] = Some(tc - tl);
+                    if k == TO_50_KMH {
+                        crossed_50_s = Some(tc);
+                    }
                 }
+            }
+            // Up to 50 km/h: the whole step, or its part before the crossing (dense output).
+            if below_50 {
+                self.launch_heat_to_50_kmh_j += match crossed_50_s {
+                    None => trapezoid(a, b, t1 - t0, launch_device_heat_w),
+                    Some(tc) => {
+                        let at =
+                            probe(tc).map_or(launch_device_heat_w(b), |p| launch_device_heat_w(&p));
+                        0.5 * (launch_device_heat_w(a) + at) * (tc - t0)
+                    }
+                };
             }
             let t_w = tl + LAUNCH_WINDOW_S;
             if self.launch_window_end.is_none() && t1 >= t_w && t0 <= t_w {

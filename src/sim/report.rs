@@ -509,7 +509,9 @@ pub fn summarize(sim: &Simulation) -> Summary {
         stall_engine_speed_rad_s: st.mean(st.engine_speed_rad_s_s),
         stall_heat_power_w: st.mean(st.heat_j),
         launch_heat_j: o.launch_s.map(|_| o.launch_heat_j),
-        launch_heat_0_50_kmh_j: scripted(o.time_to_speed_s[1].map(|_| o.launch_heat_to_50_kmh_j)),
+        launch_heat_0_50_kmh_j: scripted(
+            o.time_to_speed_s[super::observe::TO_50_KMH].map(|_| o.launch_heat_to_50_kmh_j),
+        ),
         lockups: lockups(sim.events()),
         force_pulley_max_n: o.force_pulley_max_n,
         force_clamp_ref_mean_n: o.forces.mean(o.forces.clamp_ref_n_s),
