@@ -72,6 +72,16 @@ pub struct Samples {
     pub efficiency: Vec<f64>,
 }
 
+impl Samples {
+    /// The smallest and largest measured slip magnitude. The fitted families are odd in the
+    /// slip and the simulator reads its table at `|s|`, so samples of either sign (the
+    /// primary or the secondary driving) measure the same curve.
+    pub fn slip_magnitude_range(&self) -> (f64, f64) {
+        let hi = self.slip.iter().fold(0.0f64, |m, s| m.max(s.abs()));
+        (self.slip.iter().fold(hi, |m, s| m.min(s.abs())), hi)
+    }
+}
+
 /// The chosen family's fitted curves on a slip grid over the measured range (for plots: the
 /// browser draws these instead of re-implementing the model families).
 #[derive(Debug, Clone, PartialEq, Serialize, utoipa::ToSchema)]
@@ -112,13 +122,12 @@ pub struct OperatingPointFit {
 }
 
 impl OperatingPointFit {
-    /// Largest measured slip magnitude. The fitted families are odd in the slip and the
-    /// simulator reads its table at `|s|`, so samples of either sign (the primary or the
-    /// secondary driving) measure the same curve: a sweep at negative slip alone used to
-    /// give a table that ended at its largest positive slip (0.006 for one run to -6 %) and
-    /// held that value beyond, 20-59 % below the fitted `mu_max`.
+    /// Largest measured slip magnitude ([`Samples::slip_magnitude_range`]): a sweep at
+    /// negative slip alone used to give a table that ended at its largest positive slip
+    /// (0.006 for one run to -6 %) and held that value beyond, 20-59 % below the fitted
+    /// `mu_max`.
     pub fn slip_max(&self) -> f64 {
-        self.samples.slip.iter().fold(0.0f64, |m, s| m.max(s.abs()))
+        self.samples.slip_magnitude_range().1
     }
 }
 

@@ -271,10 +271,9 @@ impl PreparedPoint {
     }
 
     fn curve(&self, chosen: &FamilyFit, samples: &Samples, bench: &BenchVariator) -> Curve {
-        // Over |s| (the families are odd in the slip): a sweep at negative slip, the
-        // secondary driving, is drawn on the positive side as the simulator's table holds it.
-        let s_max = samples.slip.iter().fold(0.0f64, |m, s| m.max(s.abs()));
-        let s_min = samples.slip.iter().fold(s_max, |m: f64, s| m.min(s.abs()));
+        // Over |s|: a sweep at negative slip, the secondary driving, is drawn on the
+        // positive side as the simulator's table holds it.
+        let (s_min, s_max) = samples.slip_magnitude_range();
         let slip: Vec<f64> = (0..CURVE_POINTS)
             .map(|k| s_min + (s_max - s_min) * (k as f64 / (CURVE_POINTS - 1) as f64).powi(2))
             .collect();
