@@ -216,9 +216,7 @@ fn refine(doc: &mut Value) {
     for b in parameter_bounds() {
         let p = &mut schemas[b.schema]["properties"];
         for (field, range) in b.ranges {
-            let bounds = range.schema();
-            p[field]["minimum"] = bounds["minimum"].clone();
-            p[field]["maximum"] = bounds["maximum"].clone();
+            bound(&mut p[field], range);
         }
         for (field, sign) in b.signs {
             match sign {
@@ -228,9 +226,7 @@ fn refine(doc: &mut Value) {
             p[field]["maximum"] = json!(crate::error::Fields::MAGNITUDE_MAX);
         }
         for (field, range) in b.items {
-            let bounds = range.schema();
-            p[field]["items"]["minimum"] = bounds["minimum"].clone();
-            p[field]["items"]["maximum"] = bounds["maximum"].clone();
+            bound(&mut p[field]["items"], range);
         }
     }
     // The tolerances' bounds and the defaults of the two kinds of run, from `SolverConfig`.
@@ -261,9 +257,7 @@ fn refine(doc: &mut Value) {
             ("force_sec_n", FORCE_SEC_N, "Secondary clamping force (N)"),
             ("omega_pri_rad_s", OMEGA_PRI_RAD_S, "Primary speed (rad/s)"),
         ] {
-            let bounds = range.schema();
-            p[field]["minimum"] = bounds["minimum"].clone();
-            p[field]["maximum"] = bounds["maximum"].clone();
+            bound(&mut p[field], range);
             p[field]["description"] = json!(format!(
                 "{what}, within [{}, {}]; operating points are grouped by ratio, force to {FORCE_BIN_N} N and primary speed to {OMEGA_BIN_RAD_S} rad/s",
                 range.min, range.max
@@ -286,6 +280,13 @@ fn refine(doc: &mut Value) {
 }
 
 /// A number schema that also admits `null` (an optional field).
+/// `range` as the `minimum` and `maximum` of `schema` (its type and description kept).
+fn bound(schema: &mut Value, range: crate::error::Range) {
+    let bounds = range.schema();
+    schema["minimum"] = bounds["minimum"].clone();
+    schema["maximum"] = bounds["maximum"].clone();
+}
+
 fn nullable(mut schema: Value) -> Value {
     schema["type"] = json!(["number", "null"]);
     schema
