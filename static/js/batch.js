@@ -249,7 +249,7 @@ async function runBatch() {
 // A finished job is deleted once its table is here: the server holds at most
 // --batch-max-jobs jobs, so a dashboard that kept them would be refused after that many.
 function dropJob(location) {
-  fetch(location, { method: 'DELETE', headers: { Accept: 'application/json' } }).catch(() => { /* it expires anyway */ });
+  deleteJson(location).catch(() => { /* it expires anyway */ });
 }
 
 /** After Cancel: the DELETE's answer (its runs_done, not the event stream's end) on the line. */
